@@ -28,6 +28,8 @@ enum Command {
     Map(map::MapArgs),
     /// Run the grid planner on Moving AI benchmark files; one JSON line per scenario.
     Plan(plan::PlanArgs),
+    /// Simulated sessions in every room and target position: how often the locked target is right.
+    GroundingEval(crate::grounding_eval::GroundingEvalArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -38,6 +40,7 @@ pub fn main() -> ExitCode {
         Command::Simulate(a) => crate::simulate::run(a),
         Command::Import(c) => import::run(c),
         Command::Plan(a) => plan::run(a),
+        Command::GroundingEval(a) => crate::grounding_eval::run(a),
         Command::Map(a) => map::run(a),
     };
     match result {

@@ -5,12 +5,14 @@ use std::collections::VecDeque;
 
 use crate::command::{self, Command};
 use crate::frames::FrameStore;
+use crate::ground::{GroundEvent, GroundStage, Wanted};
+use crate::guide::clock::{clock_hour, facing, signed_angle_deg};
 use crate::guide::WalkStage;
 use crate::map::Mapper;
 use crate::input::ValidationState;
 use crate::input::{validate_input, CameraFrame, Detections, Input, InputError, TargetBox, TrackingState};
-use crate::output::{Emitted, Output, Stage, Warning};
-use crate::phrase::Phrase;
+use crate::output::{Emitted, LockSource, Output, ReleaseReason, Stage, TargetLock, Warning};
+use crate::phrase::{HeightZone, Phrase, Support};
 use crate::speech::{SpeechClass, SpeechItem, SpeechScheduler};
 use crate::snapshot::Snapshot;
 use crate::Config;
@@ -22,6 +24,10 @@ pub const FRAME_STALL_TIMEOUT_S: f64 = 1.0;
 pub const MAX_QUEUED_OUTPUTS: usize = 4096;
 /// Identical input warnings are not repeated to the user more often than this.
 pub const WARNING_REPEAT_INTERVAL_S: f64 = 5.0;
+/// While searching with nothing found, the user is reminded to keep scanning this often.
+pub const STILL_LOOKING_INTERVAL_S: f64 = 15.0;
+/// "What is around me" names at most this many things.
+pub const SURROUNDINGS_ITEMS: usize = 4;
 
 /// Timers the engine can ask to be woken for (a closed set, as in quinn-proto).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,6 +35,8 @@ pub enum Timer {
     FrameStall,
     /// Something is waiting to be said once the gap after the last utterance has passed.
     Speech,
+    /// An LLM request reached its deadline unanswered.
+    Llm,
 }
 
 pub struct Engine {
@@ -36,8 +44,15 @@ pub struct Engine {
     validation: ValidationState,
     frames: FrameStore,
     mapper: Mapper,
-    /// The locked target (host-pinned for now; the grounding stage will set it too).
+    /// The locked target: confirmed by the grounding stage, or pinned by the host.
     target: Option<TargetBox>,
+    lock_source: Option<LockSource>,
+    ground: GroundStage,
+    /// When the user was last told something about the search (for the scan reminder).
+    search_said_s: f64,
+    /// "Checking" has been said for the current request.
+    told_checking: bool,
+    told_llm_unavailable: bool,
     walk: WalkStage,
     speech: SpeechScheduler,
     tracking: Option<TrackingState>,
@@ -72,6 +87,11 @@ impl Engine {
             frames: FrameStore::default(),
             mapper: Mapper::default(),
             target: None,
+            lock_source: None,
+            ground: GroundStage::default(),
+            search_said_s: 0.0,
+            told_checking: false,
+            told_llm_unavailable: false,
             tracking: None,
             stage: Stage::Idle,
             stage_before_pause: Stage::Idle,
@@ -123,12 +143,30 @@ impl Engine {
                     self.config.speech_rate = r;
                     self.speech.set_speech_rate(r);
                 }
+                if let Some(enabled) = s.llm_enabled {
+                    self.ground.set_llm_enabled(enabled);
+                    if enabled {
+                        self.told_llm_unavailable = false;
+                    }
+                }
             }
-            Input::Detections(d) => self.last_detections = Some(d),
+            Input::Detections(d) => {
+                let floor = self.mapper.floor_y_m();
+                let events = self.ground.on_detections(t_s, &d, &self.frames, floor, self.target.is_some());
+                self.on_ground_events(t_s, events);
+                self.last_detections = Some(d);
+            }
+            Input::LlmReply(r) => {
+                let events = self.ground.on_llm_reply(t_s, &r, self.mapper.floor_y_m(), self.target.is_some());
+                self.on_ground_events(t_s, events);
+            }
+            Input::LlmError(e) => {
+                let events = self.ground.on_llm_error(t_s, &e, self.mapper.floor_y_m(), self.target.is_some());
+                self.on_ground_events(t_s, events);
+            }
             Input::Target(b) => self.on_target(t_s, b),
-            // Hand poses and LLM traffic are validated and counted here; the reach and
-            // grounding stages consume them.
-            Input::HandPose(_) | Input::LlmReply(_) | Input::LlmError(_) => {}
+            // Hand poses are validated and counted here; the reach stage consumes them.
+            Input::HandPose(_) => {}
         }
         self.flush_speech(t_s);
         Ok(())
@@ -159,6 +197,10 @@ impl Engine {
                 self.say(t_s, Phrase::CameraStalled);
             }
         }
+        if self.ground.next_deadline_s().is_some_and(|d| t_s >= d) {
+            let events = self.ground.on_timeout(t_s, self.mapper.floor_y_m(), self.target.is_some());
+            self.on_ground_events(t_s, events);
+        }
         self.flush_speech(t_s);
     }
 
@@ -171,10 +213,12 @@ impl Engine {
     pub fn next_timer(&self) -> Option<(Timer, f64)> {
         let stall = self.frame_stall_deadline_s.map(|t| (Timer::FrameStall, t));
         let speech = self.speech.next_wakeup_s().map(|t| (Timer::Speech, t));
-        match (stall, speech) {
-            (Some(a), Some(b)) => Some(if b.1 < a.1 { b } else { a }),
-            (a, b) => a.or(b),
-        }
+        let llm = self.ground.next_deadline_s().map(|t| (Timer::Llm, t));
+        // Earliest first; on equal times the order above (stall, speech, llm) wins.
+        [stall, speech, llm].into_iter().flatten().fold(None, |best: Option<(Timer, f64)>, x| match best {
+            Some(b) if b.1 <= x.1 => Some(b),
+            _ => Some(x),
+        })
     }
 
     pub fn poll_output(&mut self) -> Option<Emitted> {
@@ -202,6 +246,11 @@ impl Engine {
 
     pub fn target(&self) -> Option<&TargetBox> {
         self.target.as_ref()
+    }
+
+    /// The grounding stage (entities, LLM traffic).
+    pub fn ground(&self) -> &GroundStage {
+        &self.ground
     }
 
     pub(crate) fn frames(&self) -> &FrameStore {
@@ -239,7 +288,148 @@ impl Engine {
         self.on_tracking(t_s, frame.tracking);
         self.mapper.on_frame(&frame, self.config.user_height_m);
         self.guide_walk(t_s, &frame);
+        self.check_lock(t_s, &frame);
+        self.remind_search(t_s);
         self.frames.push(t_s, frame);
+    }
+
+    /// While locked, a depth frame may show the object is gone.
+    fn check_lock(&mut self, t_s: f64, frame: &CameraFrame) {
+        if frame.depth_size.is_none() {
+            return;
+        }
+        let Some(target) = self.target.as_ref() else { return };
+        if let Some(event) = self.ground.check_lock(t_s, frame, target) {
+            self.on_ground_events(t_s, vec![event]);
+        }
+    }
+
+    fn remind_search(&mut self, t_s: f64) {
+        if self.stage == Stage::Searching && self.target.is_none() && t_s - self.search_said_s >= STILL_LOOKING_INTERVAL_S {
+            self.search_said_s = t_s;
+            self.say(t_s, Phrase::StillLooking);
+        }
+    }
+
+    fn on_ground_events(&mut self, t_s: f64, events: Vec<GroundEvent>) {
+        for event in events {
+            match event {
+                GroundEvent::LlmRequest(r) => self.emit(t_s, Output::LlmRequest(r)),
+                GroundEvent::LlmCancel { id } => self.emit(t_s, Output::LlmCancel { id }),
+                GroundEvent::Candidate { .. } => {
+                    if !self.told_checking && self.stage == Stage::Searching {
+                        self.told_checking = true;
+                        self.search_said_s = t_s;
+                        let object = self.wanted_words();
+                        self.say(t_s, Phrase::Checking { object });
+                    }
+                }
+                GroundEvent::Rejected { label, .. } => {
+                    if self.stage == Stage::Searching {
+                        self.search_said_s = t_s;
+                        let object = self.wanted_words();
+                        self.say(t_s, Phrase::NotIt { object, label });
+                    }
+                }
+                GroundEvent::Confirmed(c) => self.on_confirmed(t_s, c),
+                GroundEvent::LlmUnavailable => {
+                    if !self.told_llm_unavailable {
+                        self.told_llm_unavailable = true;
+                        self.warn(t_s, "llm_unavailable", "the vision LLM is not answering; identifying without it", Some("llm_reply"));
+                        self.say(t_s, Phrase::CheckingUnavailable);
+                    }
+                }
+                GroundEvent::LlmReplyInvalid { problem, .. } => self.warn(t_s, "llm_reply_invalid", &problem, Some("llm_reply")),
+                GroundEvent::TargetGone => {
+                    let object = self.wanted_words();
+                    self.warn(t_s, "target_contradicted", "the depth camera sees through the locked target's box", None);
+                    self.release_target(t_s, ReleaseReason::Contradicted);
+                    self.walk.restart();
+                    self.told_checking = false;
+                    self.search_said_s = t_s;
+                    if self.stage == Stage::Paused {
+                        self.stage_before_pause = Stage::Searching;
+                    } else {
+                        self.set_stage(t_s, Stage::Searching);
+                    }
+                    self.say(t_s, Phrase::TargetGone { object });
+                }
+            }
+        }
+    }
+
+    /// What the user asked for, in their words.
+    fn wanted_words(&self) -> String {
+        self.requested_object.clone().or_else(|| self.target.as_ref().map(|t| t.label.clone())).unwrap_or_default()
+    }
+
+    fn on_confirmed(&mut self, t_s: f64, c: crate::ground::Confirmation) {
+        let object = self.wanted_words();
+        let centre = c.target.centre_m();
+        let (clock, steps) = match self.frames.latest() {
+            Some(f) => {
+                let p = f.world_from_camera.translation();
+                let to = glam::Vec2::new(centre.x - p.x, centre.z - p.z);
+                let clock = facing(f.world_from_camera.rotation()).map_or(12, |fw| clock_hour(signed_angle_deg(fw, to)));
+                (clock, self.walk.steps_for(to.length()))
+            }
+            None => (12, 1),
+        };
+        let support = match c.support {
+            crate::ground::Support::On(s) => Support::On(s),
+            crate::ground::Support::Floor => Support::Floor,
+            crate::ground::Support::Surface(h) => Support::AtHeight(HeightZone::of(h, self.config.user_height_m)),
+            crate::ground::Support::Unknown => Support::Unknown,
+        };
+        self.emit(
+            t_s,
+            Output::TargetLocked(TargetLock {
+                label: c.target.label.clone(),
+                min_m: c.target.min_m,
+                max_m: c.target.max_m,
+                source: LockSource::Grounded,
+                certain: c.certain,
+                entity_id: Some(c.entity_id),
+            }),
+        );
+        self.target = Some(c.target);
+        self.lock_source = Some(LockSource::Grounded);
+        self.walk.restart();
+        if self.stage == Stage::Paused {
+            self.stage_before_pause = Stage::Walking;
+        } else {
+            self.set_stage(t_s, Stage::Walking);
+        }
+        self.say(t_s, Phrase::Found { object, support, clock, steps, certain: c.certain });
+    }
+
+    fn release_target(&mut self, t_s: f64, reason: ReleaseReason) {
+        if self.target.take().is_some() {
+            self.lock_source = None;
+            self.ground.release_lock();
+            self.emit(t_s, Output::TargetReleased { reason });
+        }
+    }
+
+    fn describe_surroundings(&mut self, t_s: f64) {
+        let Some(f) = self.frames.latest() else {
+            self.say_as(t_s, Phrase::NothingAround, SpeechClass::Correction);
+            return;
+        };
+        let p = f.world_from_camera.translation();
+        let fw = facing(f.world_from_camera.rotation());
+        let items: Vec<(String, u8, u32)> = self
+            .ground
+            .nearby(glam::Vec2::new(p.x, p.z), SURROUNDINGS_ITEMS)
+            .into_iter()
+            .map(|(label, c)| {
+                let to = glam::Vec2::new(c.x - p.x, c.z - p.z);
+                let clock = fw.map_or(12, |fw| clock_hour(signed_angle_deg(fw, to)));
+                (label, clock, self.walk.steps_for(to.length()))
+            })
+            .collect();
+        let phrase = if items.is_empty() { Phrase::NothingAround } else { Phrase::Surroundings { items } };
+        self.say_as(t_s, phrase, SpeechClass::Correction);
     }
 
     fn on_tracking(&mut self, t_s: f64, to: TrackingState) {
@@ -268,10 +458,14 @@ impl Engine {
         match command::parse(text) {
             Command::Find { object } => {
                 self.requested_object = Some(object.clone());
-                // A target pinned for another object no longer applies.
+                // A target locked for another object no longer applies.
                 if self.target.as_ref().is_some_and(|t| !same_object(&t.label, &object)) {
-                    self.target = None;
+                    self.release_target(t_s, ReleaseReason::Cancelled);
                 }
+                let events = self.ground.set_wanted(Some(Wanted::new(&object)));
+                self.on_ground_events(t_s, events);
+                self.told_checking = false;
+                self.search_said_s = t_s;
                 self.walk.restart();
                 self.set_stage(t_s, if self.target.is_some() { Stage::Walking } else { Stage::Searching });
                 // An answer to the user: said promptly (correction class), not queued behind progress.
@@ -279,7 +473,9 @@ impl Engine {
             }
             Command::Stop => {
                 self.requested_object = None;
-                self.target = None;
+                self.release_target(t_s, ReleaseReason::Cancelled);
+                let events = self.ground.set_wanted(None);
+                self.on_ground_events(t_s, events);
                 self.walk.restart();
                 self.speech.stop();
                 self.set_stage(t_s, Stage::Idle);
@@ -306,11 +502,7 @@ impl Engine {
                     self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction);
                 }
             }
-            // Describing the surroundings needs grounded entities (a later stage); until then
-            // the user is told honestly that nothing has been identified.
-            Command::DescribeSurroundings => {
-                self.say_as(t_s, Phrase::NotUnderstood { heard: text.trim().to_string() }, SpeechClass::Correction)
-            }
+            Command::DescribeSurroundings => self.describe_surroundings(t_s),
             Command::Unknown { text } => self.say_as(t_s, Phrase::NotUnderstood { heard: text }, SpeechClass::Correction),
         }
     }
@@ -370,6 +562,23 @@ impl Engine {
         if self.requested_object.is_none() {
             self.requested_object = Some(target.label.clone());
         }
+        if self.ground.wanted().is_none() {
+            let events = self.ground.set_wanted(Some(Wanted::new(&target.label)));
+            self.on_ground_events(t_s, events);
+        }
+        self.ground.on_pinned();
+        self.emit(
+            t_s,
+            Output::TargetLocked(TargetLock {
+                label: target.label.clone(),
+                min_m: target.min_m,
+                max_m: target.max_m,
+                source: LockSource::Pinned,
+                certain: true,
+                entity_id: None,
+            }),
+        );
+        self.lock_source = Some(LockSource::Pinned);
         self.target = Some(target);
         self.walk.restart();
         if self.stage == Stage::Paused {

@@ -23,14 +23,30 @@ pub const MIN_SAMPLE_CONFIDENCE: u8 = 1;
 
 type CellKey = (i32, i32, i32);
 
+/// Recent frame poses kept for placing detections (2 s at 60 Hz).
+pub const POSE_RING_FRAMES: usize = 120;
+/// Recent depth frames kept with their buffers (about 200 KB each at 256 x 192).
+pub const DEPTH_RING_FRAMES: usize = 3;
+
+fn nearest<'a>(frames: impl Iterator<Item = &'a CameraFrame>, timestamp_s: f64, tolerance_s: f64) -> Option<&'a CameraFrame> {
+    frames
+        .map(|f| ((f.timestamp_s - timestamp_s).abs(), f))
+        .filter(|(dt, _)| *dt <= tolerance_s)
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(_, f)| f)
+}
+
 #[derive(Debug, Default)]
 pub struct FrameStore {
     /// The latest frame, without its depth buffers (those live in `latest_depth`).
     latest: Option<CameraFrame>,
-    /// The latest frame that carried depth (depth arrives at a fraction of the pose rate).
-    latest_depth: Option<CameraFrame>,
-    /// Session time at which `latest_depth` arrived.
-    latest_depth_t_s: f64,
+    /// The last few frames that carried depth (depth arrives at a fraction of the pose rate),
+    /// oldest first, with the session time each arrived: detections refer to a frame a few
+    /// tens of milliseconds old and are placed in 3D with that frame's depth.
+    depth_ring: VecDeque<(f64, CameraFrame)>,
+    /// Poses of the recent frames (no buffers), oldest first: a detection's box is projected
+    /// with the pose of the frame the detector ran on.
+    pose_ring: VecDeque<CameraFrame>,
     frames_accepted: u64,
     depth_frames_accepted: u64,
     trail_world_m: Vec<[f32; 3]>,
@@ -50,13 +66,48 @@ impl FrameStore {
             self.extend_trail(&frame.world_from_camera);
             self.sample_points(&frame);
         }
+        if self.pose_ring.len() >= POSE_RING_FRAMES {
+            self.pose_ring.pop_front();
+        }
+        self.pose_ring.push_back(frame.clone_meta());
         if frame.depth_size.is_some() {
             let meta = frame.clone_meta();
-            self.latest_depth = Some(frame);
-            self.latest_depth_t_s = t_s;
+            if self.depth_ring.len() >= DEPTH_RING_FRAMES {
+                self.depth_ring.pop_front();
+            }
+            self.depth_ring.push_back((t_s, frame));
             self.latest = Some(meta);
         } else {
             self.latest = Some(frame);
+        }
+    }
+
+    /// The recent frame whose sensor timestamp is nearest `timestamp_s`, if one is within `tolerance_s`.
+    pub fn pose_at(&self, timestamp_s: f64, tolerance_s: f64) -> Option<&CameraFrame> {
+        nearest(self.pose_ring.iter(), timestamp_s, tolerance_s)
+    }
+
+    /// The recent depth frame whose sensor timestamp is nearest `timestamp_s`, within `tolerance_s`.
+    pub fn depth_at(&self, timestamp_s: f64, tolerance_s: f64) -> Option<&CameraFrame> {
+        nearest(self.depth_ring.iter().map(|(_, f)| f), timestamp_s, tolerance_s)
+    }
+
+    /// The camera's angular speed (rad/s) at the recent frame nearest `timestamp_s`, from it and
+    /// the frame before: the motion-blur proxy of the view quality score.
+    pub fn angular_speed_at(&self, timestamp_s: f64) -> f32 {
+        let i = self.pose_ring.iter().position(|f| f.timestamp_s >= timestamp_s).unwrap_or(self.pose_ring.len());
+        let (Some(a), Some(b)) = (i.checked_sub(1).and_then(|j| self.pose_ring.get(j)), self.pose_ring.get(i)) else {
+            return 0.0;
+        };
+        let dt = (b.timestamp_s - a.timestamp_s) as f32;
+        if dt <= 1e-4 {
+            return 0.0;
+        }
+        let angle = a.world_from_camera.rotation().angle_between(b.world_from_camera.rotation());
+        if angle.is_finite() {
+            angle / dt
+        } else {
+            0.0
         }
     }
 
@@ -68,7 +119,7 @@ impl FrameStore {
 
     /// The latest frame that carried depth, with its buffers, and the session time it arrived.
     pub fn latest_depth(&self) -> Option<(f64, &CameraFrame)> {
-        self.latest_depth.as_ref().map(|f| (self.latest_depth_t_s, f))
+        self.depth_ring.back().map(|(t_s, f)| (*t_s, f))
     }
 
     pub fn frames_accepted(&self) -> u64 {

@@ -21,6 +21,44 @@ pub enum Output {
     Warning(Warning),
     TrackingChanged { from: TrackingState, to: TrackingState },
     StageChanged { from: Stage, to: Stage },
+    /// Ask the vision LLM (the host resolves the views to images and speaks HTTP); answer with
+    /// `Input::LlmReply` or `Input::LlmError` carrying the same id.
+    LlmRequest(crate::ground::LlmRequest),
+    /// Abandon a request: its answer is no longer wanted (it would be dropped).
+    LlmCancel { id: u64 },
+    /// A target is locked: a world-frame box (gravity +y) the guidance now steers to.
+    TargetLocked(TargetLock),
+    /// The lock was released.
+    TargetReleased { reason: ReleaseReason },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TargetLock {
+    pub label: String,
+    pub min_m: [f32; 3],
+    pub max_m: [f32; 3],
+    /// How it was locked: `grounded` (detections and voting) or `pinned` (by the host).
+    pub source: LockSource,
+    /// Whether the LLM confirmed it (false: offline identification, said to be less certain).
+    pub certain: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub entity_id: Option<u32>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LockSource {
+    Grounded,
+    Pinned,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReleaseReason {
+    /// The depth camera saw that the object is not there.
+    Contradicted,
+    /// The user asked for something else, or stopped.
+    Cancelled,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

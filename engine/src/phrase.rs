@@ -61,6 +61,86 @@ pub enum Phrase {
     UnmappedAhead,
     /// The answer to "how far?": the only phrase that says metres.
     DistanceMetres { metres: f32, steps: u32 },
+    // Grounding (torso envelope).
+    /// Still searching: a reminder to keep scanning.
+    StillLooking,
+    /// A candidate is being checked with the LLM.
+    Checking { object: String },
+    /// A checked candidate is something else.
+    NotIt { object: String, label: String },
+    /// The target is confirmed and locked. `certain` is false when no LLM double-checked it.
+    Found { object: String, support: Support, clock: u8, steps: u32, certain: bool },
+    /// The LLM does not answer: identification goes on without it.
+    CheckingUnavailable,
+    /// The locked object is no longer where it was.
+    TargetGone { object: String },
+    /// "What is around me": labels with their clock direction and steps, nearest first.
+    Surroundings { items: Vec<(String, u8, u32)> },
+    NothingAround,
+}
+
+/// Where a found object stands, as said to the user.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Support {
+    On(String),
+    Floor,
+    /// On a surface at this height zone.
+    AtHeight(HeightZone),
+    Unknown,
+}
+
+/// Body-relative height bands (scaled by the user's height).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeightZone {
+    Ankle,
+    Knee,
+    Waist,
+    Chest,
+    Shoulder,
+    AboveHead,
+}
+
+impl HeightZone {
+    /// The zone of a height above the floor for a user `user_height_m` tall. Band edges are
+    /// anthropometric fractions of stature: knee 0.28, hip/waist 0.53, chest 0.72, shoulder 0.82.
+    pub fn of(height_m: f32, user_height_m: f32) -> HeightZone {
+        let f = height_m / user_height_m.max(0.5);
+        if !f.is_finite() || f < 0.15 {
+            HeightZone::Ankle
+        } else if f < 0.40 {
+            HeightZone::Knee
+        } else if f < 0.62 {
+            HeightZone::Waist
+        } else if f < 0.78 {
+            HeightZone::Chest
+        } else if f < 0.95 {
+            HeightZone::Shoulder
+        } else {
+            HeightZone::AboveHead
+        }
+    }
+
+    fn english(self) -> &'static str {
+        match self {
+            HeightZone::Ankle => "ankle height",
+            HeightZone::Knee => "knee height",
+            HeightZone::Waist => "waist height",
+            HeightZone::Chest => "chest height",
+            HeightZone::Shoulder => "shoulder height",
+            HeightZone::AboveHead => "above your head",
+        }
+    }
+
+    fn mandarin(self) -> &'static str {
+        match self {
+            HeightZone::Ankle => "脚踝高度",
+            HeightZone::Knee => "膝盖高度",
+            HeightZone::Waist => "腰部高度",
+            HeightZone::Chest => "胸口高度",
+            HeightZone::Shoulder => "肩膀高度",
+            HeightZone::AboveHead => "头顶上方",
+        }
+    }
 }
 
 impl Phrase {
@@ -121,6 +201,36 @@ impl Phrase {
                 Some(m) => format!("About {m} metres, {}.", en_steps(*steps)),
                 None => format!("About {}.", en_steps(*steps)),
             },
+            Phrase::StillLooking => "Still looking. Keep turning slowly, or take a few steps into the room.".into(),
+            Phrase::Checking { object } => format!("I may see the {}. Checking.", en_object(object)),
+            Phrase::NotIt { object, label } => {
+                format!("That is {}, not the {}. Keep scanning.", en_with_article(label), en_object(object))
+            }
+            Phrase::Found { object, support, clock, steps, certain } => {
+                let mut s = format!("{} found", capitalised(en_object(object)));
+                match support {
+                    Support::On(what) if !what.trim().is_empty() => s.push_str(&format!(", on {}", en_with_article(what))),
+                    Support::Floor => s.push_str(", on the floor"),
+                    Support::AtHeight(z) => s.push_str(&format!(", at {}", z.english())),
+                    _ => {}
+                }
+                s.push_str(&format!(", {}, about {}.", en_at_clock(*clock), en_steps(*steps)));
+                if !certain {
+                    s.push_str(" I could not double-check it, so this is less certain.");
+                }
+                s
+            }
+            Phrase::CheckingUnavailable => "Object checking is not available. Identification is less certain.".into(),
+            Phrase::TargetGone { object } => format!("The {} is no longer where it was. Searching again.", en_object(object)),
+            Phrase::Surroundings { items } if items.is_empty() => Phrase::NothingAround.english(),
+            Phrase::Surroundings { items } => {
+                let parts: Vec<String> = items
+                    .iter()
+                    .map(|(label, clock, steps)| format!("{} {}, {}", en_with_article(label), en_at_clock(*clock), en_steps(*steps)))
+                    .collect();
+                format!("Around you: {}.", parts.join("; "))
+            }
+            Phrase::NothingAround => "I have not recognised anything yet. Turn slowly so I can look around.".into(),
         }
     }
 
@@ -167,6 +277,31 @@ impl Phrase {
                 Some(m) => format!("大约{m}米，{}。", zh_steps(*steps)),
                 None => format!("大约{}。", zh_steps(*steps)),
             },
+            Phrase::StillLooking => "还在寻找。请继续慢慢转身，或者往房间里走几步。".into(),
+            Phrase::Checking { object } => format!("可能看到了{}，正在确认。", zh_object(object)),
+            Phrase::NotIt { object, label } => format!("那是{}，不是{}。请继续扫描。", zh_noun(label), zh_object(object)),
+            Phrase::Found { object, support, clock, steps, certain } => {
+                let place = match support {
+                    Support::On(what) if zh_name_known(what) => format!("在{}上，", zh_noun(what)),
+                    Support::Floor => "在地上，".into(),
+                    Support::AtHeight(z) => format!("在{}，", z.mandarin()),
+                    _ => String::new(),
+                };
+                let mut s = format!("找到{}了，{}{}，大约{}。", zh_object(object), place, zh_at_clock(*clock), zh_steps(*steps));
+                if !certain {
+                    s.push_str("无法再次确认，结果不太确定。");
+                }
+                s
+            }
+            Phrase::CheckingUnavailable => "物体确认服务不可用，识别结果不太确定。".into(),
+            Phrase::TargetGone { object } => format!("{}已经不在原来的位置了。重新寻找。", zh_object(object)),
+            Phrase::Surroundings { items } if items.is_empty() => Phrase::NothingAround.mandarin(),
+            Phrase::Surroundings { items } => {
+                let parts: Vec<String> =
+                    items.iter().map(|(label, clock, steps)| format!("{}在{}，{}", zh_noun(label), zh_at_clock(*clock), zh_steps(*steps))).collect();
+                format!("您周围有：{}。", parts.join("；"))
+            }
+            Phrase::NothingAround => "还没有认出任何东西。请慢慢转身让我看看周围。".into(),
         }
     }
 }
@@ -226,6 +361,27 @@ fn en_side(side: Side) -> &'static str {
 /// An obstacle label as the sentence subject; a missing or blank label becomes "Something".
 fn en_label(label: &Option<String>) -> String {
     clean_label(label).map_or_else(|| "Something".into(), capitalised)
+}
+
+/// "a cup", "an apple", "the floor" stays; labels that already start with an article keep it.
+fn en_with_article(label: &str) -> String {
+    let l = label.trim();
+    if l.is_empty() {
+        return "something".into();
+    }
+    let lower = l.to_lowercase();
+    if ["a ", "an ", "the ", "some "].iter().any(|a| lower.starts_with(a)) || lower.ends_with('s') && !lower.ends_with("ss") {
+        return l.to_string();
+    }
+    let vowel = lower.starts_with(['a', 'e', 'i', 'o', 'u']);
+    format!("{} {l}", if vowel { "an" } else { "a" })
+}
+
+/// Whether the Mandarin catalogue or the knowledge base has a name for it (else it is left out
+/// of a Mandarin sentence rather than said in English).
+fn zh_name_known(label: &str) -> bool {
+    let key = label.trim().to_lowercase();
+    ZH_NOUNS.iter().any(|(en, _)| *en == key) || crate::ground::vocab::zh_name(label).is_some()
 }
 
 fn en_object(object: &str) -> &str {
@@ -301,7 +457,10 @@ fn zh_object(object: &str) -> String {
 /// (including names the user spoke in Mandarin) is kept as it is rather than dropped.
 fn zh_noun(label: &str) -> String {
     let key = label.trim().to_lowercase();
-    ZH_NOUNS.iter().find(|(en, _)| *en == key).map_or_else(|| label.trim().to_string(), |(_, zh)| zh.to_string())
+    match ZH_NOUNS.iter().find(|(en, _)| *en == key) {
+        Some((_, zh)) => zh.to_string(),
+        None => crate::ground::vocab::zh_name(label).map_or_else(|| label.trim().to_string(), str::to_string),
+    }
 }
 
 const ZH_NOUNS: &[(&str, &str)] = &[

@@ -28,6 +28,8 @@ pub struct Snapshot {
     pub target: Option<TargetBox>,
     /// Route, approach reach, step length and the current instruction, while walking.
     pub walk: WalkSnapshot,
+    /// Entities, LLM traffic and grounding counters.
+    pub ground: crate::ground::GroundSnapshot,
     pub frames_accepted: u64,
     pub depth_frames_accepted: u64,
     pub inputs_accepted: u64,
@@ -53,6 +55,7 @@ impl Snapshot {
             map: engine.mapper().summary(),
             target: engine.target().cloned(),
             walk: engine.walk().snapshot(),
+            ground: engine.ground().snapshot(),
             frames_accepted: frames.frames_accepted(),
             depth_frames_accepted: frames.depth_frames_accepted(),
             inputs_accepted,

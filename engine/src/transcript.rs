@@ -17,6 +17,11 @@ pub fn line(e: &Emitted) -> String {
                 serde_json::to_string(&u.text).unwrap_or_default()
             )
         }
+        // The prompt texts are long and tested on their own; the line keeps what identifies the request.
+        Output::LlmRequest(r) => {
+            let views: Vec<String> = r.views.iter().map(|v| format!("{:.3}", v.frame_timestamp_s)).collect();
+            format!("llm_request id={} entity={} purpose={:?} views=[{}]", r.id, r.entity_id, r.purpose, views.join(","))
+        }
         other => {
             let json = serde_json::to_value(other).unwrap_or_default();
             let kind = json.get("type").and_then(|v| v.as_str()).unwrap_or("output").to_string();

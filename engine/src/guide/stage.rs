@@ -73,6 +73,11 @@ impl WalkStage {
         self.current = None;
     }
 
+    /// Steps for a distance at the user's learned step length.
+    pub fn steps_for(&self, distance_m: f32) -> u32 {
+        self.guide.steps.steps_for(distance_m)
+    }
+
     pub fn on_steps(&mut self, cumulative: u64) {
         self.guide.steps.on_steps(cumulative);
     }

@@ -255,6 +255,8 @@ pub enum LlmErrorKind {
     Http,
     Disabled,
     Invalid,
+    /// The model refused to answer (structured-output refusal or content filter).
+    Refused,
 }
 
 /// Settings the user can change while running; absent fields stay as they are.

@@ -74,6 +74,8 @@ impl CameraView {
 #[derive(Debug, Clone, PartialEq)]
 struct Detectable {
     owner: Owner,
+    /// Centre of the sample points: where viewing directions are measured from.
+    centre: Vec3,
     class: String,
     confusable: Vec<String>,
     samples: Vec<Vec3>,
@@ -103,6 +105,8 @@ pub struct DetectorRun {
 pub struct DetectorModel {
     items: Vec<Detectable>,
     target_index: Option<usize>,
+    /// Seeds the per-object, per-direction label confusions (fixed for a session).
+    confusion_seed: u64,
 }
 
 impl DetectorModel {
@@ -119,7 +123,26 @@ impl DetectorModel {
             target_index = Some(items.len());
             items.push(detectable(Owner::Target, &room.target_object.class, &[], &[room.target_shape(t)]));
         }
-        DetectorModel { items, target_index }
+        DetectorModel { items, target_index, confusion_seed: 0 }
+    }
+
+    /// Seed the view-dependent confusions (the simulator passes the session seed).
+    pub fn with_confusion_seed(mut self, seed: u64) -> DetectorModel {
+        self.confusion_seed = seed;
+        self
+    }
+
+    /// The wrong label object `k` gets from the 60 degree viewing direction of `cam`, if that
+    /// direction has one.
+    fn view_confusion<'a>(&self, k: usize, item: &'a Detectable, cam: &CameraView, o: &DetectorOptions) -> Option<&'a str> {
+        if item.confusable.is_empty() || o.view_confusion_rate <= 0.0 {
+            return None;
+        }
+        let d = cam.position - item.centre;
+        let bin = (libm::atan2f(d.x, d.z).to_degrees().rem_euclid(360.0) / 60.0) as u64 % 6;
+        let h = splitmix(self.confusion_seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ bin.wrapping_mul(0xbf58_476d_1ce4_e5b9));
+        let u = (h >> 11) as f64 / (1u64 << 53) as f64;
+        (u < o.view_confusion_rate).then(|| item.confusable[(h % item.confusable.len() as u64) as usize].as_str())
     }
 
     /// True visibility of every detectable object.
@@ -158,7 +181,12 @@ impl DetectorModel {
                 }
                 let score = (0.3 + 0.65 * quality + 0.05 * rng.normal() as f32).clamp(o.score_threshold, 0.99);
                 let mut label = item.class.clone();
-                if !item.confusable.is_empty() && o.flicker_rate > 0.0 && rng.chance(o.flicker_rate) {
+                let flicker = (o.flicker_rate + o.motion_flicker_per_rad_s * angular_speed_rad_s as f64).min(0.9);
+                if let Some(wrong) = self.view_confusion(k, item, cam, o) {
+                    if rng.chance(o.view_confusion_strength) {
+                        label = wrong.to_string();
+                    }
+                } else if !item.confusable.is_empty() && flicker > 0.0 && rng.chance(flicker) {
                     let i = rng.below(item.confusable.len() as u64) as usize;
                     label = item.confusable[i].clone();
                 }
@@ -196,8 +224,10 @@ fn detectable(owner: Owner, class: &str, confusable: &[String], shapes: &[Shape]
     } else {
         confusable.to_vec()
     };
+    let centre = if samples.is_empty() { Vec3::ZERO } else { samples.iter().copied().sum::<Vec3>() / samples.len() as f32 };
     Detectable {
         owner,
+        centre,
         class: class.to_string(),
         confusable,
         samples,
@@ -288,6 +318,13 @@ fn false_positive(o: &DetectorOptions, rng: &mut Rng) -> Detection {
         score,
         box_norm: [(cx - hw).max(0.0), (cy - hh).max(0.0), (cx + hw).min(1.0), (cy + hh).min(1.0)],
     }
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
 /// Intersection over union of two normalised boxes.

@@ -29,9 +29,12 @@
 pub mod body;
 pub mod depth;
 pub mod detect;
+pub mod distractors;
 pub mod geometry;
+pub mod ground_eval;
 pub mod hand;
 pub mod options;
+pub mod oracle;
 pub mod room;
 pub mod route;
 pub mod run;

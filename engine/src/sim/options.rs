@@ -339,6 +339,14 @@ pub struct DetectorOptions {
     pub jitter_abs: f32,
     /// Chance the label is swapped for a confusable class (cup -> bottle, vase ...).
     pub flicker_rate: f64,
+    /// The paper saw labels "collapse when the user moves": the swap chance grows by this per
+    /// rad/s of camera rotation (capped at 0.9).
+    pub motion_flicker_per_rad_s: f64,
+    /// The paper saw "the same still object get different labels": for each object and each 60
+    /// degree viewing direction, this is the chance that direction has its own wrong label...
+    pub view_confusion_rate: f64,
+    /// ...which is then reported this often from that direction.
+    pub view_confusion_strength: f64,
     /// Expected false positives per detector run.
     pub false_positive_rate: f64,
     /// Scores below this are not reported (the host's threshold).
@@ -358,6 +366,9 @@ impl Default for DetectorOptions {
             jitter_frac: 0.03,
             jitter_abs: 0.002,
             flicker_rate: 0.08,
+            motion_flicker_per_rad_s: 0.3,
+            view_confusion_rate: 0.25,
+            view_confusion_strength: 0.5,
             false_positive_rate: 0.05,
             score_threshold: 0.25,
         }
@@ -450,6 +461,8 @@ impl SimOptions {
             jitter_frac: 0.0,
             jitter_abs: 0.0,
             flicker_rate: 0.0,
+            motion_flicker_per_rad_s: 0.0,
+            view_confusion_rate: 0.0,
             false_positive_rate: 0.0,
             blur_half_rad_s: 1e6,
             ..DetectorOptions::default()
@@ -591,6 +604,9 @@ impl SimOptions {
         range("detector.jitter_frac", det.jitter_frac, 0.0, 1.0)?;
         range("detector.jitter_abs", det.jitter_abs, 0.0, 0.5)?;
         range64("detector.flicker_rate", det.flicker_rate, 0.0, 1.0)?;
+        range64("detector.motion_flicker_per_rad_s", det.motion_flicker_per_rad_s, 0.0, 10.0)?;
+        range64("detector.view_confusion_rate", det.view_confusion_rate, 0.0, 1.0)?;
+        range64("detector.view_confusion_strength", det.view_confusion_strength, 0.0, 1.0)?;
         range64("detector.false_positive_rate", det.false_positive_rate, 0.0, 10.0)?;
         range("detector.score_threshold", det.score_threshold, 0.0, 1.0)?;
         range64("hand.latency_s", h.latency_s, 0.0, 5.0)?;

@@ -128,7 +128,7 @@ impl<'r> Simulator<'r> {
             walker,
             body,
             scene: Scene::new(room, Some(target)),
-            detector: DetectorModel::new(room, Some(target)),
+            detector: DetectorModel::new(room, Some(target)).with_confusion_seed(seed),
             depth_cam,
             intrinsics,
             tracking,
@@ -349,9 +349,28 @@ impl<'r> Simulator<'r> {
 }
 
 impl Simulator<'_> {
+    /// Added to session time to make frame timestamps.
+    pub fn frame_clock_offset_s(&self) -> f64 {
+        self.opts.frame_clock_offset_s
+    }
+
+    /// Queue an input from outside the sensor loop (a host's LLM answer) at `t_s`; it comes out
+    /// of the iterator in time order with the sensor inputs.
+    pub fn inject(&mut self, t_s: f64, input: Input) {
+        self.push(t_s, input);
+    }
+
+    /// A session world point in the room frame (ground truth, no drift).
+    pub fn world_point_to_room(&self, p: Vec3) -> Vec3 {
+        match (self.opts.world_frame, self.world_from_room) {
+            (WorldFrame::ArkitSession, Some((r, origin))) => r.inverse() * p + origin,
+            _ => p,
+        }
+    }
+
     /// A room-frame point in the session's world frame (ground truth, no drift); the ARKit frame
     /// is known from the first frame on.
-    fn room_point_to_world(&self, p: Vec3) -> Vec3 {
+    pub fn room_point_to_world(&self, p: Vec3) -> Vec3 {
         match (self.opts.world_frame, self.world_from_room) {
             (WorldFrame::ArkitSession, Some((r, origin))) => r * (p - origin),
             _ => p,

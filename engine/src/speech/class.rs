@@ -58,7 +58,9 @@ impl SpeechClass {
             | Phrase::Arrived { .. }
             | Phrase::UnmappedAhead
             | Phrase::TrackingLimited
-            | Phrase::InputRejected => SpeechClass::Correction,
+            | Phrase::InputRejected
+            | Phrase::Found { .. }
+            | Phrase::TargetGone { .. } => SpeechClass::Correction,
             Phrase::TurnTo { .. }
             | Phrase::TurnAndWalk { .. }
             | Phrase::WalkAhead { .. }
@@ -70,8 +72,16 @@ impl SpeechClass {
             | Phrase::Ready
             | Phrase::Resumed
             | Phrase::TrackingRestored
-            | Phrase::CameraResumed => SpeechClass::Progress,
-            Phrase::DistanceMetres { .. } | Phrase::NothingToRepeat | Phrase::NotUnderstood { .. } => {
+            | Phrase::CameraResumed
+            | Phrase::StillLooking
+            | Phrase::Checking { .. }
+            | Phrase::CheckingUnavailable => SpeechClass::Progress,
+            Phrase::DistanceMetres { .. }
+            | Phrase::NothingToRepeat
+            | Phrase::NotUnderstood { .. }
+            | Phrase::NotIt { .. }
+            | Phrase::Surroundings { .. }
+            | Phrase::NothingAround => {
                 SpeechClass::Description
             }
         }

@@ -1,0 +1,716 @@
+//! The grounding stage: keeps the entities, decides which are candidates for what the user
+//! wants, asks the LLM about them (never waiting for it), applies the fusion gate, and watches
+//! the lock.
+//!
+//! Confirmation rules:
+//! - With the LLM: a candidate (a detector label that is, or stands in for, the wanted object,
+//!   and a plausible measured size) gets two requests with different views, sent as soon as the
+//!   views exist. It is confirmed when the fused `S(L)` of the wanted label is at least
+//!   [`LLM_GATE`] and leads the next label by [`GATE_MARGIN`]; it is rejected when another label
+//!   passes the same gate; otherwise a third (and fourth) opinion is asked. Two agreeing answers
+//!   are needed because one LLM answer is wrong often enough to send a blind person to the
+//!   wrong object.
+//! - Without it (disabled, failing, or this entity's requests failed): the renormalised local
+//!   score must reach [`OFFLINE_GATE`] over [`OFFLINE_MIN_HITS`] boxes and a second, with a
+//!   plausible size; the user is told the identification is less certain.
+
+use glam::{Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+
+use super::associate::{assign, match_score, project_box};
+use super::entity::{Entity, EntityStatus, Opinion};
+use super::extract::{measure_box, BoxMeasurement};
+use super::llm::{identify_prompt, parse_report, LlmPurpose, LlmRequest, Neighbour, ViewRef, LLM_ATTEMPT_TIMEOUT_S, LLM_DEADLINE_S, OBJECT_SCHEMA_NAME};
+use super::verify::{judge, LockCheck};
+use super::vocab::{label_key, Match, Wanted};
+use super::vote::{bin_of, centre_proximity, fuse, view_quality, View, ViewTerms};
+use crate::input::{CameraFrame, Detections, LlmError, LlmErrorKind, LlmReply, TargetBox, TrackingState};
+
+/// A detection is placed with a depth frame at most this far from its own frame in time.
+const DEPTH_MATCH_S: f64 = 0.06;
+/// The detection's frame must be among the recent poses within this.
+const POSE_MATCH_S: f64 = 0.02;
+/// Entities kept at most; the least seen go first.
+pub const MAX_ENTITIES: usize = 256;
+/// A box whose placed centre is this close to an existing entity's box is that entity.
+const SAME_OBJECT_MARGIN_M: f32 = 0.04;
+/// Misses count only while the entity is this close and unoccluded.
+const MISS_RANGE_M: f32 = 4.0;
+/// An entity is forgotten when its misses exceed this plus twice its hits.
+const MISS_ALLOWANCE: u32 = 4;
+
+pub const MIN_CANDIDATE_HITS: u32 = 3;
+/// Views per LLM request (the paper sends 3 snapshots).
+pub const VIEWS_PER_REQUEST: usize = 3;
+/// The first request waits until this many views exist (or [`FIRST_REQUEST_WAIT_S`] passed).
+const FIRST_REQUEST_VIEWS: usize = 3;
+const FIRST_REQUEST_WAIT_S: f64 = 1.0;
+/// Opinions needed before the gate is applied, and the most requests one entity gets.
+pub const OPINIONS_NEEDED: usize = 2;
+pub const MAX_REQUESTS_PER_ENTITY: u32 = 4;
+pub const MAX_IN_FLIGHT: usize = 4;
+pub const LLM_GATE: f32 = 0.45;
+pub const GATE_MARGIN: f32 = 0.10;
+pub const OFFLINE_GATE: f32 = 0.55;
+pub const OFFLINE_MIN_HITS: u32 = 5;
+pub const OFFLINE_MIN_SPAN_S: f64 = 1.0;
+/// Slack on the size prior: LiDAR boxes of small objects are a few pixels wide.
+pub const SIZE_SLACK: f32 = 0.35;
+/// Failures in a row after which the LLM counts as unavailable for a while.
+const FAILURES_UNAVAILABLE: u32 = 3;
+const UNAVAILABLE_FOR_S: f64 = 60.0;
+/// An entity whose requests failed this often is judged offline.
+const ENTITY_FAILURES_OFFLINE: u32 = 2;
+/// Neighbours listed in a prompt, and how far they may be.
+const PROMPT_NEIGHBOURS: usize = 5;
+const NEIGHBOUR_RADIUS_M: f32 = 1.5;
+/// A locked box is this much larger than the entity's box (its measurement error).
+const LOCK_MARGIN_M: f32 = 0.01;
+
+/// What the surface under a confirmed target is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", content = "name")]
+pub enum Support {
+    /// Named by the LLM or by an entity under it ("table").
+    On(String),
+    Floor,
+    /// Only its height is known: base height above the floor, metres.
+    Surface(f32),
+    Unknown,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Confirmation {
+    pub entity_id: u32,
+    pub target: TargetBox,
+    /// Whether the LLM took part (false: the user is told it is less certain).
+    pub certain: bool,
+    pub support: Support,
+    /// The LLM's tactile description, when it gave one.
+    pub report: Option<super::llm::ObjectReport>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum GroundEvent {
+    LlmRequest(LlmRequest),
+    LlmCancel { id: u64 },
+    /// An entity might be the wanted object and is being checked.
+    Candidate { entity_id: u32 },
+    /// A checked candidate is something else (`label` as the LLM or detector named it).
+    Rejected { entity_id: u32, label: String },
+    Confirmed(Confirmation),
+    /// The LLM keeps failing: identification goes on without it.
+    LlmUnavailable,
+    /// An answer could not be used (invalid JSON, wrong fields): reported as a warning.
+    LlmReplyInvalid { id: u64, problem: String },
+    /// The locked object is not where it was.
+    TargetGone,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Pending {
+    id: u64,
+    entity_id: u32,
+    deadline_s: f64,
+}
+
+/// Counters for the snapshot and the evaluation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct GroundCounts {
+    pub detection_sets: u64,
+    pub boxes: u64,
+    pub boxes_placed: u64,
+    pub entities_created: u64,
+    pub entities_forgotten: u64,
+    pub llm_requests: u64,
+    pub llm_replies: u64,
+    pub llm_failures: u64,
+    pub llm_late: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EntitySnapshot {
+    pub id: u32,
+    pub label: String,
+    pub score: f32,
+    pub status: EntityStatus,
+    pub min_m: [f32; 3],
+    pub max_m: [f32; 3],
+    pub hits: u32,
+    pub views: usize,
+    pub bins: usize,
+    pub opinions: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroundSnapshot {
+    pub entities: Vec<EntitySnapshot>,
+    pub llm_enabled: bool,
+    pub llm_in_flight: usize,
+    pub counts: GroundCounts,
+}
+
+#[derive(Debug, Default)]
+pub struct GroundStage {
+    entities: Vec<Entity>,
+    next_entity_id: u32,
+    wanted: Option<Wanted>,
+    llm_enabled: bool,
+    llm_unavailable_until_s: Option<f64>,
+    consecutive_failures: u32,
+    pending: Vec<Pending>,
+    next_request_id: u64,
+    /// Requests each entity got (for the cap).
+    requests_sent: Vec<(u32, u32)>,
+    lock_check: LockCheck,
+    counts: GroundCounts,
+}
+
+impl GroundStage {
+    pub fn set_llm_enabled(&mut self, enabled: bool) {
+        self.llm_enabled = enabled;
+        if enabled {
+            self.llm_unavailable_until_s = None;
+            self.consecutive_failures = 0;
+        }
+    }
+
+    pub fn llm_enabled(&self) -> bool {
+        self.llm_enabled
+    }
+
+    pub fn wanted(&self) -> Option<&Wanted> {
+        self.wanted.as_ref()
+    }
+
+    pub fn entities(&self) -> &[Entity] {
+        &self.entities
+    }
+
+    pub fn counts(&self) -> GroundCounts {
+        self.counts
+    }
+
+    /// A new request from the user (or none: stopped). Candidates and verdicts about the old
+    /// request no longer apply; requests in flight are cancelled.
+    pub fn set_wanted(&mut self, wanted: Option<Wanted>) -> Vec<GroundEvent> {
+        self.wanted = wanted;
+        self.lock_check = LockCheck::default();
+        for e in &mut self.entities {
+            e.status = EntityStatus::Tracking;
+            e.opinions.clear();
+            e.llm_failures = 0;
+            e.views.mark_all_unsent();
+        }
+        self.requests_sent.clear();
+        self.pending.drain(..).map(|p| GroundEvent::LlmCancel { id: p.id }).collect()
+    }
+
+    /// A target pinned by the host: the lock is watched the same way.
+    pub fn on_pinned(&mut self) {
+        self.lock_check = LockCheck::default();
+    }
+
+    /// The lock was released (target gone, stopped).
+    pub fn release_lock(&mut self) {
+        self.lock_check = LockCheck::default();
+        for e in &mut self.entities {
+            if e.status == EntityStatus::Target {
+                e.status = EntityStatus::Rejected;
+            }
+        }
+    }
+
+    /// The earliest LLM deadline.
+    pub fn next_deadline_s(&self) -> Option<f64> {
+        self.pending.iter().map(|p| p.deadline_s).min_by(f64::total_cmp)
+    }
+
+    /// One set of detector boxes. `locked` tells whether a target is locked (then no new
+    /// candidates are sought, but entities are still tracked for "what is around me").
+    pub fn on_detections(&mut self, t_s: f64, dets: &Detections, frames: &crate::frames::FrameStore, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
+        self.counts.detection_sets += 1;
+        self.counts.boxes += dets.items.len() as u64;
+        let mut events = Vec::new();
+        let Some(frame) = frames.pose_at(dets.frame_timestamp_s, POSE_MATCH_S) else { return events };
+        if frame.tracking != TrackingState::Normal {
+            return events; // a box placed with an untrustworthy pose would put the object elsewhere
+        }
+        let depth = frames.depth_at(dets.frame_timestamp_s, DEPTH_MATCH_S);
+        let angular_speed = frames.angular_speed_at(dets.frame_timestamp_s);
+        let camera_from_world = frame.world_from_camera.to_affine().inverse();
+        let camera_m = frame.world_from_camera.translation();
+
+        let measured: Vec<Option<BoxMeasurement>> = dets.items.iter().map(|d| depth.and_then(|f| measure_box(f, d.box_norm))).collect();
+        self.counts.boxes_placed += measured.iter().filter(|m| m.is_some()).count() as u64;
+        let projected: Vec<_> = self.entities.iter().map(|e| project_box(&camera_from_world, frame, e.min_m(), e.max_m())).collect();
+        let scores: Vec<Vec<(usize, f32)>> = dets
+            .items
+            .iter()
+            .zip(&measured)
+            .map(|(d, m)| {
+                projected
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, p)| p.as_ref().and_then(|p| match_score(d, p, m.as_ref())).map(|s| (i, s)))
+                    .collect()
+            })
+            .collect();
+        let pairs = assign(&scores, self.entities.len());
+        let mut matched_entity = vec![false; self.entities.len()];
+        let mut matched_det = vec![None; dets.items.len()];
+        for (d, e) in &pairs {
+            matched_entity[*e] = true;
+            matched_det[*d] = Some(*e);
+        }
+        // Unmatched boxes: the same object as an entity whose projection missed (its box was
+        // off), or a new entity.
+        let mut new_entities = Vec::new();
+        for (d, m) in measured.iter().enumerate() {
+            if matched_det[d].is_some() {
+                continue;
+            }
+            let Some(m) = m else { continue };
+            if let Some(e) = self.entities.iter().position(|e| e.contains(m.centre_m, SAME_OBJECT_MARGIN_M)) {
+                if !matched_entity[e] {
+                    matched_entity[e] = true;
+                    matched_det[d] = Some(e);
+                }
+                continue;
+            }
+            new_entities.push(d);
+        }
+        for (d, e) in matched_det.iter().enumerate() {
+            let Some(e) = *e else { continue };
+            let det = &dets.items[d];
+            let entity = &mut self.entities[e];
+            if let Some(m) = &measured[d] {
+                entity.add_measurement(m);
+            }
+            let view = make_view(dets.frame_timestamp_s, det, measured[d].as_ref(), entity.centre_m, camera_m, angular_speed);
+            entity.observe(t_s, &label_key(&det.label), det.score, measured[d].map(|m| m.range_m), view);
+        }
+        for d in new_entities {
+            let (Some(m), det) = (&measured[d], &dets.items[d]) else { continue };
+            let id = self.next_entity_id;
+            self.next_entity_id = self.next_entity_id.wrapping_add(1);
+            let mut entity = Entity::new(id, t_s, m);
+            let view = make_view(dets.frame_timestamp_s, det, Some(m), entity.centre_m, camera_m, angular_speed);
+            entity.observe(t_s, &label_key(&det.label), det.score, Some(m.range_m), view);
+            self.entities.push(entity);
+            self.counts.entities_created += 1;
+        }
+        self.count_misses(&matched_entity, &projected, depth);
+        events.extend(self.forget());
+        if !locked {
+            events.extend(self.evaluate(t_s, floor_y_m));
+        }
+        events
+    }
+
+    /// Entities that should have been seen and were not.
+    fn count_misses(&mut self, matched: &[bool], projected: &[Option<super::associate::Projected>], depth: Option<&CameraFrame>) {
+        let Some(depth) = depth else { return };
+        for (i, p) in projected.iter().enumerate() {
+            let (Some(p), false) = (p, matched.get(i).copied().unwrap_or(true)) else { continue };
+            if !p.fully_in_view || p.range_m > MISS_RANGE_M {
+                continue;
+            }
+            // Unoccluded: the depth at the box centre reaches the entity.
+            let c = [(p.box_norm[0] + p.box_norm[2]) * 0.5, (p.box_norm[1] + p.box_norm[3]) * 0.5];
+            let Some(d) = depth_at_norm(depth, c) else { continue };
+            if let Some(e) = self.entities.get_mut(i) {
+                if d + 0.15 >= p.range_m - e.half_m.max_element() {
+                    e.misses += 1;
+                }
+            }
+        }
+    }
+
+    fn forget(&mut self) -> Vec<GroundEvent> {
+        let mut gone: Vec<u32> = self
+            .entities
+            .iter()
+            .filter(|e| e.status != EntityStatus::Target && e.misses > MISS_ALLOWANCE + 2 * e.hits)
+            .map(|e| e.id)
+            .collect();
+        if self.entities.len() > MAX_ENTITIES {
+            let mut by_weakness: Vec<&Entity> = self.entities.iter().filter(|e| e.status != EntityStatus::Target).collect();
+            by_weakness.sort_by(|a, b| a.hits.cmp(&b.hits).then(a.last_seen_s.total_cmp(&b.last_seen_s)).then(a.id.cmp(&b.id)));
+            gone.extend(by_weakness.iter().take(self.entities.len() - MAX_ENTITIES).map(|e| e.id));
+        }
+        if gone.is_empty() {
+            return Vec::new();
+        }
+        self.entities.retain(|e| !gone.contains(&e.id));
+        self.counts.entities_forgotten += gone.len() as u64;
+        let mut events = Vec::new();
+        self.pending.retain(|p| {
+            let keep = !gone.contains(&p.entity_id);
+            if !keep {
+                events.push(GroundEvent::LlmCancel { id: p.id });
+            }
+            keep
+        });
+        events
+    }
+
+    fn llm_active(&self, t_s: f64) -> bool {
+        self.llm_enabled && self.llm_unavailable_until_s.is_none_or(|until| t_s >= until)
+    }
+
+    /// Candidates, requests and the gate.
+    fn evaluate(&mut self, t_s: f64, floor_y_m: Option<f32>) -> Vec<GroundEvent> {
+        let mut events = Vec::new();
+        let Some(wanted) = self.wanted.clone() else { return events };
+        let llm = self.llm_active(t_s);
+        // Most promising first, so the in-flight cap goes to them.
+        let mut order: Vec<(usize, f32)> = self
+            .entities
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (i, fuse(e, false).first().map_or(0.0, |f| f.score)))
+            .collect();
+        order.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        for (i, _) in order {
+            let e = &self.entities[i];
+            if matches!(e.status, EntityStatus::Rejected | EntityStatus::Target) || e.hits < MIN_CANDIDATE_HITS {
+                continue;
+            }
+            let local = fuse(e, false);
+            let level = local.iter().take(2).filter(|f| f.score >= 0.2).map(|f| wanted.matches(&f.key)).max().unwrap_or(Match::None);
+            let (width, height) = e.size_m();
+            let size_ok = wanted.size_fits(width, height, SIZE_SLACK);
+            if level == Match::None || !size_ok {
+                if e.status == EntityStatus::Candidate && !self.pending.iter().any(|p| p.entity_id == e.id) {
+                    self.entities[i].status = EntityStatus::Tracking;
+                }
+                continue;
+            }
+            let offline = !llm || e.llm_failures >= ENTITY_FAILURES_OFFLINE && e.opinions.is_empty();
+            if offline {
+                let best = &local[0];
+                let passes = e.hits >= OFFLINE_MIN_HITS
+                    && e.last_seen_s - e.first_seen_s >= OFFLINE_MIN_SPAN_S
+                    && best.score >= OFFLINE_GATE
+                    && wanted.matches(&best.key) >= Match::Proxy;
+                if passes {
+                    events.push(self.confirm(i, &wanted, false, floor_y_m));
+                    return events;
+                }
+                continue;
+            }
+            if e.status != EntityStatus::Candidate {
+                let entity_id = e.id;
+                self.entities[i].status = EntityStatus::Candidate;
+                events.push(GroundEvent::Candidate { entity_id });
+            }
+            if self.entities[i].opinions.len() >= OPINIONS_NEEDED {
+                let fused = fuse(&self.entities[i], true);
+                let top = &fused[0];
+                let margin = top.score - fused.get(1).map_or(0.0, |f| f.score);
+                if top.score >= LLM_GATE && margin >= GATE_MARGIN {
+                    if wanted.matches(&top.key) == Match::Exact {
+                        events.push(self.confirm(i, &wanted, true, floor_y_m));
+                        return events;
+                    }
+                    let label = self.entities[i].opinions.iter().find(|o| o.key == top.key).map_or(top.key.clone(), |o| o.report.label.clone());
+                    self.entities[i].status = EntityStatus::Rejected;
+                    events.push(GroundEvent::Rejected { entity_id: self.entities[i].id, label });
+                    let id = self.entities[i].id;
+                    events.extend(self.cancel_for(id));
+                    continue;
+                }
+            }
+            events.extend(self.maybe_request(i, t_s, &wanted, floor_y_m));
+        }
+        events
+    }
+
+    /// Send the requests a candidate still needs, if views and the in-flight cap allow.
+    fn maybe_request(&mut self, i: usize, t_s: f64, wanted: &Wanted, floor_y_m: Option<f32>) -> Vec<GroundEvent> {
+        let mut events = Vec::new();
+        let id = self.entities[i].id;
+        loop {
+            let e = &self.entities[i];
+            let in_flight = self.pending.iter().filter(|p| p.entity_id == id).count();
+            let sent = self.requests_sent.iter().find(|(eid, _)| *eid == id).map_or(0, |(_, n)| *n);
+            let wanted_total = OPINIONS_NEEDED.max(e.opinions.len() + 1);
+            let enough = e.opinions.len() + in_flight >= wanted_total;
+            if enough || sent >= MAX_REQUESTS_PER_ENTITY || self.pending.len() >= MAX_IN_FLIGHT {
+                return events;
+            }
+            let unsent = e.views.unsent();
+            let waited = t_s - e.first_seen_s >= FIRST_REQUEST_WAIT_S;
+            let ready = if sent == 0 { unsent >= FIRST_REQUEST_VIEWS || (waited && unsent >= 1) } else { unsent >= 2 || (waited && unsent >= 1) };
+            if !ready {
+                return events;
+            }
+            let neighbours = self.neighbours(i);
+            let e = &mut self.entities[i];
+            let views = e.views.take_unsent(VIEWS_PER_REQUEST);
+            let (system, prompt) = identify_prompt(e, Some(wanted), floor_y_m, &neighbours, &views);
+            let request_id = self.next_request_id;
+            self.next_request_id += 1;
+            self.pending.push(Pending { id: request_id, entity_id: id, deadline_s: t_s + LLM_DEADLINE_S });
+            match self.requests_sent.iter_mut().find(|(eid, _)| *eid == id) {
+                Some((_, n)) => *n += 1,
+                None => self.requests_sent.push((id, 1)),
+            }
+            self.counts.llm_requests += 1;
+            events.push(GroundEvent::LlmRequest(LlmRequest {
+                id: request_id,
+                entity_id: id,
+                entity_min_m: e.min_m().to_array(),
+                entity_max_m: e.max_m().to_array(),
+                purpose: LlmPurpose::Identify,
+                schema_name: OBJECT_SCHEMA_NAME.to_string(),
+                system,
+                prompt,
+                views: views.iter().map(ViewRef::from).collect(),
+                timeout_s: LLM_ATTEMPT_TIMEOUT_S,
+            }));
+        }
+    }
+
+    fn neighbours(&self, i: usize) -> Vec<Neighbour> {
+        let c = self.entities[i].centre_m;
+        let mut n: Vec<Neighbour> = self
+            .entities
+            .iter()
+            .enumerate()
+            .filter(|(j, e)| *j != i && e.hits >= MIN_CANDIDATE_HITS && e.centre_m.distance(c) <= NEIGHBOUR_RADIUS_M)
+            .map(|(_, e)| Neighbour { label: display_label(e), distance_m: e.centre_m.distance(c) })
+            .collect();
+        n.sort_by(|a, b| a.distance_m.total_cmp(&b.distance_m).then(a.label.cmp(&b.label)));
+        n.truncate(PROMPT_NEIGHBOURS);
+        n
+    }
+
+    fn cancel_for(&mut self, entity_id: u32) -> Vec<GroundEvent> {
+        let mut events = Vec::new();
+        self.pending.retain(|p| {
+            let keep = p.entity_id != entity_id;
+            if !keep {
+                events.push(GroundEvent::LlmCancel { id: p.id });
+            }
+            keep
+        });
+        events
+    }
+
+    fn confirm(&mut self, i: usize, wanted: &Wanted, certain: bool, floor_y_m: Option<f32>) -> GroundEvent {
+        let support = self.support_of(i, floor_y_m);
+        let e = &mut self.entities[i];
+        e.status = EntityStatus::Target;
+        let report = e.opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).max_by(|a, b| a.confidence.total_cmp(&b.confidence)).map(|o| o.report.clone());
+        let margin = Vec3::splat(LOCK_MARGIN_M);
+        let target = TargetBox { label: wanted.spoken.clone(), min_m: (e.min_m() - margin).to_array(), max_m: (e.max_m() + margin).to_array() };
+        self.lock_check = LockCheck::default();
+        GroundEvent::Confirmed(Confirmation { entity_id: e.id, target, certain, support, report })
+    }
+
+    /// What the entity stands on: the LLM's word, an entity right under it, the floor, or its height.
+    fn support_of(&self, i: usize, floor_y_m: Option<f32>) -> Support {
+        let e = &self.entities[i];
+        let said = e.opinions.iter().map(|o| o.report.sits_on.trim()).find(|s| !s.is_empty());
+        if let Some(s) = said {
+            return Support::On(s.to_lowercase());
+        }
+        let base = e.min_m();
+        let under = self.entities.iter().filter(|o| o.id != e.id && o.hits >= MIN_CANDIDATE_HITS).find(|o| {
+            let top = o.max_m().y;
+            (base.y - top).abs() < 0.08 && o.contains(Vec3::new(e.centre_m.x, o.centre_m.y, e.centre_m.z), 0.02)
+        });
+        if let Some(o) = under {
+            return Support::On(display_label(o));
+        }
+        match floor_y_m {
+            Some(f) if base.y - f < 0.10 => Support::Floor,
+            Some(f) => Support::Surface(base.y - f),
+            None => Support::Unknown,
+        }
+    }
+
+    /// An answer arrived. Answers to requests no longer pending (cancelled, timed out, for an
+    /// entity that is gone) are dropped.
+    pub fn on_llm_reply(&mut self, t_s: f64, reply: &LlmReply, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
+        let Some(at) = self.pending.iter().position(|p| p.id == reply.id) else {
+            self.counts.llm_late += 1;
+            return Vec::new();
+        };
+        let p = self.pending.remove(at);
+        let mut events = Vec::new();
+        match parse_report(&reply.text) {
+            Ok(report) => {
+                self.counts.llm_replies += 1;
+                self.consecutive_failures = 0;
+                self.llm_unavailable_until_s = None;
+                if let Some(e) = self.entities.iter_mut().find(|e| e.id == p.entity_id) {
+                    e.opinions.push(Opinion { key: label_key(&report.label), confidence: report.confidence, report });
+                }
+            }
+            Err(err) => {
+                events.push(GroundEvent::LlmReplyInvalid { id: reply.id, problem: err.to_string() });
+                events.extend(self.failed(t_s, p.entity_id));
+            }
+        }
+        if !locked {
+            events.extend(self.evaluate(t_s, floor_y_m));
+        }
+        events
+    }
+
+    pub fn on_llm_error(&mut self, t_s: f64, err: &LlmError, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
+        let Some(at) = self.pending.iter().position(|p| p.id == err.id) else {
+            self.counts.llm_late += 1;
+            return Vec::new();
+        };
+        let p = self.pending.remove(at);
+        let mut events = Vec::new();
+        if err.kind == LlmErrorKind::Disabled {
+            // The host has no LLM configured: stop asking until it says otherwise.
+            self.llm_enabled = false;
+            events.extend(self.pending.drain(..).map(|p| GroundEvent::LlmCancel { id: p.id }));
+            events.push(GroundEvent::LlmUnavailable);
+        } else {
+            events.extend(self.failed(t_s, p.entity_id));
+        }
+        if !locked {
+            events.extend(self.evaluate(t_s, floor_y_m));
+        }
+        events
+    }
+
+    fn failed(&mut self, t_s: f64, entity_id: u32) -> Vec<GroundEvent> {
+        self.counts.llm_failures += 1;
+        self.consecutive_failures += 1;
+        if let Some(e) = self.entities.iter_mut().find(|e| e.id == entity_id) {
+            e.llm_failures += 1;
+        }
+        if self.consecutive_failures >= FAILURES_UNAVAILABLE && self.llm_unavailable_until_s.is_none_or(|u| t_s >= u) {
+            self.llm_unavailable_until_s = Some(t_s + UNAVAILABLE_FOR_S);
+            return vec![GroundEvent::LlmUnavailable];
+        }
+        Vec::new()
+    }
+
+    /// LLM deadlines: a request unanswered by its deadline failed (and is cancelled at the host).
+    pub fn on_timeout(&mut self, t_s: f64, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
+        let expired: Vec<Pending> = self.pending.iter().filter(|p| p.deadline_s <= t_s).cloned().collect();
+        if expired.is_empty() {
+            return Vec::new();
+        }
+        self.pending.retain(|p| p.deadline_s > t_s);
+        let mut events = Vec::new();
+        for p in expired {
+            events.push(GroundEvent::LlmCancel { id: p.id });
+            events.extend(self.failed(t_s, p.entity_id));
+        }
+        if !locked {
+            events.extend(self.evaluate(t_s, floor_y_m));
+        }
+        events
+    }
+
+    /// A depth frame while a target is locked: does the depth camera still see it?
+    pub fn check_lock(&mut self, t_s: f64, frame: &CameraFrame, target: &TargetBox) -> Option<GroundEvent> {
+        if frame.tracking != TrackingState::Normal {
+            return None;
+        }
+        let evidence = judge(frame, Vec3::from_array(target.min_m), Vec3::from_array(target.max_m));
+        if self.lock_check.add(t_s, evidence) {
+            self.lock_check = LockCheck::default();
+            // The entity is gone too: it would otherwise be matched again where nothing is.
+            let centre = target.centre_m();
+            self.entities.retain(|e| !(e.status == EntityStatus::Target || e.contains(centre, 0.0)));
+            return Some(GroundEvent::TargetGone);
+        }
+        None
+    }
+
+    /// Entities worth naming around `position_m` (world x, z), nearest first.
+    pub fn nearby(&self, position_m: Vec2, limit: usize) -> Vec<(String, Vec3)> {
+        let mut list: Vec<(f32, String, Vec3)> = self
+            .entities
+            .iter()
+            .filter(|e| e.hits >= MIN_CANDIDATE_HITS)
+            .map(|e| (Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m), display_label(e), e.centre_m))
+            .collect();
+        list.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        list.into_iter().take(limit).map(|(_, l, c)| (l, c)).collect()
+    }
+
+    pub fn snapshot(&self) -> GroundSnapshot {
+        GroundSnapshot {
+            entities: self
+                .entities
+                .iter()
+                .map(|e| EntitySnapshot {
+                    id: e.id,
+                    label: display_label(e),
+                    score: fuse(e, self.llm_enabled).first().map_or(0.0, |f| f.score),
+                    status: e.status,
+                    min_m: e.min_m().to_array(),
+                    max_m: e.max_m().to_array(),
+                    hits: e.hits,
+                    views: e.views.len(),
+                    bins: e.views.bins_used(),
+                    opinions: e.opinions.len(),
+                })
+                .collect(),
+            llm_enabled: self.llm_enabled,
+            llm_in_flight: self.pending.len(),
+            counts: self.counts,
+        }
+    }
+}
+
+/// The name to say for an entity: the LLM's label when it answered, else the best local label.
+pub fn display_label(e: &Entity) -> String {
+    if let Some(o) = e.opinions.iter().max_by(|a, b| a.confidence.total_cmp(&b.confidence)) {
+        return o.report.label.trim().to_lowercase();
+    }
+    fuse(e, false).first().map_or_else(|| "object".to_string(), |f| f.key.clone())
+}
+
+fn make_view(frame_timestamp_s: f64, det: &crate::input::Detection, m: Option<&BoxMeasurement>, centre_m: Vec3, camera_m: Vec3, angular_speed: f32) -> View {
+    let b = det.box_norm;
+    let d = camera_m - centre_m;
+    let azimuth_deg = libm::atan2f(d.x, d.z).to_degrees().rem_euclid(360.0);
+    let quality = view_quality(ViewTerms {
+        score: det.score,
+        area_norm: (b[2] - b[0]).max(0.0) * (b[3] - b[1]).max(0.0),
+        depth_reliability: m.map_or(0.0, |m| m.depth_reliability),
+        centre_proximity: centre_proximity(b),
+        angular_speed_rad_s: angular_speed,
+    });
+    let azimuth_deg = if azimuth_deg.is_finite() { azimuth_deg } else { 0.0 };
+    debug_assert!(bin_of(azimuth_deg) < super::vote::BINS);
+    View { frame_timestamp_s, box_norm: b, label: label_key(&det.label), score: det.score, azimuth_deg, quality, sent: false }
+}
+
+/// Median of the valid depths in the 3x3 window at a normalised image point.
+pub fn depth_at_norm(frame: &CameraFrame, p: [f32; 2]) -> Option<f32> {
+    let size = frame.depth_size?;
+    let (w, h) = (size.width_px as i64, size.height_px as i64);
+    let (u, v) = ((p[0] * w as f32) as i64, (p[1] * h as f32) as i64);
+    let mut vals = Vec::with_capacity(9);
+    for dv in -1..=1 {
+        for du in -1..=1 {
+            let (x, y) = (u + du, v + dv);
+            if x < 0 || y < 0 || x >= w || y >= h {
+                continue;
+            }
+            let d = frame.depth_m.get((y * w + x) as usize).copied().unwrap_or(f32::NAN);
+            if d > 0.0 && d.is_finite() {
+                vals.push(d);
+            }
+        }
+    }
+    if vals.is_empty() {
+        return None;
+    }
+    vals.sort_by(f32::total_cmp);
+    Some(vals[vals.len() / 2])
+}

@@ -1,0 +1,154 @@
+//! Checking the locked target against what the depth camera sees. The lock needs no detector,
+//! but when the spot is clearly in view and the depth camera sees *through* the box (to the wall
+//! or table behind it) frame after frame, the object is not there any more: it was moved, or the
+//! lock was wrong. Pixels nearer than the box are occluders (a hand, a person) and prove nothing.
+
+use glam::Vec3;
+
+use super::associate::project_box;
+use crate::input::CameraFrame;
+
+/// The box must be within this range to be judged (nearer, LiDAR fails; farther, it is a few pixels).
+const MIN_RANGE_M: f32 = 0.5;
+const MAX_RANGE_M: f32 = 4.0;
+/// The lower part of the box is not sampled: it holds the surface the object stood on.
+const IGNORE_BOTTOM_FRAC: f32 = 0.2;
+/// Depth this far beyond the box's far side counts as seen through...
+const THROUGH_MARGIN_M: f32 = 0.25;
+/// ...and within this of its extent as the object.
+const HIT_MARGIN_M: f32 = 0.10;
+const MIN_SAMPLES: usize = 8;
+/// A frame contradicts the lock when this share of samples sees through it...
+const THROUGH_FRACTION: f32 = 0.7;
+/// ...and supports it when this share hits it.
+const HIT_FRACTION: f32 = 0.2;
+/// Contradicting frames needed, over at least this long, with no supporting frame between.
+pub const CONTRADICTIONS_NEEDED: u32 = 6;
+pub const CONTRADICTION_SPAN_S: f64 = 1.0;
+
+/// What one depth frame says about the box.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Evidence {
+    /// Not judged: out of view, too near or far, occluded, too few pixels.
+    None,
+    Present,
+    Absent,
+}
+
+/// Judge the world box `[min_m, max_m]` against one depth frame.
+pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
+    let Some(size) = frame.depth_size else { return Evidence::None };
+    let (w, h) = (size.width_px as usize, size.height_px as usize);
+    if w == 0 || h == 0 || frame.depth_m.len() < w * h {
+        return Evidence::None;
+    }
+    let camera_from_world = frame.world_from_camera.to_affine().inverse();
+    let lifted_min = Vec3::new(min_m.x, min_m.y + IGNORE_BOTTOM_FRAC * (max_m.y - min_m.y), min_m.z);
+    let Some(p) = project_box(&camera_from_world, frame, lifted_min, max_m) else { return Evidence::None };
+    if !p.fully_in_view || p.range_m < MIN_RANGE_M || p.range_m > MAX_RANGE_M {
+        return Evidence::None;
+    }
+    // Near and far extent of the box along the camera's view axis (-z).
+    let (mut near, mut far) = (f32::INFINITY, 0.0f32);
+    for i in 0..8 {
+        let c = Vec3::new(
+            if i & 1 == 0 { lifted_min.x } else { max_m.x },
+            if i & 2 == 0 { lifted_min.y } else { max_m.y },
+            if i & 4 == 0 { lifted_min.z } else { max_m.z },
+        );
+        let z = -camera_from_world.transform_point3(c).z;
+        near = near.min(z);
+        far = far.max(z);
+    }
+    let u0 = (p.box_norm[0] * w as f32).ceil() as usize;
+    let u1 = ((p.box_norm[2] * w as f32).floor() as usize).min(w);
+    let v0 = (p.box_norm[1] * h as f32).ceil() as usize;
+    let v1 = ((p.box_norm[3] * h as f32).floor() as usize).min(h);
+    let (mut through, mut hit, mut valid) = (0usize, 0usize, 0usize);
+    for v in v0..v1 {
+        for u in u0..u1 {
+            let i = v * w + u;
+            let d = frame.depth_m[i];
+            if !(d > 0.0 && d.is_finite()) || frame.confidence.get(i).is_some_and(|&c| c < 1) {
+                continue;
+            }
+            valid += 1;
+            if d > far + THROUGH_MARGIN_M {
+                through += 1;
+            } else if d >= near - HIT_MARGIN_M {
+                hit += 1;
+            }
+        }
+    }
+    if valid < MIN_SAMPLES {
+        return Evidence::None;
+    }
+    let (through, hit) = (through as f32 / valid as f32, hit as f32 / valid as f32);
+    if hit >= HIT_FRACTION {
+        Evidence::Present
+    } else if through >= THROUGH_FRACTION {
+        Evidence::Absent
+    } else {
+        Evidence::None
+    }
+}
+
+/// Accumulates evidence against the lock.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LockCheck {
+    first_absent_s: Option<f64>,
+    absent_frames: u32,
+}
+
+impl LockCheck {
+    /// Feed one frame's evidence; true when the target is judged gone.
+    pub fn add(&mut self, t_s: f64, evidence: Evidence) -> bool {
+        match evidence {
+            Evidence::Present => *self = LockCheck::default(),
+            Evidence::Absent => {
+                self.first_absent_s.get_or_insert(t_s);
+                self.absent_frames += 1;
+            }
+            Evidence::None => {}
+        }
+        self.absent_frames >= CONTRADICTIONS_NEEDED && self.first_absent_s.is_some_and(|t0| t_s - t0 >= CONTRADICTION_SPAN_S)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ground::extract::tests::frame_with_boxes;
+
+    #[test]
+    fn present_absent_and_occluded_boxes() {
+        let (c, h) = (Vec3::new(0.1, -0.2, -2.0), Vec3::new(0.05, 0.1, 0.05));
+        let (lo, hi) = (c - h, c + h);
+        assert_eq!(judge(&frame_with_boxes(4.0, &[(c, h)]), lo, hi), Evidence::Present);
+        assert_eq!(judge(&frame_with_boxes(4.0, &[]), lo, hi), Evidence::Absent);
+        // A hand in front of it hides it: no evidence either way.
+        let hand = (Vec3::new(0.1, -0.2, -1.0), Vec3::new(0.2, 0.2, 0.02));
+        assert_eq!(judge(&frame_with_boxes(4.0, &[hand]), lo, hi), Evidence::None);
+        // Behind the camera or too far: not judged.
+        assert_eq!(judge(&frame_with_boxes(4.0, &[]), lo + Vec3::Z * 5.0, hi + Vec3::Z * 5.0), Evidence::None);
+        assert_eq!(judge(&frame_with_boxes(9.0, &[]), lo - Vec3::Z * 5.0, hi - Vec3::Z * 5.0), Evidence::None);
+    }
+
+    #[test]
+    fn gone_only_after_repeated_contradiction_over_a_second() {
+        let mut check = LockCheck::default();
+        for i in 0..5 {
+            assert!(!check.add(i as f64 * 0.1, Evidence::Absent));
+        }
+        assert!(!check.add(0.5, Evidence::Present), "a supporting frame resets it");
+        let mut gone_at = None;
+        for i in 0..30 {
+            let t = 1.0 + i as f64 * 0.1;
+            if check.add(t, Evidence::Absent) {
+                gone_at = Some(t);
+                break;
+            }
+        }
+        assert_eq!(gone_at, Some(2.0));
+    }
+}

@@ -1,0 +1,230 @@
+//! Grounding evaluation: one simulated session with the scripted walker, the engine in the loop
+//! and (optionally) the simulated LLM oracle answering its requests; the first lock is judged
+//! against the ground truth. `touvigation grounding-eval` runs many of these.
+
+use glam::Vec3;
+use serde::Serialize;
+
+use super::distractors::with_similar_distractors;
+use super::options::SimOptions;
+use super::oracle::{LlmOracle, OracleOptions};
+use super::room::Room;
+use super::{simulator, SimError};
+use crate::input::{Input, SettingsPatch};
+use crate::output::{LockSource, Output};
+use crate::{Config, Engine};
+
+/// A lock whose centre is within this of the true target centre is the right object.
+pub const CORRECT_LOCK_M: f32 = 0.15;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LockVerdict {
+    Correct,
+    /// On another object of the kind a detector confuses with the target (a distractor).
+    Distractor,
+    /// Somewhere else (a false positive placed on a wall, a table top).
+    Elsewhere,
+    None,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GroundingOutcome {
+    pub room: String,
+    pub target: usize,
+    pub seed: u64,
+    pub verdict: LockVerdict,
+    /// From the user's command to the lock.
+    pub time_to_lock_s: Option<f64>,
+    pub certain: Option<bool>,
+    /// Distance from the locked box centre to the true target centre.
+    pub lock_error_m: Option<f32>,
+    pub llm_requests: u64,
+    pub oracle_errors: u64,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub trace: Vec<String>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalSettings {
+    /// `None`: offline (no LLM).
+    pub oracle: Option<OracleOptions>,
+    /// Distractors of the target's shape: one beside it, and this many at other target spots.
+    pub distractor_beside: bool,
+    pub distractors_elsewhere: usize,
+    pub max_duration_s: f64,
+    /// Keep the engine's transcript (and the oracle's answers) in the outcome.
+    pub trace: bool,
+}
+
+impl Default for EvalSettings {
+    fn default() -> Self {
+        EvalSettings { oracle: Some(OracleOptions::default()), distractor_beside: true, distractors_elsewhere: 2, max_duration_s: 60.0, trace: false }
+    }
+}
+
+/// Run one session until the first lock (or the end of the walk).
+pub fn run_grounding_session(room: &Room, target_number: usize, seed: u64, settings: &EvalSettings) -> Result<GroundingOutcome, SimError> {
+    let target = room
+        .target(target_number)
+        .ok_or_else(|| SimError::NoSuchTarget { room: room.name.clone(), number: target_number, count: room.targets.len() })?
+        .clone();
+    let room = with_similar_distractors(room, &target, settings.distractor_beside, settings.distractors_elsewhere, seed);
+    let opts = SimOptions { seed, target_lock_at_s: None, max_duration_s: settings.max_duration_s, ..SimOptions::default() };
+    let (mut sim, _) = simulator(&room, target_number, &opts)?;
+    let mut engine = Engine::new(Config { user_height_m: opts.user_height_m, seed, ..Config::default() });
+    let mut oracle = settings.oracle.clone().map(|o| LlmOracle::new(&room, &target, o, seed));
+    let enabled = oracle.is_some();
+    let _ = engine.handle_input(0.0, Input::Settings(SettingsPatch { llm_enabled: Some(enabled), ..SettingsPatch::default() }));
+    let command_s = opts.command_at_s.unwrap_or(0.0);
+    let true_centre = target.position_m + Vec3::Y * (room.target_object.height_m * 0.5);
+    let mut outcome = GroundingOutcome {
+        room: room.name.clone(),
+        target: target_number,
+        seed,
+        verdict: LockVerdict::None,
+        time_to_lock_s: None,
+        certain: None,
+        lock_error_m: None,
+        llm_requests: 0,
+        oracle_errors: 0,
+        trace: Vec::new(),
+    };
+    'session: while let Some((t_s, input)) = sim.next() {
+        // Bounded: a timer that did not move on would otherwise spin here.
+        for _ in 0..16 {
+            let Some(deadline) = engine.next_timeout().filter(|d| *d <= t_s) else { break };
+            engine.handle_timeout(deadline);
+            if drain(&mut engine, &mut sim, &mut oracle, &mut outcome, settings.trace) {
+                break 'session;
+            }
+        }
+        let _ = engine.handle_input(t_s, input);
+        if drain(&mut engine, &mut sim, &mut oracle, &mut outcome, settings.trace) {
+            break;
+        }
+    }
+    if let Some(t) = outcome.time_to_lock_s.as_mut() {
+        *t -= command_s;
+    }
+    if let Some(o) = &oracle {
+        outcome.oracle_errors = o.answers.iter().filter(|a| a.erred).count() as u64;
+    }
+    if settings.trace {
+        outcome.trace.push(format!("          true target centre (room) {true_centre:?}"));
+        for e in engine.ground().snapshot().entities {
+            let c = room_from_world_at(&sim, e_last_seen(&engine, e.id)).transform_point3((Vec3::from_array(e.min_m) + Vec3::from_array(e.max_m)) * 0.5);
+            let size = Vec3::from_array(e.max_m) - Vec3::from_array(e.min_m);
+            outcome.trace.push(format!("          entity {} {:?} {} hits {} at room {:.2?} size {:.2?}", e.id, e.status, e.label, e.hits, c, size));
+        }
+    }
+    // Judge the lock in the room frame, with the drift at the time of the lock: the object the
+    // guidance leads to from there.
+    if let Some(centre_world) = locked_centre(&engine) {
+        let m = room_from_world_at(&sim, outcome.time_to_lock_s.unwrap_or(0.0) + command_s);
+        let centre = m.transform_point3(centre_world);
+        let error = centre.distance(true_centre);
+        outcome.lock_error_m = Some(error);
+        outcome.verdict = if error <= CORRECT_LOCK_M {
+            LockVerdict::Correct
+        } else if room.objects.iter().filter(|o| o.class.is_some()).any(|o| {
+            let b = o.bounds();
+            centre.cmpge(b.min_m - Vec3::splat(0.1)).all() && centre.cmple(b.max_m + Vec3::splat(0.1)).all()
+        }) {
+            LockVerdict::Distractor
+        } else {
+            LockVerdict::Elsewhere
+        };
+    }
+    Ok(outcome)
+}
+
+/// Session world to room frame through the true and reported camera poses of the frame nearest
+/// `t_s` (so tracking drift is accounted for).
+fn room_from_world_at(sim: &super::run::Simulator<'_>, t_s: f64) -> glam::Affine3A {
+    let truth = sim.truth();
+    let i = truth.partition_point(|f| f.t_s < t_s).min(truth.len().saturating_sub(1));
+    match truth.get(i) {
+        Some(f) => f.camera_room.to_affine() * f.reported.to_affine().inverse(),
+        None => glam::Affine3A::IDENTITY,
+    }
+}
+
+fn e_last_seen(engine: &Engine, id: u32) -> f64 {
+    engine.ground().entities().iter().find(|e| e.id == id).map_or(0.0, |e| e.last_seen_s)
+}
+
+fn locked_centre(engine: &Engine) -> Option<Vec3> {
+    engine.target().map(|t| t.centre_m())
+}
+
+/// Pass the engine's outputs on: LLM requests to the oracle (answers queued in the simulator).
+/// True once a grounded lock happened.
+fn drain(engine: &mut Engine, sim: &mut super::run::Simulator<'_>, oracle: &mut Option<LlmOracle>, outcome: &mut GroundingOutcome, trace: bool) -> bool {
+    let mut locked = false;
+    while let Some(e) = engine.poll_output() {
+        if trace {
+            outcome.trace.push(crate::transcript::line(&e));
+        }
+        match e.output {
+            Output::LlmRequest(req) => {
+                outcome.llm_requests += 1;
+                if let Some(o) = oracle.as_mut() {
+                    // The LLM sees the images: the object that was really in view, wherever
+                    // drift has put its box. So map with that view's true camera pose.
+                    let view_s = req.views.first().map_or(e.t_s, |v| v.frame_timestamp_s - sim.frame_clock_offset_s());
+                    let m = room_from_world_at(sim, view_s);
+                    let (at, input) = o.answer(e.t_s, &req, |p| m.transform_point3(p));
+                    if trace {
+                        outcome.trace.push(format!("          oracle answers {} at {at:.3}: {:?}", req.id, o.answers.last()));
+                    }
+                    sim.inject(at, input);
+                }
+            }
+            Output::TargetLocked(lock) if lock.source == LockSource::Grounded && outcome.time_to_lock_s.is_none() => {
+                outcome.time_to_lock_s = Some(e.t_s);
+                outcome.certain = Some(lock.certain);
+                locked = true;
+            }
+            _ => {}
+        }
+    }
+    locked
+}
+
+/// Summary over many outcomes, as `grounding-eval` prints it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GroundingSummary {
+    pub sessions: usize,
+    pub correct_lock: usize,
+    pub distractor_lock: usize,
+    pub elsewhere_lock: usize,
+    pub no_lock: usize,
+    pub correct_rate: f64,
+    pub median_time_to_lock_s: Option<f64>,
+    pub p90_time_to_lock_s: Option<f64>,
+    pub mean_llm_requests: f64,
+    pub oracle_errors: u64,
+    pub offline: bool,
+}
+
+pub fn summarise(outcomes: &[GroundingOutcome], offline: bool) -> GroundingSummary {
+    let count = |v: LockVerdict| outcomes.iter().filter(|o| o.verdict == v).count();
+    let mut times: Vec<f64> = outcomes.iter().filter_map(|o| o.time_to_lock_s).collect();
+    times.sort_by(f64::total_cmp);
+    let pct = |p: f64| (!times.is_empty()).then(|| times[((times.len() - 1) as f64 * p).round() as usize]);
+    let n = outcomes.len().max(1) as f64;
+    GroundingSummary {
+        sessions: outcomes.len(),
+        correct_lock: count(LockVerdict::Correct),
+        distractor_lock: count(LockVerdict::Distractor),
+        elsewhere_lock: count(LockVerdict::Elsewhere),
+        no_lock: count(LockVerdict::None),
+        correct_rate: count(LockVerdict::Correct) as f64 / n,
+        median_time_to_lock_s: pct(0.5),
+        p90_time_to_lock_s: pct(0.9),
+        mean_llm_requests: outcomes.iter().map(|o| o.llm_requests as f64).sum::<f64>() / n,
+        oracle_errors: outcomes.iter().map(|o| o.oracle_errors).sum(),
+        offline,
+    }
+}

@@ -1,0 +1,203 @@
+//! A simulated vision LLM: answers the engine's identification requests from the room's ground
+//! truth, with a configurable error rate and latency (default 3.2 s, as the paper measured), and
+//! optional failures (timeouts, malformed answers) for fault injection.
+//!
+//! Errors are the ones that matter for a blind user: asked about a distractor of the target's
+//! shape, a wrong answer names the target ("thermos cup" for a water bottle); asked about the
+//! target, it names a distractor. Each request errs independently (the engine asks twice with
+//! different views for exactly this reason); a persistent per-object bias would be harsher and is
+//! not modelled.
+
+use glam::Vec3;
+use serde::{Deserialize, Serialize};
+
+use super::room::{Room, Target};
+use crate::ground::LlmRequest;
+use crate::input::{Input, LlmError, LlmErrorKind, LlmReply};
+use crate::rng::Rng;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OracleOptions {
+    /// Chance an answer names the wrong object.
+    pub error_rate: f64,
+    /// Answer latency: log-normal with this mean and standard deviation (seconds), at least `min_latency_s`.
+    pub latency_mean_s: f64,
+    pub latency_sd_s: f64,
+    pub min_latency_s: f64,
+    /// Chance a request times out at the host (reported as a timeout error after `timeout_after_s`).
+    pub timeout_rate: f64,
+    pub timeout_after_s: f64,
+    /// Chance the answer is not valid JSON.
+    pub malformed_rate: f64,
+}
+
+impl Default for OracleOptions {
+    fn default() -> Self {
+        OracleOptions {
+            error_rate: 0.05,
+            latency_mean_s: 3.2,
+            latency_sd_s: 0.8,
+            min_latency_s: 1.0,
+            timeout_rate: 0.0,
+            timeout_after_s: 16.0,
+            malformed_rate: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Known {
+    label: String,
+    class: Option<String>,
+    material: String,
+    tactile: String,
+    min_m: Vec3,
+    max_m: Vec3,
+    support: String,
+}
+
+/// What the oracle was asked and what it said (for evaluation).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OracleAnswer {
+    pub request_id: u64,
+    pub truth: Option<String>,
+    pub said: Option<String>,
+    pub erred: bool,
+}
+
+pub struct LlmOracle {
+    objects: Vec<Known>,
+    target_label: String,
+    target_class: String,
+    opts: OracleOptions,
+    rng: Rng,
+    pub answers: Vec<OracleAnswer>,
+}
+
+impl LlmOracle {
+    pub fn new(room: &Room, target: &Target, opts: OracleOptions, seed: u64) -> LlmOracle {
+        let support_label = |id: &str| room.object(id).map_or_else(|| if id == "floor" { "floor".to_string() } else { String::new() }, |o| o.label.clone());
+        let mut objects: Vec<Known> = room
+            .objects
+            .iter()
+            .map(|o| {
+                let b = o.bounds();
+                Known {
+                    label: o.label.clone(),
+                    class: o.class.clone(),
+                    material: o.material.clone(),
+                    tactile: o.tactile.clone(),
+                    min_m: b.min_m,
+                    max_m: b.max_m,
+                    support: String::new(),
+                }
+            })
+            .collect();
+        let t = &room.target_object;
+        let half = Vec3::new(t.radius_m, t.height_m * 0.5, t.radius_m);
+        let centre = target.position_m + Vec3::Y * half.y;
+        objects.push(Known {
+            label: t.label.clone(),
+            class: Some(t.class.clone()),
+            material: t.material.clone(),
+            tactile: t.tactile.clone(),
+            min_m: centre - half,
+            max_m: centre + half,
+            support: support_label(&target.support),
+        });
+        LlmOracle { objects, target_label: t.label.clone(), target_class: t.class.clone(), opts, rng: Rng::fork(seed, "llm-oracle"), answers: Vec::new() }
+    }
+
+    /// The host's answer to `req` sent at `t_s`: when it arrives and what it is. `to_room` maps a
+    /// session world point to the room frame.
+    pub fn answer(&mut self, t_s: f64, req: &LlmRequest, to_room: impl Fn(Vec3) -> Vec3) -> (f64, Input) {
+        let centre = to_room((Vec3::from_array(req.entity_min_m) + Vec3::from_array(req.entity_max_m)) * 0.5);
+        let truth = self.object_at(centre).cloned();
+        let truth = truth.as_ref();
+        if self.opts.timeout_rate > 0.0 && self.rng.chance(self.opts.timeout_rate) {
+            self.answers.push(OracleAnswer { request_id: req.id, truth: truth.map(|k| k.label.clone()), said: None, erred: false });
+            let at = t_s + self.opts.timeout_after_s;
+            return (at, Input::LlmError(LlmError { id: req.id, kind: LlmErrorKind::Timeout, message: "simulated timeout".into() }));
+        }
+        let latency = self.latency();
+        if self.opts.malformed_rate > 0.0 && self.rng.chance(self.opts.malformed_rate) {
+            self.answers.push(OracleAnswer { request_id: req.id, truth: truth.map(|k| k.label.clone()), said: None, erred: true });
+            return (t_s + latency, Input::LlmReply(LlmReply { id: req.id, text: "I think this is a thermos cup.".into() }));
+        }
+        let erred = self.opts.error_rate > 0.0 && self.rng.chance(self.opts.error_rate);
+        let (label, material, tactile, support) = match truth {
+            Some(k) if !erred => (k.label.clone(), k.material.clone(), k.tactile.clone(), k.support.clone()),
+            Some(k) => {
+                let wrong = self.wrong_label(k);
+                (wrong, k.material.clone(), String::new(), k.support.clone())
+            }
+            None if erred => (self.target_label.clone(), String::new(), String::new(), String::new()),
+            None => ("no distinct object".to_string(), String::new(), String::new(), String::new()),
+        };
+        let truth_label = truth.map(|k| k.label.clone());
+        let confidence = if erred { self.rng.range(0.6, 0.9) } else { self.rng.range(0.75, 0.97) };
+        self.answers.push(OracleAnswer { request_id: req.id, truth: truth_label, said: Some(label.clone()), erred });
+        let text = serde_json::json!({
+            "label": label,
+            "confidence": (confidence * 100.0).round() / 100.0,
+            "material": material,
+            "shape": "",
+            "texture": "",
+            "size": "",
+            "tactile_features": if tactile.is_empty() { vec![] } else { vec![tactile] },
+            "sits_on": support,
+            "nearby_objects": Vec::<String>::new(),
+        })
+        .to_string();
+        (t_s + latency, Input::LlmReply(LlmReply { id: req.id, text }))
+    }
+
+    fn latency(&mut self) -> f64 {
+        let (m, s) = (self.opts.latency_mean_s.max(1e-3), self.opts.latency_sd_s.max(0.0));
+        let sigma2 = (1.0 + (s / m).powi(2)).ln();
+        let mu = m.ln() - 0.5 * sigma2;
+        (mu + sigma2.sqrt() * self.rng.normal()).exp().max(self.opts.min_latency_s)
+    }
+
+    /// The object whose box holds `p` (grown 5 cm), else the nearest centre within 25 cm.
+    fn object_at(&self, p: Vec3) -> Option<&Known> {
+        let inside = self.objects.iter().filter(|k| p.cmpge(k.min_m - Vec3::splat(0.05)).all() && p.cmple(k.max_m + Vec3::splat(0.05)).all());
+        // Small things sit inside furniture boxes (a cup on a table): the smallest box wins.
+        let volume = |k: &Known| (k.max_m - k.min_m).x * (k.max_m - k.min_m).y * (k.max_m - k.min_m).z;
+        if let Some(k) = inside.min_by(|a, b| volume(a).total_cmp(&volume(b))) {
+            return Some(k);
+        }
+        self.objects
+            .iter()
+            .map(|k| ((k.min_m + k.max_m) * 0.5 - p, k))
+            .map(|(d, k)| (d.length(), k))
+            .filter(|(d, _)| *d < 0.25)
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, k)| k)
+    }
+
+    fn wrong_label(&mut self, truth: &Known) -> String {
+        let truth = truth.clone();
+        let truth = &truth;
+        if truth.label != self.target_label && truth.class.as_deref() == Some(self.target_class.as_str()) || similar_class(truth.class.as_deref(), &self.target_class) {
+            return self.target_label.clone();
+        }
+        if truth.label == self.target_label {
+            let similar: Vec<&Known> = self.objects.iter().filter(|k| k.label != self.target_label && similar_class(k.class.as_deref(), &self.target_class)).collect();
+            if !similar.is_empty() {
+                return similar[self.rng.below(similar.len() as u64) as usize].label.clone();
+            }
+            return "vase".into();
+        }
+        "unknown object".into()
+    }
+}
+
+/// Classes a thermos-like target is confused with.
+fn similar_class(class: Option<&str>, target_class: &str) -> bool {
+    match class {
+        Some(c) => c == target_class || matches!((c, target_class), ("bottle", "cup") | ("cup", "bottle") | ("vase", "cup") | ("vase", "bottle")),
+        None => false,
+    }
+}
