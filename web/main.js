@@ -5,6 +5,7 @@
 import { CameraView, depthLegendGradient, FAR_M } from './camera-view.js';
 import { describeMap, formatSeconds, valueText } from './describe.js';
 import { MapView } from './map-view.js';
+import { mountLlmSettings } from './llm-settings.js';
 import { human, OutputPanel } from './outputs.js';
 import { Playback, SPEEDS } from './playback.js';
 import { readSessionFile, fetchSession, installDropTarget } from './sessions.js';
@@ -21,6 +22,7 @@ const RATE_PREF_KEY = 'touvigation.speechRate';
 const $ = (id) => document.getElementById(id);
 const els = {
   sessionName: $('session-name'),
+  llmSettings: $('llm-settings-form'),
   alerts: $('alerts'),
   notice: $('notice'),
   play: $('play'),
@@ -143,6 +145,7 @@ class App {
 
   start() {
     this.wireControls();
+    this.wireLlmSettings();
     this.wireKeyboard();
     installDropTarget(document, (file) => this.openFile(file));
     watchTheme((theme) => {
@@ -293,6 +296,21 @@ class App {
     els.repeat.addEventListener('click', () => this.outputPanel.repeat());
     els.speechPause.addEventListener('click', () => this.speaker.togglePause());
     els.speechStop.addEventListener('click', () => this.speaker.stop());
+  }
+
+  /**
+   * The vision-LLM settings form. The player replays recorded sessions, whose LLM replies are
+   * recorded inputs, so it answers no `llm_request` and feeds no settings to the replay (that
+   * would change what is replayed). A live adapter builds its broker with `createLlmBroker`
+   * (web/llm.js) from `this.llm.settings()` and feeds `onEngineInput`'s input to its engine.
+   */
+  wireLlmSettings() {
+    this.llm = mountLlmSettings(els.llmSettings, {
+      note: 'This player replays recorded sessions with their recorded LLM replies and never calls the LLM; live sessions use these settings.',
+      onEngineInput: (input) => {
+        this.llmEngineInput = input; // kept, not fed: see above
+      },
+    });
   }
 
   setSpeed(speed) {
@@ -505,6 +523,8 @@ class App {
         rate: this.speaker.rate,
         ...this.speaker.stats,
       }),
+      /** The vision-LLM settings without the key (`hasKey` says whether one is stored). */
+      llmSettings: () => this.llm.summary(),
       state: () => ({
         loaded: pb.loaded,
         playing: pb.playing,

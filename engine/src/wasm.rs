@@ -297,3 +297,10 @@ pub fn replay_transcript(bytes: &[u8]) -> Result<Vec<String>, JsError> {
     let s = session::read_session(bytes).map_err(session_err)?;
     Ok(crate::replay::transcript(s.meta.config, &s.inputs))
 }
+
+/// The JSON schema (as a JSON string) for answers to `llm_request`s with this `schema_name`;
+/// the host passes it as the chat-completions `response_format`. Unknown names are an error.
+#[wasm_bindgen(js_name = llmSchema)]
+pub fn llm_schema(name: &str) -> Result<String, JsError> {
+    crate::ground::schema_json(name).ok_or_else(|| JsError::new(&format!("no LLM answer schema named {name:?}")))
+}

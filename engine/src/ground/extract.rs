@@ -110,7 +110,7 @@ pub fn measure_box(frame: &CameraFrame, box_norm: [f32; 4]) -> Option<BoxMeasure
     let points: Vec<Vec3> = samples
         .iter()
         .filter(|s| (s.2 - d0).abs() <= tolerance_m)
-        .map(|s| world_from_camera.transform_point3(k.unproject(s.0, s.1, s.2)).into())
+        .map(|s| world_from_camera.transform_point3(k.unproject(s.0, s.1, s.2)))
         .collect();
     if points.len() < MIN_OBJECT_PIXELS {
         return None;
@@ -118,7 +118,7 @@ pub fn measure_box(frame: &CameraFrame, box_norm: [f32; 4]) -> Option<BoxMeasure
     // Robust extents: 5th to 95th percentile along the camera's horizontal right axis, the
     // vertical, and the horizontal viewing direction.
     let centroid = points.iter().copied().sum::<Vec3>() / points.len() as f32;
-    let view = Vec3::from(centroid - Vec3::from(camera_pos));
+    let view = centroid - Vec3::from(camera_pos);
     let view_h = Vec2::new(view.x, view.z).try_normalize().unwrap_or(Vec2::new(0.0, -1.0));
     let right_h = Vec2::new(-view_h.y, view_h.x);
     let along = |p: &Vec3, axis: Vec2| p.x * axis.x + p.z * axis.y;

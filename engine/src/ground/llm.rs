@@ -105,6 +105,11 @@ pub fn object_schema() -> serde_json::Value {
     })
 }
 
+/// The schema for `name` as a JSON string, if the engine has one by that name.
+pub fn schema_json(name: &str) -> Option<String> {
+    (name == OBJECT_SCHEMA_NAME).then(|| object_schema().to_string())
+}
+
 /// Parse an answer strictly: one JSON object with exactly the schema's fields, confidence a
 /// finite number in [0, 1], non-empty label, bounded lengths.
 pub fn parse_report(text: &str) -> Result<ObjectReport, ReplyError> {

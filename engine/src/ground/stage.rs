@@ -54,8 +54,11 @@ pub const GATE_MARGIN: f32 = 0.10;
 pub const OFFLINE_GATE: f32 = 0.55;
 pub const OFFLINE_MIN_HITS: u32 = 5;
 pub const OFFLINE_MIN_SPAN_S: f64 = 1.0;
-/// Slack on the size prior: LiDAR boxes of small objects are a few pixels wide.
+/// Slack on the size prior: LiDAR boxes of small objects are a few pixels wide. Candidates for
+/// the LLM get the generous one (the LLM judges size itself); an offline lock, with nothing
+/// else to tell a paper cup from a thermos, the strict one.
 pub const SIZE_SLACK: f32 = 0.35;
+pub const OFFLINE_SIZE_SLACK: f32 = 0.15;
 /// Failures in a row after which the LLM counts as unavailable for a while.
 const FAILURES_UNAVAILABLE: u32 = 3;
 const UNAVAILABLE_FOR_S: f64 = 60.0;
@@ -393,7 +396,8 @@ impl GroundStage {
                 let passes = e.hits >= OFFLINE_MIN_HITS
                     && e.last_seen_s - e.first_seen_s >= OFFLINE_MIN_SPAN_S
                     && best.score >= OFFLINE_GATE
-                    && wanted.matches(&best.key) >= Match::Proxy;
+                    && wanted.matches(&best.key) >= Match::Proxy
+                    && wanted.size_fits(width, height, OFFLINE_SIZE_SLACK);
                 if passes {
                     events.push(self.confirm(i, &wanted, false, floor_y_m));
                     return events;

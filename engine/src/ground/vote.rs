@@ -180,19 +180,45 @@ pub struct Fused {
 
 /// `S(L)` for every candidate label of the entity, best first. Without LLM answers (or with
 /// `with_llm` false) the detector and multi-view terms are renormalised to sum to one.
+///
+/// A detector class is coarse: COCO says "bottle" for a thermos and for a water bottle alike.
+/// With LLM answers, the detector's and views' evidence for a class counts for every LLM label
+/// it stands in for (and the class itself is no longer a separate candidate), so the coarse
+/// label neither outvotes the fine one nor takes sides between two fine ones.
 pub fn fuse(entity: &Entity, with_llm: bool) -> Vec<Fused> {
     let with_llm = with_llm && !entity.opinions.is_empty();
-    let mut out: Vec<Fused> = entity
-        .candidate_labels()
-        .into_iter()
-        .map(|key| {
-            let local = ALPHA_DET * entity.p_det(&key) + BETA_VIEWS * entity.views.agreement(&key);
-            let score = if with_llm { local + GAMMA_LLM * entity.p_llm(&key) } else { local / (ALPHA_DET + BETA_VIEWS) };
-            Fused { key, score: if score.is_finite() { score } else { 0.0 }, with_llm }
-        })
-        .collect();
+    let local = |key: &str| ALPHA_DET * entity.p_det(key) + BETA_VIEWS * entity.views.agreement(key);
+    let keys = entity.candidate_labels();
+    let mut out: Vec<Fused> = if with_llm {
+        let llm_keys: Vec<&String> = keys.iter().filter(|k| entity.opinions.iter().any(|o| &o.key == *k)).collect();
+        keys.iter()
+            .filter(|k| llm_keys.contains(k) || !llm_keys.iter().any(|l| covers(l, k)))
+            .map(|key| {
+                let support: f32 = if llm_keys.contains(&key) {
+                    keys.iter().filter(|k| *k == key || covers(key, k)).map(|k| local(k)).sum()
+                } else {
+                    local(key)
+                };
+                let score = support + GAMMA_LLM * entity.p_llm(key);
+                Fused { key: key.clone(), score: if score.is_finite() { score } else { 0.0 }, with_llm }
+            })
+            .collect()
+    } else {
+        keys.into_iter()
+            .map(|key| {
+                let score = local(&key) / (ALPHA_DET + BETA_VIEWS);
+                Fused { key, score: if score.is_finite() { score } else { 0.0 }, with_llm }
+            })
+            .collect()
+    };
     out.sort_by(|a, b| b.score.total_cmp(&a.score));
     out
+}
+
+/// Whether detector class `coarse` stands in for label `fine` (its proxy, or a broader concept).
+fn covers(fine: &str, coarse: &str) -> bool {
+    fine != coarse
+        && super::vocab::CONCEPTS.iter().find(|c| c.key == fine).is_some_and(|c| c.proxies.contains(&coarse) || c.is_a.contains(&coarse))
 }
 
 #[cfg(test)]

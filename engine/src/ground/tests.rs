@@ -1,0 +1,309 @@
+//! The grounding stage through the engine: synthetic frames from a camera at the origin looking
+//! down -z, depth from upright boxes, detector boxes from their projections.
+
+use glam::Vec3;
+
+use super::extract::tests::{frame_with_boxes, image_box};
+use crate::input::{Detection, Detections, Input, LlmError, LlmErrorKind, LlmReply, SettingsPatch, UserCommand};
+use crate::output::{Output, ReleaseReason, Stage};
+use crate::{Config, Engine};
+
+/// A thermos-sized box 2.5 m ahead, slightly left, and a paper cup beside it.
+const THERMOS: (Vec3, Vec3) = (Vec3::new(-0.20, -0.35, -2.5), Vec3::new(0.037, 0.10, 0.037));
+const PAPER_CUP: (Vec3, Vec3) = (Vec3::new(0.05, -0.39, -2.5), Vec3::new(0.04, 0.06, 0.04));
+
+struct Rig {
+    engine: Engine,
+    t_s: f64,
+    outputs: Vec<(f64, Output)>,
+}
+
+impl Rig {
+    fn new(llm: bool) -> Rig {
+        let mut engine = Engine::new(Config::default());
+        let _ = engine.handle_input(0.0, Input::Settings(SettingsPatch { llm_enabled: Some(llm), ..SettingsPatch::default() }));
+        let mut rig = Rig { engine, t_s: 0.0, outputs: Vec::new() };
+        rig.drain();
+        rig
+    }
+
+    fn drain(&mut self) {
+        while let Some(e) = self.engine.poll_output() {
+            self.outputs.push((e.t_s, e.output));
+        }
+    }
+
+    fn say(&mut self, text: &str) {
+        let _ = self.engine.handle_input(self.t_s, Input::UserCommand(UserCommand { text: text.into(), source: Default::default() }));
+        self.drain();
+    }
+
+    /// One 10 Hz frame with depth of `scene` and detector boxes `(label, score, object)`.
+    fn frame(&mut self, scene: &[(Vec3, Vec3)], boxes: &[(&str, f32, (Vec3, Vec3))]) {
+        self.t_s += 0.1;
+        let mut f = frame_with_boxes(5.0, scene);
+        f.timestamp_s = 100.0 + self.t_s;
+        let ts = f.timestamp_s;
+        let _ = self.engine.handle_input(self.t_s, Input::Frame(f));
+        let items = boxes.iter().map(|(label, score, (c, h))| Detection { label: label.to_string(), score: *score, box_norm: image_box(*c, *h) }).collect();
+        let _ = self.engine.handle_input(self.t_s, Input::Detections(Detections { frame_timestamp_s: ts, items }));
+        while let Some(at) = self.engine.next_timeout().filter(|at| *at <= self.t_s) {
+            self.engine.handle_timeout(at);
+        }
+        self.drain();
+    }
+
+    fn requests(&self) -> Vec<crate::ground::LlmRequest> {
+        self.outputs.iter().filter_map(|(_, o)| if let Output::LlmRequest(r) = o { Some(r.clone()) } else { None }).collect()
+    }
+
+    fn spoken(&self) -> Vec<String> {
+        self.outputs.iter().filter_map(|(_, o)| if let Output::Utterance(u) = o { Some(u.text.clone()) } else { None }).collect()
+    }
+
+    fn locks(&self) -> Vec<crate::output::TargetLock> {
+        self.outputs.iter().filter_map(|(_, o)| if let Output::TargetLocked(l) = o { Some(l.clone()) } else { None }).collect()
+    }
+
+    fn answer(&mut self, id: u64, label: &str, confidence: f32) {
+        let text = serde_json::json!({
+            "label": label, "confidence": confidence, "material": "steel", "shape": "cylinder", "texture": "smooth",
+            "size": "20 cm", "tactile_features": [], "sits_on": "table", "nearby_objects": []
+        })
+        .to_string();
+        let _ = self.engine.handle_input(self.t_s, Input::LlmReply(LlmReply { id, text }));
+        self.drain();
+    }
+}
+
+fn both() -> Vec<(Vec3, Vec3)> {
+    vec![THERMOS, PAPER_CUP]
+}
+
+#[test]
+fn two_cups_side_by_side_are_two_entities() {
+    let mut rig = Rig::new(false);
+    for _ in 0..10 {
+        rig.frame(&both(), &[("cup", 0.8, THERMOS), ("cup", 0.7, PAPER_CUP)]);
+    }
+    let entities = rig.engine.ground().entities();
+    assert_eq!(entities.len(), 2, "{entities:?}");
+    assert!(entities.iter().all(|e| e.hits == 10));
+    let mut heights: Vec<f32> = entities.iter().map(|e| e.size_m().1).collect();
+    heights.sort_by(f32::total_cmp);
+    assert!((heights[0] - 0.12).abs() < 0.05 && (heights[1] - 0.20).abs() < 0.05, "{heights:?}");
+}
+
+#[test]
+fn with_the_llm_two_agreeing_answers_lock_the_target_and_it_is_announced() {
+    let mut rig = Rig::new(true);
+    rig.say("find the thermos cup");
+    for _ in 0..5 {
+        rig.frame(&both(), &[("cup", 0.8, THERMOS), ("cup", 0.7, PAPER_CUP)]);
+    }
+    let requests = rig.requests();
+    // Two requests per candidate, with different views.
+    let thermos_id = rig.engine.ground().entities().iter().find(|e| e.size_m().1 > 0.16).map(|e| e.id).expect("thermos entity");
+    let for_thermos: Vec<_> = requests.iter().filter(|r| r.entity_id == thermos_id).collect();
+    assert_eq!(for_thermos.len(), 2, "{requests:?}");
+    let (a, b) = (&for_thermos[0], &for_thermos[1]);
+    assert!(a.views.iter().all(|v| b.views.iter().all(|w| w.frame_timestamp_s != v.frame_timestamp_s)));
+    let tall: f32 = a
+        .prompt
+        .split(" m tall")
+        .next()
+        .and_then(|head| head.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0.0);
+    assert!((tall - 0.2).abs() < 0.04, "{}", a.prompt);
+    assert!(a.prompt.contains("thermos cup"));
+    assert!(rig.locks().is_empty(), "no lock before the LLM answered");
+    // The paper cup is rejected, the thermos confirmed.
+    for r in requests.iter().filter(|r| r.entity_id != thermos_id) {
+        rig.answer(r.id, "paper cup", 0.9);
+    }
+    rig.answer(a.id, "thermos cup", 0.9);
+    assert!(rig.locks().is_empty(), "one answer is not enough");
+    rig.answer(b.id, "stainless steel thermos", 0.85);
+    let locks = rig.locks();
+    assert_eq!(locks.len(), 1);
+    assert!(locks[0].certain);
+    assert_eq!(locks[0].entity_id, Some(thermos_id));
+    let centre = (Vec3::from_array(locks[0].min_m) + Vec3::from_array(locks[0].max_m)) * 0.5;
+    assert!(centre.distance(THERMOS.0) < 0.06, "locked at {centre:?}");
+    assert_eq!(rig.engine.stage(), Stage::Walking);
+    rig.frame(&both(), &[]);
+    rig.frame(&both(), &[]);
+    let spoken = rig.spoken().join(" | ");
+    assert!(spoken.contains("Thermos cup found, on a table, straight ahead, about "), "{spoken}");
+    assert!(!spoken.contains("less certain"), "{spoken}");
+}
+
+#[test]
+fn disagreeing_answers_ask_again_and_a_wrong_object_is_rejected() {
+    let mut rig = Rig::new(true);
+    rig.say("find the thermos");
+    for _ in 0..5 {
+        rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
+    }
+    let first = rig.requests();
+    assert_eq!(first.len(), 2);
+    rig.answer(first[0].id, "thermos cup", 0.9);
+    rig.answer(first[1].id, "water bottle", 0.9);
+    assert!(rig.locks().is_empty());
+    for _ in 0..3 {
+        rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
+    }
+    let all = rig.requests();
+    assert_eq!(all.len(), 3, "a third opinion breaks the tie");
+    rig.answer(all[2].id, "water bottle", 0.9);
+    assert!(rig.locks().is_empty());
+    for _ in 0..100 {
+        rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
+    }
+    assert_eq!(rig.requests().len(), 3, "a rejected entity is not asked about again");
+    let spoken = rig.spoken().join(" | ");
+    assert!(spoken.contains("I may see the thermos. Checking."), "{spoken}");
+    assert!(spoken.contains("That is a water bottle, not the thermos"), "{spoken}");
+    assert_eq!(rig.engine.stage(), Stage::Searching);
+}
+
+#[test]
+fn late_invalid_and_failed_answers_never_lock_and_offline_takes_over_with_a_warning() {
+    let mut rig = Rig::new(true);
+    rig.say("find the thermos cup");
+    for _ in 0..5 {
+        rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
+    }
+    let r = rig.requests();
+    assert_eq!(r.len(), 2);
+    // An answer for a request that does not exist is dropped.
+    rig.answer(999, "thermos cup", 1.0);
+    assert!(rig.locks().is_empty());
+    assert_eq!(rig.engine.ground().counts().llm_late, 1);
+    // Not JSON: an error and a warning, never a guess.
+    let _ = rig.engine.handle_input(rig.t_s, Input::LlmReply(LlmReply { id: r[0].id, text: "It is a thermos cup.".into() }));
+    rig.drain();
+    assert!(rig.outputs.iter().any(|(_, o)| matches!(o, Output::Warning(w) if w.code == "llm_reply_invalid")));
+    assert!(rig.locks().is_empty());
+    let _ = rig.engine.handle_input(rig.t_s, Input::LlmError(LlmError { id: r[1].id, kind: LlmErrorKind::Http, message: "500".into() }));
+    rig.drain();
+    // Two failures for this entity: it is judged offline, locked, and the user is told it is less certain.
+    for _ in 0..12 {
+        rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
+    }
+    let locks = rig.locks();
+    assert_eq!(locks.len(), 1, "{:?}", rig.spoken());
+    assert!(!locks[0].certain);
+    assert!(rig.spoken().iter().any(|s| s.contains("less certain")), "{:?}", rig.spoken());
+}
+
+#[test]
+fn unanswered_requests_time_out_and_are_cancelled() {
+    let mut rig = Rig::new(true);
+    rig.say("find the thermos cup");
+    for _ in 0..5 {
+        rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
+    }
+    let r = rig.requests();
+    assert_eq!(r.len(), 2);
+    let deadline = rig.engine.ground().next_deadline_s().expect("a deadline");
+    assert!(deadline > rig.t_s + 10.0, "the host's own timeout and retry come first");
+    // Keep the camera on the scene without boxes until past the deadline.
+    let steps = ((deadline - rig.t_s) / 0.1).ceil() as usize + 1;
+    for _ in 0..steps {
+        rig.frame(&[THERMOS], &[]);
+    }
+    let cancelled: Vec<u64> = rig.outputs.iter().filter_map(|(_, o)| if let Output::LlmCancel { id } = o { Some(*id) } else { None }).collect();
+    assert!(r.iter().all(|q| cancelled.contains(&q.id)), "{cancelled:?}");
+    // A reply after the deadline is dropped.
+    rig.answer(r[0].id, "thermos cup", 0.9);
+    assert!(rig.locks().is_empty());
+}
+
+#[test]
+fn offline_needs_more_evidence_and_rejects_implausible_sizes() {
+    let mut rig = Rig::new(false);
+    rig.say("find the thermos cup");
+    // The paper cup is 12 cm tall: not a thermos, whatever the detector says.
+    for _ in 0..20 {
+        rig.frame(&[PAPER_CUP], &[("cup", 0.9, PAPER_CUP)]);
+    }
+    assert!(rig.locks().is_empty());
+    assert!(rig.requests().is_empty(), "no LLM requests offline");
+    let mut rig = Rig::new(false);
+    let _ = rig.engine.handle_input(0.0, Input::Settings(SettingsPatch { language: Some(crate::Language::Mandarin), ..SettingsPatch::default() }));
+    rig.say("帮我找保温杯");
+    for i in 0..20 {
+        rig.frame(&[THERMOS], &[("cup", 0.9, THERMOS)]);
+        if i < 9 {
+            assert!(rig.locks().is_empty(), "locked after {} frames", i + 1);
+        }
+    }
+    let locks = rig.locks();
+    assert_eq!(locks.len(), 1);
+    assert_eq!(locks[0].label, "保温杯");
+    assert!(rig.spoken().iter().any(|s| s.contains("找到保温杯了") && s.contains("不太确定")), "{:?}", rig.spoken());
+}
+
+#[test]
+fn a_target_that_is_no_longer_there_is_released_and_searched_again() {
+    let mut rig = Rig::new(false);
+    rig.say("find the thermos cup");
+    for _ in 0..20 {
+        rig.frame(&[THERMOS], &[("cup", 0.9, THERMOS)]);
+    }
+    assert_eq!(rig.locks().len(), 1);
+    // Seen without detections it stays locked: no detector is needed once locked.
+    for _ in 0..20 {
+        rig.frame(&[THERMOS], &[]);
+    }
+    assert!(rig.engine.target().is_some());
+    // Occluded by a hand: still locked.
+    let hand = (Vec3::new(-0.2, -0.35, -1.0), Vec3::new(0.2, 0.2, 0.02));
+    for _ in 0..20 {
+        rig.frame(&[THERMOS, hand], &[]);
+    }
+    assert!(rig.engine.target().is_some());
+    // Gone: the depth camera sees the wall through its box.
+    for _ in 0..20 {
+        rig.frame(&[], &[]);
+    }
+    assert!(rig.engine.target().is_none());
+    assert!(rig.outputs.iter().any(|(_, o)| matches!(o, Output::TargetReleased { reason: ReleaseReason::Contradicted })));
+    assert_eq!(rig.engine.stage(), Stage::Searching);
+    assert!(rig.spoken().iter().any(|s| s.contains("no longer where it was")), "{:?}", rig.spoken());
+}
+
+#[test]
+fn what_is_around_me_names_the_nearest_things_by_clock_and_steps() {
+    let mut rig = Rig::new(false);
+    rig.say("what is around me");
+    assert!(rig.spoken().iter().any(|s| s.contains("not recognised anything")), "{:?}", rig.spoken());
+    for _ in 0..6 {
+        rig.frame(&both(), &[("cup", 0.8, THERMOS), ("cup", 0.7, PAPER_CUP)]);
+    }
+    rig.say("what's around me?");
+    rig.frame(&both(), &[]);
+    let spoken = rig.spoken();
+    let last = spoken.last().cloned().unwrap_or_default();
+    assert!(last.starts_with("Around you: a cup straight ahead, 4 steps; a cup straight ahead, "), "{last}");
+    assert_eq!(last.matches("a cup").count(), 2, "{last}");
+}
+
+#[test]
+fn a_new_request_cancels_requests_in_flight() {
+    let mut rig = Rig::new(true);
+    rig.say("find the thermos cup");
+    for _ in 0..5 {
+        rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
+    }
+    let r = rig.requests();
+    assert_eq!(r.len(), 2);
+    rig.say("stop");
+    let cancelled: Vec<u64> = rig.outputs.iter().filter_map(|(_, o)| if let Output::LlmCancel { id } = o { Some(*id) } else { None }).collect();
+    assert_eq!(cancelled.len(), 2);
+    rig.answer(r[0].id, "thermos cup", 0.9);
+    rig.answer(r[1].id, "thermos cup", 0.9);
+    assert!(rig.locks().is_empty(), "answers to cancelled requests are dropped");
+}
