@@ -16,6 +16,9 @@ cargo bench --bench ingest -- "$PWD/fixtures/sessions/l1-short.mcap"
 step "native: A* vs pathfinding on Moving AI, string pulling, L2 plan (cargo bench --bench plan)"
 cargo bench --bench plan
 
+step "native: grounding with 50 entities in view (cargo bench --bench grounding)"
+cargo bench --bench grounding
+
 step "wasm in headless Chromium (engine/tests/wasm_bench.rs, --features bench-wasm)"
 # Tests without wasm_bindgen_test_configure! run under Node by default; this selects the browser.
 # --nocapture after -- makes the runner print console_log! output of passing tests.

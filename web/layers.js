@@ -4,7 +4,7 @@
 import { horizontalFacing, niceLength, rotate } from './geometry.js';
 
 export function defaultLayers() {
-  return [gridLayer, occupancyLayer, pointsLayer, targetLayer, routeLayer, trailLayer, detectionsLayer, poseLayer, scaleBarLayer, compassLayer];
+  return [gridLayer, occupancyLayer, pointsLayer, entitiesLayer, targetLayer, routeLayer, trailLayer, detectionsLayer, poseLayer, scaleBarLayer, compassLayer];
 }
 
 /** A metric grid whose spacing follows the zoom (1, 2 or 5 x 10^k m). */
@@ -65,6 +65,31 @@ export const occupancyLayer = {
     ctx.imageSmoothingEnabled = false;
     ctx.globalAlpha = 0.85;
     ctx.drawImage(this.canvas, sx, sy, m.grid_width * size, m.grid_height * size);
+  },
+};
+
+/** Grounded entities: footprints with their label; candidates and rejected ones marked. */
+export const entitiesLayer = {
+  id: 'entities',
+  draw(ctx, view, snap, theme) {
+    const entities = snap?.ground?.entities ?? [];
+    ctx.font = `${11 * view.dpr}px system-ui, sans-serif`;
+    ctx.lineWidth = 1 * view.dpr;
+    for (const e of entities) {
+      if (e.hits < 3 || e.status === 'target') continue;
+      const [x0, z0] = view.toScreen(e.min_m[0], e.min_m[2]);
+      const [x1, z1] = view.toScreen(e.max_m[0], e.max_m[2]);
+      const s = Math.max(3 * view.dpr, x1 - x0);
+      ctx.strokeStyle = theme.detection;
+      ctx.setLineDash(e.status === 'rejected' ? [2 * view.dpr, 2 * view.dpr] : []);
+      ctx.strokeRect((x0 + x1) / 2 - s / 2, (z0 + z1) / 2 - s / 2, s, s);
+      if (e.status === 'candidate' || e.status === 'rejected') {
+        ctx.fillStyle = theme.text;
+        const mark = e.status === 'candidate' ? '?' : '×';
+        ctx.fillText(`${e.label} ${mark}`, x1 + 3 * view.dpr, z0);
+      }
+    }
+    ctx.setLineDash([]);
   },
 };
 

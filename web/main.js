@@ -61,6 +61,17 @@ const els = {
 };
 
 /** The route in words: length, segments, whether it reaches the target. */
+/** What is asked for and how far identification has come: "thermos cup: locked, 12 things seen". */
+function describeObject(snap) {
+  const wanted = snap.requested_object;
+  if (!wanted) return '–';
+  const entities = snap.ground?.entities ?? [];
+  const seen = entities.filter((e) => e.hits >= 3).length;
+  const checking = entities.filter((e) => e.status === 'candidate').length;
+  const state = snap.target ? 'locked' : checking ? `checking ${checking}` : 'searching';
+  return `${wanted}: ${state}, ${seen} thing${seen === 1 ? '' : 's'} seen`;
+}
+
 function describeRoute(snap) {
   const r = snap.walk?.route;
   if (!r) return snap.walk?.plan_failure ? `none (${human(snap.walk.plan_failure)})` : '–';
@@ -469,7 +480,7 @@ class App {
     if (snap) {
       setText(els.stage, human(snap.stage));
       setText(els.tracking, human(snap.tracking));
-      setText(els.object, snap.requested_object ?? '–');
+      setText(els.object, describeObject(snap));
       setText(els.frames, `${snap.frames_accepted} (${snap.depth_frames_accepted} with depth)`);
       const dropped = snap.outputs_dropped ? `, ${snap.outputs_dropped} outputs dropped` : '';
       setText(els.inputs, `${snap.inputs_accepted} accepted, ${snap.inputs_rejected} rejected${dropped}`);

@@ -120,6 +120,23 @@ function logEntry({ t_s, output }) {
       kind.textContent = 'stage';
       text.textContent = `${human(output.from)} → ${human(output.to)}`;
       break;
+    case 'llm_request':
+      kind.textContent = 'ask LLM';
+      text.textContent = `#${output.id} about entity ${output.entity_id}, ${output.views?.length ?? 0} views`;
+      break;
+    case 'llm_cancel':
+      kind.textContent = 'cancel LLM';
+      text.textContent = `#${output.id}`;
+      break;
+    case 'target_locked':
+      kind.textContent = 'target locked';
+      text.textContent = `${output.label} (${human(output.source)}${output.certain ? '' : ', less certain'})`;
+      break;
+    case 'target_released':
+      kind.textContent = 'target released';
+      text.textContent = human(output.reason);
+      li.classList.add('warning');
+      break;
     default: {
       kind.textContent = type;
       const { type: _t, ...rest } = output ?? {};

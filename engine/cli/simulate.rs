@@ -42,6 +42,16 @@ pub struct SimulateArgs {
     /// Send no `target` input (by default the true target box is sent 0.5 s after the command)
     #[arg(long)]
     pub no_target_lock: bool,
+    /// Ground the target instead of pinning it: run the engine in the loop with the simulated
+    /// vision LLM answering its requests (answers are recorded as inputs). Implies --no-target-lock.
+    #[arg(long)]
+    pub llm_oracle: bool,
+    /// The simulated LLM's error rate (with --llm-oracle; default 0.05).
+    #[arg(long, value_name = "RATE")]
+    pub llm_error_rate: Option<f64>,
+    /// Add look-alike distractors: a steel bottle beside the target and N at other target spots.
+    #[arg(long, value_name = "N")]
+    pub distractors: Option<usize>,
 }
 
 fn parse_fields<const N: usize>(text: &str, shape: &str) -> Result<[String; N], String> {
@@ -89,12 +99,28 @@ pub fn run(args: &SimulateArgs) -> Result<(), String> {
     if let Some(o) = args.overshoot {
         opts.walk.overshoot = Some(o);
     }
-    if args.no_target_lock {
+    if args.no_target_lock || args.llm_oracle {
         opts.target_lock_at_s = None;
+    }
+    let room = match (args.distractors, room.target(args.target).cloned()) {
+        (Some(n), Some(target)) => touvigation::sim::distractors::with_similar_distractors(&room, &target, true, n, args.seed),
+        _ => room,
+    };
+    let mut oracle = touvigation::sim::oracle::OracleOptions::default();
+    if let Some(r) = args.llm_error_rate {
+        if !(0.0..=1.0).contains(&r) {
+            return Err("--llm-error-rate must be from 0 to 1".into());
+        }
+        oracle.error_rate = r;
     }
     let file = std::fs::File::create(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let started = Instant::now();
-    let (writer, summary) = stream_session(&room, args.target, &opts, BufWriter::new(file)).map_err(|e| e.to_string())?;
+    let (writer, summary) = if args.llm_oracle {
+        touvigation::sim::stream_session_with_llm(&room, args.target, &opts, oracle, BufWriter::new(file))
+    } else {
+        stream_session(&room, args.target, &opts, BufWriter::new(file))
+    }
+    .map_err(|e| e.to_string())?;
     let file = writer.into_inner().map_err(|e| format!("cannot write {}: {}", args.out.display(), e.error()))?;
     file.sync_all().map_err(|e| format!("cannot write {}: {e}", args.out.display()))?;
     let bytes = std::fs::metadata(&args.out).map(|m| m.len()).unwrap_or(0);

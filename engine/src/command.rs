@@ -9,6 +9,8 @@ pub enum Command {
     Resume,
     Repeat,
     DescribeSurroundings,
+    /// "What does it feel like?": the target's tactile description again.
+    DescribeTarget,
     Unknown { text: String },
 }
 
@@ -31,6 +33,8 @@ pub fn parse(text: &str) -> Command {
         "what is around me" | "what's around me" | "describe" | "describe the room" | "周围有什么" | "我周围有什么" => {
             return Command::DescribeSurroundings
         }
+        "describe it" | "describe the object" | "what does it feel like" | "what is it like" | "how does it feel" | "描述一下"
+        | "它是什么样的" | "摸起来怎么样" => return Command::DescribeTarget,
         _ => {}
     }
     if let Some(object) = find_object_en(cleaned).or_else(|| find_object_zh(cleaned)) {

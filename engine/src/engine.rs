@@ -8,6 +8,8 @@ use crate::frames::FrameStore;
 use crate::ground::{GroundEvent, GroundStage, Wanted};
 use crate::guide::clock::{clock_hour, facing, signed_angle_deg};
 use crate::guide::WalkStage;
+use crate::reach::tactile::{offline_route, parse_touch_route, TouchRoute, TOUCH_ROUTE_SCHEMA_NAME};
+use crate::reach::{ReachEvent, ReachStage};
 use crate::map::Mapper;
 use crate::input::ValidationState;
 use crate::input::{validate_input, CameraFrame, Detections, Input, InputError, TargetBox, TrackingState};
@@ -53,6 +55,16 @@ pub struct Engine {
     /// "Checking" has been said for the current request.
     told_checking: bool,
     told_llm_unavailable: bool,
+    reach: ReachStage,
+    /// What the grounding stage knew about the locked target (for the touch route).
+    lock_support: Option<crate::ground::Support>,
+    lock_report: Option<crate::ground::ObjectReport>,
+    lock_entity: Option<u32>,
+    /// The locked box's centre when it was locked: re-anchoring never moves it farther than
+    /// drift could have.
+    lock_origin: Option<glam::Vec3>,
+    /// The touch-route request in flight.
+    reach_llm: Option<u64>,
     walk: WalkStage,
     speech: SpeechScheduler,
     tracking: Option<TrackingState>,
@@ -92,6 +104,12 @@ impl Engine {
             search_said_s: 0.0,
             told_checking: false,
             told_llm_unavailable: false,
+            reach: ReachStage::default(),
+            lock_support: None,
+            lock_report: None,
+            lock_entity: None,
+            lock_origin: None,
+            reach_llm: None,
             tracking: None,
             stage: Stage::Idle,
             stage_before_pause: Stage::Idle,
@@ -155,6 +173,12 @@ impl Engine {
                 let events = self.ground.on_detections(t_s, &d, &self.frames, floor, self.target.is_some());
                 self.on_ground_events(t_s, events);
                 self.last_detections = Some(d);
+                self.reanchor_target(t_s);
+            }
+            Input::LlmReply(r) if self.reach_llm == Some(r.id) => self.on_touch_route_reply(t_s, &r.text),
+            Input::LlmError(e) if self.reach_llm == Some(e.id) => {
+                // The built-in route stays; nothing to tell the user.
+                self.reach_llm = None;
             }
             Input::LlmReply(r) => {
                 let events = self.ground.on_llm_reply(t_s, &r, self.mapper.floor_y_m(), self.target.is_some());
@@ -165,8 +189,7 @@ impl Engine {
                 self.on_ground_events(t_s, events);
             }
             Input::Target(b) => self.on_target(t_s, b),
-            // Hand poses are validated and counted here; the reach stage consumes them.
-            Input::HandPose(_) => {}
+            Input::HandPose(h) => self.on_hand_pose(t_s, &h),
         }
         self.flush_speech(t_s);
         Ok(())
@@ -248,6 +271,11 @@ impl Engine {
         self.target.as_ref()
     }
 
+    /// The reach stage (hand, offset, touch route).
+    pub fn reach(&self) -> &ReachStage {
+        &self.reach
+    }
+
     /// The grounding stage (entities, LLM traffic).
     pub fn ground(&self) -> &GroundStage {
         &self.ground
@@ -288,6 +316,7 @@ impl Engine {
         self.on_tracking(t_s, frame.tracking);
         self.mapper.on_frame(&frame, self.config.user_height_m);
         self.guide_walk(t_s, &frame);
+        self.guide_reach(t_s, &frame);
         self.check_lock(t_s, &frame);
         self.remind_search(t_s);
         self.frames.push(t_s, frame);
@@ -295,7 +324,8 @@ impl Engine {
 
     /// While locked, a depth frame may show the object is gone.
     fn check_lock(&mut self, t_s: f64, frame: &CameraFrame) {
-        if frame.depth_size.is_none() {
+        // Once the hand has touched it, the task is over and the hand covers it anyway.
+        if frame.depth_size.is_none() || self.stage == Stage::Done {
             return;
         }
         let Some(target) = self.target.as_ref() else { return };
@@ -375,7 +405,8 @@ impl Engine {
             }
             None => (12, 1),
         };
-        let support = match c.support {
+        let support = match c.support.clone() {
+            crate::ground::Support::On(s) if matches!(s.trim(), "floor" | "the floor" | "ground" | "地上" | "地板") => Support::Floor,
             crate::ground::Support::On(s) => Support::On(s),
             crate::ground::Support::Floor => Support::Floor,
             crate::ground::Support::Surface(h) => Support::AtHeight(HeightZone::of(h, self.config.user_height_m)),
@@ -392,6 +423,10 @@ impl Engine {
                 entity_id: Some(c.entity_id),
             }),
         );
+        self.lock_support = Some(c.support.clone());
+        self.lock_report = c.report.clone();
+        self.lock_entity = Some(c.entity_id);
+        self.lock_origin = None;
         self.target = Some(c.target);
         self.lock_source = Some(LockSource::Grounded);
         self.walk.restart();
@@ -404,6 +439,10 @@ impl Engine {
     }
 
     fn release_target(&mut self, t_s: f64, reason: ReleaseReason) {
+        self.reach.leave();
+        if let Some(id) = self.reach_llm.take() {
+            self.emit(t_s, Output::LlmCancel { id });
+        }
         if self.target.take().is_some() {
             self.lock_source = None;
             self.ground.release_lock();
@@ -503,6 +542,10 @@ impl Engine {
                 }
             }
             Command::DescribeSurroundings => self.describe_surroundings(t_s),
+            Command::DescribeTarget => match self.reach.describe().or_else(|| self.target_description()) {
+                Some(p) => self.say_as(t_s, p, SpeechClass::Correction),
+                None => self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction),
+            },
             Command::Unknown { text } => self.say_as(t_s, Phrase::NotUnderstood { heard: text }, SpeechClass::Correction),
         }
     }
@@ -579,6 +622,10 @@ impl Engine {
             }),
         );
         self.lock_source = Some(LockSource::Pinned);
+        self.lock_support = None;
+        self.lock_report = None;
+        self.lock_entity = None;
+        self.lock_origin = None;
         self.target = Some(target);
         self.walk.restart();
         if self.stage == Stage::Paused {
@@ -601,6 +648,135 @@ impl Engine {
         }
         if req.arrived {
             self.set_stage(t_s, Stage::Reaching);
+            self.enter_reach(t_s, frame);
+        }
+    }
+
+    /// The tactile description known before the reach stage (the LLM's identification, or the knowledge base).
+    fn target_description(&self) -> Option<Phrase> {
+        let wanted = crate::ground::Wanted::new(&self.wanted_words());
+        let target = self.target.as_ref()?;
+        let route = offline_route(&wanted, target, None, false, glam::Vec2::ZERO, self.mapper.voxels(), self.config.user_height_m, self.lock_report.as_ref());
+        (!route.description.is_empty()).then_some(Phrase::Tactile { description: route.description, generic: route.generic })
+    }
+
+    /// Arrived within reach: the hand stage, with the built-in touch route now and the LLM's later.
+    fn enter_reach(&mut self, t_s: f64, frame: &CameraFrame) {
+        let Some(target) = self.target.clone() else { return };
+        let object = self.wanted_words();
+        let wanted = crate::ground::Wanted::new(&object);
+        let p = frame.world_from_camera.translation();
+        let (support, on_floor) = match &self.lock_support {
+            Some(crate::ground::Support::On(s)) => (Some(s.clone()), matches!(s.as_str(), "floor" | "the floor" | "ground")),
+            Some(crate::ground::Support::Floor) => (None, true),
+            _ => (None, self.mapper.floor_y_m().is_some_and(|f| target.min_m[1] - f < 0.10)),
+        };
+        let route = offline_route(
+            &wanted,
+            &target,
+            support.as_deref(),
+            on_floor,
+            glam::Vec2::new(p.x, p.z),
+            self.mapper.voxels(),
+            self.config.user_height_m,
+            self.lock_report.as_ref(),
+        );
+        self.reach.enter(t_s, &object, &target, self.mapper.floor_y_m(), self.config.user_height_m, route);
+        if self.ground.llm_enabled() {
+            let id = self.ground.allocate_request_id();
+            let views = self.lock_entity.map(|e| self.ground.views_of(e, 3)).unwrap_or_default();
+            let (w, h) = (target.max_m[0] - target.min_m[0], target.max_m[1] - target.min_m[1]);
+            let base = self.mapper.floor_y_m().map_or(String::new(), |f| format!(" Its base is {:.2} m above the floor.", (target.min_m[1] - f).max(0.0)));
+            let prompt = format!(
+                "The user stands within arm's reach of the {object} (about {w:.2} m wide, {h:.2} m tall).{base} It stands on: {}.\nGive a touch route for a blind person's hand from large to small landmarks (for example the table edge, then the object relative to it, in palms), the objects the hand may meet on the way, and how the {object} feels.",
+                support.as_deref().unwrap_or(if on_floor { "the floor" } else { "unknown" })
+            );
+            self.reach_llm = Some(id);
+            self.emit(
+                t_s,
+                Output::LlmRequest(crate::ground::LlmRequest {
+                    id,
+                    entity_id: self.lock_entity.unwrap_or(u32::MAX),
+                    entity_min_m: target.min_m,
+                    entity_max_m: target.max_m,
+                    purpose: crate::ground::llm::LlmPurpose::TouchRoute,
+                    schema_name: TOUCH_ROUTE_SCHEMA_NAME.to_string(),
+                    system: "You guide a blind person's hand to an object by touch. Answer with only the JSON object the schema asks for.".to_string(),
+                    prompt,
+                    views,
+                    timeout_s: crate::ground::llm::LLM_ATTEMPT_TIMEOUT_S,
+                }),
+            );
+        }
+    }
+
+    fn on_touch_route_reply(&mut self, t_s: f64, text: &str) {
+        self.reach_llm = None;
+        match parse_touch_route(text) {
+            Ok(r) => {
+                let events = self.reach.set_route(TouchRoute::from_llm(&r));
+                self.on_reach_events(t_s, events);
+            }
+            Err(e) => self.warn(t_s, "llm_reply_invalid", &e.to_string(), Some("llm_reply")),
+        }
+    }
+
+    /// Within reach, the target's box is re-anchored to the object as the camera sees it now
+    /// (paper 4.4): a lock made metres away carries the tracking drift of the walk since, which
+    /// at arm's length is the difference between touching the cup and the one beside it.
+    fn reanchor_target(&mut self, t_s: f64) {
+        /// Farther than this from the lock, a box is another object, not the same one moved by drift.
+        const MAX_SHIFT_M: f32 = 0.20;
+        if self.stage != Stage::Reaching || !self.reach.anchoring() {
+            return;
+        }
+        let Some(target) = self.target.as_mut() else { return };
+        let origin = *self.lock_origin.get_or_insert(target.centre_m());
+        let Some((id, lo, hi)) = self.ground.current_box_of_target(target, self.lock_entity, t_s, MAX_SHIFT_M) else { return };
+        let centre = (lo + hi) * 0.5;
+        if centre.distance(origin) > MAX_SHIFT_M {
+            return;
+        }
+        // From now on the lock follows this entity only: hopping to whatever is nearest the
+        // last anchor could walk it over to the next cup.
+        self.lock_entity = Some(id);
+        let margin = glam::Vec3::splat(0.01);
+        target.min_m = (lo - margin).to_array();
+        target.max_m = (hi + margin).to_array();
+    }
+
+    fn guide_reach(&mut self, t_s: f64, frame: &CameraFrame) {
+        if self.stage != Stage::Reaching {
+            return;
+        }
+        let Some(target) = self.target.as_ref() else { return };
+        let events = self.reach.on_frame(t_s, frame, target, self.config.user_height_m);
+        self.on_reach_events(t_s, events);
+    }
+
+    fn on_hand_pose(&mut self, t_s: f64, h: &crate::input::HandPose) {
+        if self.stage != Stage::Reaching {
+            return;
+        }
+        let Some(target) = self.target.as_ref() else { return };
+        let Some(depth) = self.frames.depth_at(h.frame_timestamp_s, 0.06) else { return };
+        let events = self.reach.on_hand(t_s, h, depth, target, self.config.user_height_m);
+        self.on_reach_events(t_s, events);
+    }
+
+    fn on_reach_events(&mut self, t_s: f64, events: Vec<ReachEvent>) {
+        for e in events {
+            match e {
+                ReachEvent::Say(class, phrase) => self.say_as(t_s, phrase, class),
+                ReachEvent::Reached => self.set_stage(t_s, Stage::Done),
+                ReachEvent::BackToWalking => {
+                    self.walk.restart();
+                    if let Some(id) = self.reach_llm.take() {
+                        self.emit(t_s, Output::LlmCancel { id });
+                    }
+                    self.set_stage(t_s, Stage::Walking);
+                }
+            }
         }
     }
 

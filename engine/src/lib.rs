@@ -16,6 +16,7 @@ pub mod map;
 pub mod output;
 pub mod phrase;
 pub mod plan;
+pub mod reach;
 pub mod replay;
 pub mod rng;
 pub mod session;

@@ -103,4 +103,6 @@ pub enum Stage {
     Walking,
     /// The user stands within reach: the hand stage takes over.
     Reaching,
+    /// The hand touched the target and it was confirmed: the task is done.
+    Done,
 }

@@ -77,6 +77,32 @@ pub enum Phrase {
     /// "What is around me": labels with their clock direction and steps, nearest first.
     Surroundings { items: Vec<(String, u8, u32)> },
     NothingAround,
+    // Reaching (hand envelope).
+    /// Small body turn so the torso faces the target.
+    ReachTurn { side: Side },
+    /// Facing it, on entering the hand stage: its height zone, the posture that brings the hand
+    /// there, and the touch route.
+    /// there, the touch route and the tactile description (one utterance: said before any hand cue).
+    ReachContext { zone: Option<HeightZone>, posture: Option<Posture>, anchors: Vec<String>, relation: String, tactile: Option<(String, bool)> },
+    /// Large to small tactile anchors, and where the object is relative to the last large one.
+    TouchRoute { anchors: Vec<String>, relation: String },
+    /// How the object feels; `generic` when from the built-in knowledge base.
+    Tactile { description: String, generic: bool },
+    /// Move the hand: left/right, up/down, forward, in palms and forearms.
+    HandCue(crate::reach::guide::HandCue),
+    ShowHand,
+    ReachRetry { object: String },
+    /// The palm touches the target.
+    Reached { object: String },
+    MovedAway { object: String },
+}
+
+/// A posture that brings the hand to the object's height.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Posture {
+    Squat,
+    BendOver,
+    ReachUp,
 }
 
 /// Where a found object stands, as said to the user.
@@ -231,6 +257,39 @@ impl Phrase {
                 format!("Around you: {}.", parts.join("; "))
             }
             Phrase::NothingAround => "I have not recognised anything yet. Turn slowly so I can look around.".into(),
+            Phrase::ReachTurn { side } => format!("Turn a little to your {}.", en_side(*side)),
+            Phrase::ReachContext { zone, posture, anchors, relation, tactile } => {
+                let mut s = match zone {
+                    Some(z) => format!("It is in front of you, at {}.", z.english()),
+                    None => "It is in front of you.".to_string(),
+                };
+                match posture {
+                    Some(Posture::Squat) => s.push_str(" Squat down."),
+                    Some(Posture::BendOver) => s.push_str(" Bend forward."),
+                    Some(Posture::ReachUp) => s.push_str(" Reach up."),
+                    None => {}
+                }
+                let route = en_touch_route(anchors, relation);
+                if !route.is_empty() {
+                    s.push(' ');
+                    s.push_str(&route);
+                }
+                if let Some((description, generic)) = tactile {
+                    s.push(' ');
+                    s.push_str(&Phrase::Tactile { description: description.clone(), generic: *generic }.english());
+                }
+                s
+            }
+            Phrase::TouchRoute { anchors, relation } => en_touch_route(anchors, relation),
+            Phrase::Tactile { description, generic: true } => format!("Typically: {}", description.trim()),
+            Phrase::Tactile { description, generic: false } => description.trim().to_string(),
+            Phrase::HandCue(c) => en_hand_cue(c),
+            Phrase::ShowHand => "I can't see your hand. Hold it out in front of you, below the phone.".into(),
+            Phrase::ReachRetry { object } => {
+                format!("I can't guide your hand to the {} from here. Step back; I will guide you in again.", en_object(object))
+            }
+            Phrase::Reached { object } => format!("That is the {}.", en_object(object)),
+            Phrase::MovedAway { object } => format!("You moved away from the {}. I will guide you back.", en_object(object)),
         }
     }
 
@@ -302,6 +361,47 @@ impl Phrase {
                 format!("您周围有：{}。", parts.join("；"))
             }
             Phrase::NothingAround => "还没有认出任何东西。请慢慢转身让我看看周围。".into(),
+            Phrase::ReachTurn { side } => format!("向{}转一点。", zh_side(*side)),
+            Phrase::ReachContext { zone, posture, anchors, relation, tactile } => {
+                let mut s = match zone {
+                    Some(z) => format!("它就在您前面，{}。", z.mandarin()),
+                    None => "它就在您前面。".to_string(),
+                };
+                match posture {
+                    Some(Posture::Squat) => s.push_str("请蹲下。"),
+                    Some(Posture::BendOver) => s.push_str("请弯腰。"),
+                    Some(Posture::ReachUp) => s.push_str("请把手举高。"),
+                    None => {}
+                }
+                s.push_str(&Phrase::TouchRoute { anchors: anchors.clone(), relation: relation.clone() }.mandarin());
+                if let Some((description, generic)) = tactile {
+                    s.push_str(&Phrase::Tactile { description: description.clone(), generic: *generic }.mandarin());
+                }
+                s
+            }
+            Phrase::TouchRoute { anchors, relation } => {
+                let names: Vec<String> = anchors.iter().map(|a| zh_noun(a.trim_start_matches("the "))).collect();
+                let mut s = match names.as_slice() {
+                    [] => String::new(),
+                    [one] => format!("先摸到{one}"),
+                    [first, rest @ ..] => format!("先摸到{first}，再找{}", rest.join("，再找")),
+                };
+                if !relation.trim().is_empty() && !s.is_empty() {
+                    s.push_str(&format!("（{}）", relation.trim()));
+                }
+                if s.is_empty() {
+                    s
+                } else {
+                    format!("{s}。")
+                }
+            }
+            Phrase::Tactile { description, generic: true } => format!("一般来说：{}", description.trim()),
+            Phrase::Tactile { description, generic: false } => description.trim().to_string(),
+            Phrase::HandCue(c) => zh_hand_cue(c),
+            Phrase::ShowHand => "看不到您的手。请把手伸到手机前下方。".into(),
+            Phrase::ReachRetry { object } => format!("从这里引导不到{}。请后退一步，我重新引导您。", zh_object(object)),
+            Phrase::Reached { object } => format!("这就是{}。", zh_object(object)),
+            Phrase::MovedAway { object } => format!("您离开了{}，我带您回去。", zh_object(object)),
         }
     }
 }
@@ -361,6 +461,87 @@ fn en_side(side: Side) -> &'static str {
 /// An obstacle label as the sentence subject; a missing or blank label becomes "Something".
 fn en_label(label: &Option<String>) -> String {
     clean_label(label).map_or_else(|| "Something".into(), capitalised)
+}
+
+/// "Find the table edge first, then the thermos cup, about 2 palms in from the edge."
+fn en_touch_route(anchors: &[String], relation: &str) -> String {
+    let named: Vec<String> = anchors
+        .iter()
+        .map(|a| a.trim())
+        .filter(|a| !a.is_empty())
+        .map(|a| if ["the ", "a ", "an ", "your "].iter().any(|p| a.to_lowercase().starts_with(p)) { a.to_string() } else { format!("the {a}") })
+        .collect();
+    let mut s = match named.as_slice() {
+        [] => return String::new(),
+        [one] => format!("Find {one}"),
+        [first, rest @ ..] => format!("Find {first} first, then {}", rest.join(", then ")),
+    };
+    if !relation.trim().is_empty() {
+        s.push_str(&format!(", {}", relation.trim()));
+    }
+    format!("{s}.")
+}
+
+fn en_amount(a: crate::reach::guide::Amount) -> String {
+    use crate::reach::guide::Amount;
+    let (n, unit) = match a {
+        Amount::Palms(n) => (n, "palm"),
+        Amount::Forearms(n) => (n, "forearm"),
+    };
+    let word = match n {
+        1 => "one".to_string(),
+        2 => "two".to_string(),
+        3 => "three".to_string(),
+        n => n.to_string(),
+    };
+    format!("{word} {unit}{}", if n == 1 { "" } else { "s" })
+}
+
+/// "Two palms to your left, one palm lower, one forearm ahead."
+fn en_hand_cue(c: &crate::reach::guide::HandCue) -> String {
+    use crate::reach::guide::Vertical;
+    let mut parts = Vec::new();
+    if let Some((side, a)) = c.lateral {
+        parts.push(format!("{} to your {}", en_amount(a), en_side(side)));
+    }
+    if let Some((v, a)) = c.vertical {
+        parts.push(format!("{} {}", en_amount(a), if v == Vertical::Up { "higher" } else { "lower" }));
+    }
+    if let Some(a) = c.forward {
+        parts.push(format!("{} ahead", en_amount(a)));
+    }
+    if parts.is_empty() {
+        return "Right there.".into();
+    }
+    format!("{}.", capitalised(&parts.join(", ")))
+}
+
+fn zh_amount(a: crate::reach::guide::Amount) -> String {
+    use crate::reach::guide::Amount;
+    let (n, unit) = match a {
+        Amount::Palms(n) => (n, "个手掌"),
+        Amount::Forearms(n) => (n, "个小臂"),
+    };
+    let num = if n == 2 { "两".to_string() } else { n.to_string() };
+    format!("{num}{unit}")
+}
+
+fn zh_hand_cue(c: &crate::reach::guide::HandCue) -> String {
+    use crate::reach::guide::Vertical;
+    let mut parts = Vec::new();
+    if let Some((side, a)) = c.lateral {
+        parts.push(format!("向{}{}", zh_side(side), zh_amount(a)));
+    }
+    if let Some((v, a)) = c.vertical {
+        parts.push(format!("{}{}", if v == Vertical::Up { "抬高" } else { "放低" }, zh_amount(a)));
+    }
+    if let Some(a) = c.forward {
+        parts.push(format!("向前{}", zh_amount(a)));
+    }
+    if parts.is_empty() {
+        return "就在这里。".into();
+    }
+    format!("{}。", parts.join("，"))
 }
 
 /// "a cup", "an apple", "the floor" stays; labels that already start with an article keep it.

@@ -30,6 +30,8 @@ pub struct Snapshot {
     pub walk: WalkSnapshot,
     /// Entities, LLM traffic and grounding counters.
     pub ground: crate::ground::GroundSnapshot,
+    /// The hand stage: phase, smoothed hand, body-frame offset to the target, touch route.
+    pub reach: crate::reach::ReachSnapshot,
     pub frames_accepted: u64,
     pub depth_frames_accepted: u64,
     pub inputs_accepted: u64,
@@ -56,6 +58,7 @@ impl Snapshot {
             target: engine.target().cloned(),
             walk: engine.walk().snapshot(),
             ground: engine.ground().snapshot(),
+            reach: engine.reach().snapshot(),
             frames_accepted: frames.frames_accepted(),
             depth_frames_accepted: frames.depth_frames_accepted(),
             inputs_accepted,

@@ -182,13 +182,13 @@ fn rejects_bad_detections_hands_steps_text_settings() {
     });
     assert_rejected(running(), 2.0, many, "too_long");
 
-    let joint = HandJoint { x: 0.5, y: 0.5, confidence: 0.9 };
-    let hand = |joints: Vec<HandJoint>| Input::HandPose(HandPose { frame_timestamp_s: 10.0, chirality: None, joints });
-    assert_rejected(running(), 2.0, hand(vec![joint; 20]), "wrong_joint_count");
-    let mut bad = vec![joint; 21];
+    let joint = HandJoint { x: 0.5, y: 0.5, confidence: 0.9, name: None };
+    let hand = |joints: Vec<HandJoint>| Input::HandPose(HandPose { frame_timestamp_s: 10.0, chirality: None, origin: Default::default(), joints });
+    assert_rejected(running(), 2.0, hand(vec![joint.clone(); 20]), "wrong_joint_count");
+    let mut bad = vec![joint.clone(); 21];
     bad[8].x = f32::NAN;
     assert_rejected(running(), 2.0, hand(bad), "non_finite");
-    let mut bad = vec![joint; 21];
+    let mut bad = vec![joint.clone(); 21];
     bad[0].confidence = 2.0;
     assert_rejected(running(), 2.0, hand(bad), "out_of_range");
 
@@ -368,7 +368,8 @@ fn random_input_sequences_never_panic() {
             4 => Input::HandPose(HandPose {
                 frame_timestamp_s: 1.0,
                 chirality: None,
-                joints: vec![HandJoint { x: w, y: 0.5, confidence: 0.5 }; pick(25) as usize],
+                origin: Default::default(),
+                joints: vec![HandJoint { x: w, y: 0.5, confidence: 0.5, name: None }; pick(25) as usize],
             }),
             5 => Input::Steps(Steps { cumulative: pick(100) }),
             6 => Input::UserCommand(UserCommand { text: ["find the cup", "stop", "", "帮我找", "repeat", "pause"][pick(6) as usize].into(), source: CommandSource::Voice }),

@@ -10,6 +10,8 @@ use wasm_bindgen_test::*;
 const SHORT_SESSION: &[u8] = include_bytes!("../../fixtures/sessions/l1-short.mcap");
 const SHORT_GOLDEN: &str = include_str!("../../fixtures/golden/l1-short.transcript");
 const SHORT_MAP: &str = include_str!("../../fixtures/golden/l1-short.map.json");
+const GROUND_SESSION: &[u8] = include_bytes!("../../fixtures/sessions/l2-ground.mcap");
+const GROUND_GOLDEN: &str = include_str!("../../fixtures/golden/l2-ground.transcript");
 
 #[wasm_bindgen_test]
 fn short_session_replays_to_the_native_golden_transcript() {
@@ -17,6 +19,15 @@ fn short_session_replays_to_the_native_golden_transcript() {
     assert!(session.truncated.is_none());
     let lines = replay::transcript(session.meta.config.clone(), &session.inputs);
     assert_eq!(lines.join("\n") + "\n", SHORT_GOLDEN);
+}
+
+/// Grounding (entities, votes, recorded LLM answers, the lock) gives the same lines in wasm.
+#[wasm_bindgen_test]
+fn grounding_session_replays_to_the_native_golden_transcript() {
+    let session = read_session(GROUND_SESSION).expect("grounding session opens in wasm");
+    let lines = replay::transcript(session.meta.config.clone(), &session.inputs);
+    assert!(lines.iter().any(|l| l.contains("target_locked") && l.contains("grounded")));
+    assert_eq!(lines.join("\n") + "\n", GROUND_GOLDEN);
 }
 
 #[wasm_bindgen_test]

@@ -30,6 +30,8 @@ pub const MAX_REPLY_BYTES: usize = 16 * 1024;
 pub enum LlmPurpose {
     /// Say what the entity is (label, with the physical priors), and describe it for the hand.
     Identify,
+    /// The route for the hand from large to small tactile anchors, and the tactile description.
+    TouchRoute,
 }
 
 /// A view the host resolves to an image: the frame (by sensor timestamp) and the object's box.
@@ -107,7 +109,11 @@ pub fn object_schema() -> serde_json::Value {
 
 /// The schema for `name` as a JSON string, if the engine has one by that name.
 pub fn schema_json(name: &str) -> Option<String> {
-    (name == OBJECT_SCHEMA_NAME).then(|| object_schema().to_string())
+    match name {
+        OBJECT_SCHEMA_NAME => Some(object_schema().to_string()),
+        crate::reach::tactile::TOUCH_ROUTE_SCHEMA_NAME => Some(crate::reach::tactile::touch_route_schema().to_string()),
+        _ => None,
+    }
 }
 
 /// Parse an answer strictly: one JSON object with exactly the schema's fields, confidence a

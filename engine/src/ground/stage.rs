@@ -4,12 +4,15 @@
 //!
 //! Confirmation rules:
 //! - With the LLM: a candidate (a detector label that is, or stands in for, the wanted object,
-//!   and a plausible measured size) gets two requests with different views, sent as soon as the
-//!   views exist. It is confirmed when the fused `S(L)` of the wanted label is at least
-//!   [`LLM_GATE`] and leads the next label by [`GATE_MARGIN`]; it is rejected when another label
-//!   passes the same gate; otherwise a third (and fourth) opinion is asked. Two agreeing answers
-//!   are needed because one LLM answer is wrong often enough to send a blind person to the
-//!   wrong object.
+//!   and a plausible measured size) gets three requests with different views, sent as soon as
+//!   the views exist. It is confirmed when the fused `S(L)` of the wanted label is at least
+//!   [`LLM_GATE`] and leads the next label by [`GATE_MARGIN`], and the answers naming it
+//!   outnumber all others by [`CONFIRM_VOTE_MARGIN`] (three unanimous answers, or four against
+//!   one); it is rejected when another label passes the gate and its answers lead by
+//!   [`REJECT_VOTE_MARGIN`]; otherwise more opinions are asked, up to six. Three agreeing
+//!   answers are needed because with two, a look-alike named as the target by two wrong answers
+//!   (error rate e: e^2 per look-alike, several look-alikes per room) is locked in about 2 % of
+//!   searches: the first 504-session evaluation measured 94.4 % correct that way.
 //! - Without it (disabled, failing, or this entity's requests failed): the renormalised local
 //!   score must reach [`OFFLINE_GATE`] over [`OFFLINE_MIN_HITS`] boxes and a second, with a
 //!   plausible size; the user is told the identification is less certain.
@@ -46,9 +49,13 @@ pub const VIEWS_PER_REQUEST: usize = 3;
 const FIRST_REQUEST_VIEWS: usize = 3;
 const FIRST_REQUEST_WAIT_S: f64 = 1.0;
 /// Opinions needed before the gate is applied, and the most requests one entity gets.
-pub const OPINIONS_NEEDED: usize = 2;
-pub const MAX_REQUESTS_PER_ENTITY: u32 = 4;
-pub const MAX_IN_FLIGHT: usize = 4;
+pub const OPINIONS_NEEDED: usize = 3;
+pub const MAX_REQUESTS_PER_ENTITY: u32 = 6;
+/// Besides the fused gate, the answers naming the wanted object must outnumber all others by
+/// this many to confirm, and the others must outnumber them by [`REJECT_VOTE_MARGIN`] to reject.
+pub const CONFIRM_VOTE_MARGIN: usize = 3;
+pub const REJECT_VOTE_MARGIN: usize = 2;
+pub const MAX_IN_FLIGHT: usize = 6;
 pub const LLM_GATE: f32 = 0.45;
 pub const GATE_MARGIN: f32 = 0.10;
 pub const OFFLINE_GATE: f32 = 0.55;
@@ -224,6 +231,42 @@ impl GroundStage {
         }
     }
 
+    /// An id for an LLM request another stage makes (ids are unique across stages).
+    pub fn allocate_request_id(&mut self) -> u64 {
+        let id = self.next_request_id;
+        self.next_request_id += 1;
+        id
+    }
+
+    /// The best views of an entity (for another stage's LLM request).
+    pub fn views_of(&self, entity_id: u32, k: usize) -> Vec<ViewRef> {
+        let Some(e) = self.entities.iter().find(|e| e.id == entity_id) else { return Vec::new() };
+        let mut views: Vec<&View> = e.views.all().collect();
+        views.sort_by(|a, b| b.quality.total_cmp(&a.quality).then(b.frame_timestamp_s.total_cmp(&a.frame_timestamp_s)));
+        views.into_iter().take(k).map(ViewRef::from).collect()
+    }
+
+    /// The entity that is the locked object as seen now: the locked entity itself when it is
+    /// still tracked, else (a pinned target) the nearest recently seen entity within
+    /// `radius_m` of the box centre whose label could be the wanted object. Its box carries the
+    /// tracking drift the user's pose carries, which a box fixed long ago does not.
+    pub fn current_box_of_target(&self, target: &TargetBox, locked_entity: Option<u32>, now_s: f64, radius_m: f32) -> Option<(u32, Vec3, Vec3)> {
+        const RECENT_S: f64 = 1.0;
+        let recent = |e: &&Entity| now_s - e.last_seen_s <= RECENT_S && e.hits >= MIN_CANDIDATE_HITS;
+        if let Some(id) = locked_entity {
+            return self.entities.iter().filter(recent).find(|e| e.id == id).map(|e| (e.id, e.min_m(), e.max_m()));
+        }
+        let wanted = self.wanted.as_ref()?;
+        let c = target.centre_m();
+        self.entities
+            .iter()
+            .filter(recent)
+            .filter(|e| e.centre_m.distance(c) <= radius_m)
+            .filter(|e| fuse(e, false).iter().take(2).any(|f| wanted.matches(&f.key) >= Match::Proxy))
+            .min_by(|a, b| a.centre_m.distance(c).total_cmp(&b.centre_m.distance(c)))
+            .map(|e| (e.id, e.min_m(), e.max_m()))
+    }
+
     /// The earliest LLM deadline.
     pub fn next_deadline_s(&self) -> Option<f64> {
         self.pending.iter().map(|p| p.deadline_s).min_by(f64::total_cmp)
@@ -346,6 +389,7 @@ impl GroundStage {
             return Vec::new();
         }
         self.entities.retain(|e| !gone.contains(&e.id));
+        self.requests_sent.retain(|(id, _)| !gone.contains(id));
         self.counts.entities_forgotten += gone.len() as u64;
         let mut events = Vec::new();
         self.pending.retain(|p| {
@@ -391,8 +435,8 @@ impl GroundStage {
                 continue;
             }
             let offline = !llm || e.llm_failures >= ENTITY_FAILURES_OFFLINE && e.opinions.is_empty();
+            let Some(best) = local.first() else { continue };
             if offline {
-                let best = &local[0];
                 let passes = e.hits >= OFFLINE_MIN_HITS
                     && e.last_seen_s - e.first_seen_s >= OFFLINE_MIN_SPAN_S
                     && best.score >= OFFLINE_GATE
@@ -411,13 +455,17 @@ impl GroundStage {
             }
             if self.entities[i].opinions.len() >= OPINIONS_NEEDED {
                 let fused = fuse(&self.entities[i], true);
-                let top = &fused[0];
+                let Some(top) = fused.first() else { continue };
                 let margin = top.score - fused.get(1).map_or(0.0, |f| f.score);
-                if top.score >= LLM_GATE && margin >= GATE_MARGIN {
-                    if wanted.matches(&top.key) == Match::Exact {
-                        events.push(self.confirm(i, &wanted, true, floor_y_m));
-                        return events;
-                    }
+                let agree = self.entities[i].opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
+                let dissent = self.entities[i].opinions.len() - agree;
+                let gate = top.score >= LLM_GATE && margin >= GATE_MARGIN;
+                let is_wanted = wanted.matches(&top.key) == Match::Exact;
+                if gate && is_wanted && agree >= dissent + CONFIRM_VOTE_MARGIN {
+                    events.push(self.confirm(i, &wanted, true, floor_y_m));
+                    return events;
+                }
+                if gate && !is_wanted && dissent >= agree + REJECT_VOTE_MARGIN {
                     let label = self.entities[i].opinions.iter().find(|o| o.key == top.key).map_or(top.key.clone(), |o| o.report.label.clone());
                     self.entities[i].status = EntityStatus::Rejected;
                     events.push(GroundEvent::Rejected { entity_id: self.entities[i].id, label });
@@ -425,6 +473,8 @@ impl GroundStage {
                     events.extend(self.cancel_for(id));
                     continue;
                 }
+                // Undecided with every request used: this entity stays unconfirmed (the search
+                // goes on; a new request starts over).
             }
             events.extend(self.maybe_request(i, t_s, &wanted, floor_y_m));
         }

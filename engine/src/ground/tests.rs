@@ -95,19 +95,19 @@ fn two_cups_side_by_side_are_two_entities() {
 }
 
 #[test]
-fn with_the_llm_two_agreeing_answers_lock_the_target_and_it_is_announced() {
+fn with_the_llm_three_agreeing_answers_lock_the_target_and_it_is_announced() {
     let mut rig = Rig::new(true);
     rig.say("find the thermos cup");
-    for _ in 0..5 {
+    for _ in 0..8 {
         rig.frame(&both(), &[("cup", 0.8, THERMOS), ("cup", 0.7, PAPER_CUP)]);
     }
     let requests = rig.requests();
-    // Two requests per candidate, with different views.
+    // Three requests per candidate, with different views.
     let thermos_id = rig.engine.ground().entities().iter().find(|e| e.size_m().1 > 0.16).map(|e| e.id).expect("thermos entity");
     let for_thermos: Vec<_> = requests.iter().filter(|r| r.entity_id == thermos_id).collect();
-    assert_eq!(for_thermos.len(), 2, "{requests:?}");
-    let (a, b) = (&for_thermos[0], &for_thermos[1]);
-    assert!(a.views.iter().all(|v| b.views.iter().all(|w| w.frame_timestamp_s != v.frame_timestamp_s)));
+    assert_eq!(for_thermos.len(), 3, "{requests:?}");
+    let (a, b, c) = (&for_thermos[0], &for_thermos[1], &for_thermos[2]);
+    assert!(a.views.iter().all(|v| b.views.iter().chain(&c.views).all(|w| w.frame_timestamp_s != v.frame_timestamp_s)));
     let tall: f32 = a
         .prompt
         .split(" m tall")
@@ -123,8 +123,9 @@ fn with_the_llm_two_agreeing_answers_lock_the_target_and_it_is_announced() {
         rig.answer(r.id, "paper cup", 0.9);
     }
     rig.answer(a.id, "thermos cup", 0.9);
-    assert!(rig.locks().is_empty(), "one answer is not enough");
     rig.answer(b.id, "stainless steel thermos", 0.85);
+    assert!(rig.locks().is_empty(), "two answers are not enough");
+    rig.answer(c.id, "thermos", 0.8);
     let locks = rig.locks();
     assert_eq!(locks.len(), 1);
     assert!(locks[0].certain);
@@ -143,25 +144,26 @@ fn with_the_llm_two_agreeing_answers_lock_the_target_and_it_is_announced() {
 fn disagreeing_answers_ask_again_and_a_wrong_object_is_rejected() {
     let mut rig = Rig::new(true);
     rig.say("find the thermos");
-    for _ in 0..5 {
+    for _ in 0..8 {
         rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
     }
     let first = rig.requests();
-    assert_eq!(first.len(), 2);
+    assert_eq!(first.len(), 3);
     rig.answer(first[0].id, "thermos cup", 0.9);
     rig.answer(first[1].id, "water bottle", 0.9);
+    rig.answer(first[2].id, "water bottle", 0.9);
     assert!(rig.locks().is_empty());
     for _ in 0..3 {
         rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
     }
     let all = rig.requests();
-    assert_eq!(all.len(), 3, "a third opinion breaks the tie");
-    rig.answer(all[2].id, "water bottle", 0.9);
+    assert_eq!(all.len(), 4, "two against one is not decided: a fourth opinion");
+    rig.answer(all[3].id, "water bottle", 0.9);
     assert!(rig.locks().is_empty());
     for _ in 0..100 {
         rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
     }
-    assert_eq!(rig.requests().len(), 3, "a rejected entity is not asked about again");
+    assert_eq!(rig.requests().len(), 4, "a rejected entity is not asked about again");
     let spoken = rig.spoken().join(" | ");
     assert!(spoken.contains("I may see the thermos. Checking."), "{spoken}");
     assert!(spoken.contains("That is a water bottle, not the thermos"), "{spoken}");
@@ -172,11 +174,11 @@ fn disagreeing_answers_ask_again_and_a_wrong_object_is_rejected() {
 fn late_invalid_and_failed_answers_never_lock_and_offline_takes_over_with_a_warning() {
     let mut rig = Rig::new(true);
     rig.say("find the thermos cup");
-    for _ in 0..5 {
+    for _ in 0..8 {
         rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
     }
     let r = rig.requests();
-    assert_eq!(r.len(), 2);
+    assert_eq!(r.len(), 3);
     // An answer for a request that does not exist is dropped.
     rig.answer(999, "thermos cup", 1.0);
     assert!(rig.locks().is_empty());
@@ -202,11 +204,11 @@ fn late_invalid_and_failed_answers_never_lock_and_offline_takes_over_with_a_warn
 fn unanswered_requests_time_out_and_are_cancelled() {
     let mut rig = Rig::new(true);
     rig.say("find the thermos cup");
-    for _ in 0..5 {
+    for _ in 0..8 {
         rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
     }
     let r = rig.requests();
-    assert_eq!(r.len(), 2);
+    assert_eq!(r.len(), 3);
     let deadline = rig.engine.ground().next_deadline_s().expect("a deadline");
     assert!(deadline > rig.t_s + 10.0, "the host's own timeout and retry come first");
     // Keep the camera on the scene without boxes until past the deadline.
@@ -295,15 +297,57 @@ fn what_is_around_me_names_the_nearest_things_by_clock_and_steps() {
 fn a_new_request_cancels_requests_in_flight() {
     let mut rig = Rig::new(true);
     rig.say("find the thermos cup");
-    for _ in 0..5 {
+    for _ in 0..8 {
         rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
     }
     let r = rig.requests();
-    assert_eq!(r.len(), 2);
+    assert_eq!(r.len(), 3);
     rig.say("stop");
     let cancelled: Vec<u64> = rig.outputs.iter().filter_map(|(_, o)| if let Output::LlmCancel { id } = o { Some(*id) } else { None }).collect();
-    assert_eq!(cancelled.len(), 2);
+    assert_eq!(cancelled.len(), 3);
     rig.answer(r[0].id, "thermos cup", 0.9);
     rig.answer(r[1].id, "thermos cup", 0.9);
     assert!(rig.locks().is_empty(), "answers to cancelled requests are dropped");
+}
+
+#[test]
+fn random_boxes_answers_and_commands_never_panic_and_stay_bounded() {
+    let mut rng = crate::rng::Rng::fork(7, "ground-chaos");
+    let mut rig = Rig::new(true);
+    let commands = ["find the thermos cup", "帮我找保温杯", "what is around me", "stop", "find my keys", "where is the red widget"];
+    for i in 0..400 {
+        if i % 37 == 0 {
+            let c = commands[rng.below(commands.len() as u64) as usize];
+            rig.say(c);
+        }
+        let n = rng.below(60) as usize;
+        let mut items = Vec::new();
+        for _ in 0..n {
+            let (x0, y0) = (rng.range(0.0, 1.0) as f32, rng.range(0.0, 1.0) as f32);
+            let (x1, y1) = ((x0 + rng.range(0.0, 0.5) as f32).min(1.0), (y0 + rng.range(0.0, 0.5) as f32).min(1.0));
+            let label = ["cup", "bottle", "chair", "vase", "", "tv"][rng.below(6) as usize];
+            items.push(Detection { label: label.into(), score: rng.range(0.0, 1.0) as f32, box_norm: [x0, y0, x1, y1] });
+        }
+        rig.t_s += 0.1;
+        let mut f = frame_with_boxes(rng.range(0.5, 7.0) as f32, &[THERMOS, PAPER_CUP]);
+        f.timestamp_s = 100.0 + rig.t_s;
+        let ts = f.timestamp_s;
+        let _ = rig.engine.handle_input(rig.t_s, Input::Frame(f));
+        // Detections for frames that exist, that are too old, and from the future.
+        let frame_ts = ts + [0.0, -5.0, 3.0][rng.below(3) as usize];
+        let _ = rig.engine.handle_input(rig.t_s, Input::Detections(Detections { frame_timestamp_s: frame_ts, items }));
+        if i % 5 == 0 {
+            let id = rng.below(40);
+            let text = ["{}", "null", "{\"label\":\"cup\"}", "thermos", ""][rng.below(5) as usize].to_string();
+            let _ = rig.engine.handle_input(rig.t_s, Input::LlmReply(LlmReply { id, text }));
+            let _ = rig.engine.handle_input(rig.t_s, Input::LlmError(LlmError { id: rng.below(40), kind: LlmErrorKind::Timeout, message: String::new() }));
+        }
+        for r in rig.requests().iter().filter(|r| r.id % 3 == 0) {
+            rig.answer(r.id, "thermos cup", 0.9);
+        }
+        rig.engine.handle_timeout(rig.t_s);
+        rig.drain();
+        assert!(rig.engine.ground().entities().len() <= super::stage::MAX_ENTITIES);
+        assert!(rig.engine.ground().snapshot().llm_in_flight <= super::stage::MAX_IN_FLIGHT);
+    }
 }

@@ -11,6 +11,11 @@ use crate::input::CameraFrame;
 /// The box must be within this range to be judged (nearer, LiDAR fails; farther, it is a few pixels).
 const MIN_RANGE_M: f32 = 0.5;
 const MAX_RANGE_M: f32 = 4.0;
+/// The box is judged grown by this horizontally: tracking drift (about 1 % of the distance
+/// walked) moves the camera's idea of where a box is by as much, and a lock must not be dropped
+/// because the object sits 8 cm beside where a drifted pose projects it. A moved object is
+/// moved by more than this.
+const DRIFT_TOLERANCE_M: f32 = 0.10;
 /// The lower part of the box is not sampled: it holds the surface the object stood on.
 const IGNORE_BOTTOM_FRAC: f32 = 0.2;
 /// Depth this far beyond the box's far side counts as seen through...
@@ -43,6 +48,8 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
         return Evidence::None;
     }
     let camera_from_world = frame.world_from_camera.to_affine().inverse();
+    let grow = Vec3::new(DRIFT_TOLERANCE_M, 0.0, DRIFT_TOLERANCE_M);
+    let (min_m, max_m) = (min_m - grow, max_m + grow);
     let lifted_min = Vec3::new(min_m.x, min_m.y + IGNORE_BOTTOM_FRAC * (max_m.y - min_m.y), min_m.z);
     let Some(p) = project_box(&camera_from_world, frame, lifted_min, max_m) else { return Evidence::None };
     if !p.fully_in_view || p.range_m < MIN_RANGE_M || p.range_m > MAX_RANGE_M {

@@ -184,14 +184,35 @@ pub struct Detection {
     pub box_norm: [f32; 4],
 }
 
-/// 21 hand joints in MediaPipe order (wrist, thumb cmc..tip, index mcp..tip, ...),
-/// normalised image coordinates with origin bottom-left (Apple Vision's convention).
+/// 21 hand joints in MediaPipe order (wrist, thumb cmc..tip, index mcp..tip, ...), or in any
+/// order when every joint carries its `name` (MediaPipe's `INDEX_FINGER_TIP`, Vision's `indexTip`
+/// or `VNHLKITIP`), in normalised image coordinates with the origin bottom-left (Apple Vision's
+/// convention, the default) or top-left (MediaPipe's: `origin: "top_left"`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HandPose {
     pub frame_timestamp_s: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chirality: Option<Chirality>,
+    #[serde(default, skip_serializing_if = "ImageOrigin::is_bottom_left")]
+    pub origin: ImageOrigin,
     pub joints: Vec<HandJoint>,
+}
+
+/// Where normalised image coordinates start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageOrigin {
+    /// Apple Vision: y grows upward.
+    #[default]
+    BottomLeft,
+    /// MediaPipe, detector boxes: y grows downward.
+    TopLeft,
+}
+
+impl ImageOrigin {
+    fn is_bottom_left(&self) -> bool {
+        *self == ImageOrigin::BottomLeft
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -201,11 +222,13 @@ pub enum Chirality {
     Right,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HandJoint {
     pub x: f32,
     pub y: f32,
     pub confidence: f32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub name: Option<String>,
 }
 
 /// Number of hand joints every hand pose carries.

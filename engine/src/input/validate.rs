@@ -243,6 +243,13 @@ fn validate_hand(h: &HandPose) -> Result<(), InputError> {
         if !(0.0..=1.0).contains(&j.confidence) {
             return Err(out_of_range("hand_pose.joints.confidence", format!("{}", j.confidence)));
         }
+        if j.name.as_ref().is_some_and(|n| n.len() > MAX_LABEL_BYTES) {
+            return Err(out_of_range("hand_pose.joints.name", "too long".to_string()));
+        }
+    }
+    // Named joints must name each of the 21 once (they may then come in any order).
+    if h.joints.iter().any(|j| j.name.is_some()) && crate::reach::hand::canonical_joints(h).is_none() {
+        return Err(out_of_range("hand_pose.joints.name", "names must cover the 21 joints once each".to_string()));
     }
     Ok(())
 }

@@ -11,7 +11,8 @@ use super::oracle::{LlmOracle, OracleOptions};
 use super::room::Room;
 use super::{simulator, SimError};
 use crate::input::{Input, SettingsPatch};
-use crate::output::{LockSource, Output};
+use super::run::Simulator;
+use crate::output::{Emitted, LockSource, Output};
 use crate::{Config, Engine};
 
 /// A lock whose centre is within this of the true target centre is the right object.
@@ -90,19 +91,29 @@ pub fn run_grounding_session(room: &Room, target_number: usize, seed: u64, setti
         oracle_errors: 0,
         trace: Vec::new(),
     };
-    'session: while let Some((t_s, input)) = sim.next() {
-        // Bounded: a timer that did not move on would otherwise spin here.
-        for _ in 0..16 {
-            let Some(deadline) = engine.next_timeout().filter(|d| *d <= t_s) else { break };
-            engine.handle_timeout(deadline);
-            if drain(&mut engine, &mut sim, &mut oracle, &mut outcome, settings.trace) {
-                break 'session;
+    let trace = settings.trace;
+    let mut lock: Option<(f64, bool)> = None;
+    let _ = drive(&mut sim, &mut engine, &mut oracle, |_, _| Ok::<(), ()>(()), |e, o| {
+        if trace {
+            outcome.trace.push(crate::transcript::line(e));
+            if let (Output::LlmRequest(req), Some(o)) = (&e.output, o) {
+                outcome.trace.push(format!("          oracle answers {}: {:?}", req.id, o.answers.last()));
             }
         }
-        let _ = engine.handle_input(t_s, input);
-        if drain(&mut engine, &mut sim, &mut oracle, &mut outcome, settings.trace) {
-            break;
+        if matches!(e.output, Output::LlmRequest(_)) {
+            outcome.llm_requests += 1;
         }
+        if let Output::TargetLocked(l) = &e.output {
+            if l.source == LockSource::Grounded && lock.is_none() {
+                lock = Some((e.t_s, l.certain));
+                return true;
+            }
+        }
+        false
+    });
+    if let Some((t, certain)) = lock {
+        outcome.time_to_lock_s = Some(t);
+        outcome.certain = Some(certain);
     }
     if let Some(t) = outcome.time_to_lock_s.as_mut() {
         *t -= command_s;
@@ -141,7 +152,7 @@ pub fn run_grounding_session(room: &Room, target_number: usize, seed: u64, setti
 
 /// Session world to room frame through the true and reported camera poses of the frame nearest
 /// `t_s` (so tracking drift is accounted for).
-fn room_from_world_at(sim: &super::run::Simulator<'_>, t_s: f64) -> glam::Affine3A {
+fn room_from_world_at(sim: &Simulator<'_>, t_s: f64) -> glam::Affine3A {
     let truth = sim.truth();
     let i = truth.partition_point(|f| f.t_s < t_s).min(truth.len().saturating_sub(1));
     match truth.get(i) {
@@ -158,38 +169,49 @@ fn locked_centre(engine: &Engine) -> Option<Vec3> {
     engine.target().map(|t| t.centre_m())
 }
 
-/// Pass the engine's outputs on: LLM requests to the oracle (answers queued in the simulator).
-/// True once a grounded lock happened.
-fn drain(engine: &mut Engine, sim: &mut super::run::Simulator<'_>, oracle: &mut Option<LlmOracle>, outcome: &mut GroundingOutcome, trace: bool) -> bool {
-    let mut locked = false;
-    while let Some(e) = engine.poll_output() {
-        if trace {
-            outcome.trace.push(crate::transcript::line(&e));
+/// Run the simulator with the engine in the loop: every input goes to `record` and then to the
+/// engine; every output to `watch` (which returns true to stop); the engine's LLM requests go to
+/// the oracle, whose answers are queued in the simulator and so come back as inputs in time
+/// order (and are recorded like any other input).
+pub fn drive<E>(
+    sim: &mut Simulator<'_>,
+    engine: &mut Engine,
+    oracle: &mut Option<LlmOracle>,
+    mut record: impl FnMut(f64, &Input) -> Result<(), E>,
+    mut watch: impl FnMut(&Emitted, Option<&LlmOracle>) -> bool,
+) -> Result<(), E> {
+    while let Some((t_s, input)) = sim.next() {
+        // Bounded: a timer that did not move on would otherwise spin here.
+        for _ in 0..16 {
+            let Some(deadline) = engine.next_timeout().filter(|d| *d <= t_s) else { break };
+            engine.handle_timeout(deadline);
+            if pass_outputs(engine, sim, oracle, &mut watch) {
+                return Ok(());
+            }
         }
-        match e.output {
-            Output::LlmRequest(req) => {
-                outcome.llm_requests += 1;
-                if let Some(o) = oracle.as_mut() {
-                    // The LLM sees the images: the object that was really in view, wherever
-                    // drift has put its box. So map with that view's true camera pose.
-                    let view_s = req.views.first().map_or(e.t_s, |v| v.frame_timestamp_s - sim.frame_clock_offset_s());
-                    let m = room_from_world_at(sim, view_s);
-                    let (at, input) = o.answer(e.t_s, &req, |p| m.transform_point3(p));
-                    if trace {
-                        outcome.trace.push(format!("          oracle answers {} at {at:.3}: {:?}", req.id, o.answers.last()));
-                    }
-                    sim.inject(at, input);
-                }
-            }
-            Output::TargetLocked(lock) if lock.source == LockSource::Grounded && outcome.time_to_lock_s.is_none() => {
-                outcome.time_to_lock_s = Some(e.t_s);
-                outcome.certain = Some(lock.certain);
-                locked = true;
-            }
-            _ => {}
+        record(t_s, &input)?;
+        let _ = engine.handle_input(t_s, input);
+        if pass_outputs(engine, sim, oracle, &mut watch) {
+            return Ok(());
         }
     }
-    locked
+    Ok(())
+}
+
+fn pass_outputs(engine: &mut Engine, sim: &mut Simulator<'_>, oracle: &mut Option<LlmOracle>, watch: &mut impl FnMut(&Emitted, Option<&LlmOracle>) -> bool) -> bool {
+    let mut stop = false;
+    while let Some(e) = engine.poll_output() {
+        if let (Output::LlmRequest(req), Some(o)) = (&e.output, oracle.as_mut()) {
+            // The LLM sees the images: the object that was really in view, wherever drift has
+            // put its box. So map with that view's true camera pose.
+            let view_s = req.views.first().map_or(e.t_s, |v| v.frame_timestamp_s - sim.frame_clock_offset_s());
+            let m = room_from_world_at(sim, view_s);
+            let (at, input) = o.answer(e.t_s, req, |p| m.transform_point3(p));
+            sim.inject(at, input);
+        }
+        stop |= watch(&e, oracle.as_ref());
+    }
+    stop
 }
 
 /// Summary over many outcomes, as `grounding-eval` prints it.

@@ -144,9 +144,9 @@ pub fn detect_hand(
         };
         let jx = o.jitter_norm * rng.normal() as f32;
         let jy = o.jitter_norm * rng.normal() as f32;
-        out.push(HandJoint { x: (x + jx).clamp(0.0, 1.0), y: (y + jy).clamp(0.0, 1.0), confidence });
+        out.push(HandJoint { x: (x + jx).clamp(0.0, 1.0), y: (y + jy).clamp(0.0, 1.0), confidence, name: None });
     }
-    Ok(HandPose { frame_timestamp_s, chirality: Some(Chirality::Right), joints: out })
+    Ok(HandPose { frame_timestamp_s, chirality: Some(Chirality::Right), origin: Default::default(), joints: out })
 }
 
 #[cfg(test)]

@@ -227,6 +227,35 @@ pub fn stream_session<W: Write + Seek>(room: &Room, target_number: usize, opts: 
     Ok((writer.finish()?, summary))
 }
 
+/// Like [`stream_session`], with the engine in the loop and the simulated LLM oracle answering
+/// its requests: the session records `settings {llm_enabled: true}` first and every answer as
+/// an `llm_reply` / `llm_error` input, so replaying it gives the same grounding (natively and in
+/// wasm) without an LLM.
+pub fn stream_session_with_llm<W: Write + Seek>(
+    room: &Room,
+    target_number: usize,
+    opts: &SimOptions,
+    oracle: oracle::OracleOptions,
+    w: W,
+) -> Result<(W, SimSummary), SimError> {
+    let (mut sim, mut summary) = simulator(room, target_number, opts)?;
+    let meta = session_meta(room, target_number, opts);
+    let target = room.target(target_number).cloned().ok_or_else(|| SimError::NoSuchTarget {
+        room: room.name.clone(),
+        number: target_number,
+        count: room.targets.len(),
+    })?;
+    let mut writer = SessionWriter::new(w, &meta)?;
+    let mut engine = crate::Engine::new(meta.config.clone());
+    let settings = Input::Settings(crate::input::SettingsPatch { llm_enabled: Some(true), ..Default::default() });
+    writer.write(0.0, &settings)?;
+    let _ = engine.handle_input(0.0, settings);
+    let mut oracle = Some(oracle::LlmOracle::new(room, &target, oracle, opts.seed));
+    ground_eval::drive(&mut sim, &mut engine, &mut oracle, |t, input| writer.write(t, input), |_, _| false)?;
+    finish_summary(&mut summary, &sim);
+    Ok((writer.finish()?, summary))
+}
+
 fn write_inputs<'a, W: Write + Seek>(meta: &SessionMeta, inputs: impl Iterator<Item = (f64, &'a Input)>, w: W) -> Result<W, SimError> {
     let mut writer = SessionWriter::new(w, meta)?;
     for (t, input) in inputs {

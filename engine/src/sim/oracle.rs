@@ -121,6 +121,9 @@ impl LlmOracle {
             return (at, Input::LlmError(LlmError { id: req.id, kind: LlmErrorKind::Timeout, message: "simulated timeout".into() }));
         }
         let latency = self.latency();
+        if req.purpose == crate::ground::llm::LlmPurpose::TouchRoute {
+            return (t_s + latency, Input::LlmReply(LlmReply { id: req.id, text: self.touch_route(truth) }));
+        }
         if self.opts.malformed_rate > 0.0 && self.rng.chance(self.opts.malformed_rate) {
             self.answers.push(OracleAnswer { request_id: req.id, truth: truth.map(|k| k.label.clone()), said: None, erred: true });
             return (t_s + latency, Input::LlmReply(LlmReply { id: req.id, text: "I think this is a thermos cup.".into() }));
@@ -151,6 +154,28 @@ impl LlmOracle {
         })
         .to_string();
         (t_s + latency, Input::LlmReply(LlmReply { id: req.id, text }))
+    }
+
+    /// A touch route from ground truth: the surface the object stands on, then the object.
+    fn touch_route(&mut self, truth: Option<&Known>) -> String {
+        let (anchors, material, tactile) = match truth {
+            Some(k) => {
+                let surface = if k.support.is_empty() { "the surface".to_string() } else { format!("the {} edge", k.support) };
+                (vec![surface, format!("the {}", k.label)], k.material.clone(), k.tactile.clone())
+            }
+            None => (vec!["the surface in front of you".to_string()], String::new(), String::new()),
+        };
+        serde_json::json!({
+            "anchors": anchors,
+            "object_position": "",
+            "nearby_objects": Vec::<String>::new(),
+            "material": material,
+            "shape": "",
+            "texture": "",
+            "size": "",
+            "tactile_features": if tactile.is_empty() { vec![] } else { vec![tactile] },
+        })
+        .to_string()
     }
 
     fn latency(&mut self) -> f64 {

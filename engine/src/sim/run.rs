@@ -42,6 +42,8 @@ pub struct FrameTruth {
     pub hand_reported: bool,
     /// Whether the arm was raised (reaching) on this frame.
     pub arm_raised: bool,
+    /// The palm centre (room frame) while the arm is raised.
+    pub palm_center_room_m: Option<[f32; 3]>,
     pub true_steps: u64,
     pub counted_steps: u64,
 }
@@ -262,6 +264,7 @@ impl<'r> Simulator<'r> {
             has_depth: false,
             hand_reported: false,
             arm_raised: state.arm.is_some(),
+            palm_center_room_m: state.arm.map(|a| a.palm_center_m.to_array()),
             true_steps: state.steps,
             counted_steps: self.counted_steps,
         };

@@ -60,7 +60,10 @@ impl SpeechClass {
             | Phrase::TrackingLimited
             | Phrase::InputRejected
             | Phrase::Found { .. }
-            | Phrase::TargetGone { .. } => SpeechClass::Correction,
+            | Phrase::TargetGone { .. }
+            | Phrase::Reached { .. }
+            | Phrase::ReachRetry { .. }
+            | Phrase::MovedAway { .. } => SpeechClass::Correction,
             Phrase::TurnTo { .. }
             | Phrase::TurnAndWalk { .. }
             | Phrase::WalkAhead { .. }
@@ -75,13 +78,19 @@ impl SpeechClass {
             | Phrase::CameraResumed
             | Phrase::StillLooking
             | Phrase::Checking { .. }
-            | Phrase::CheckingUnavailable => SpeechClass::Progress,
+            | Phrase::CheckingUnavailable
+            | Phrase::ReachTurn { .. }
+            | Phrase::ReachContext { .. }
+            | Phrase::TouchRoute { .. }
+            | Phrase::HandCue(_)
+            | Phrase::ShowHand => SpeechClass::Progress,
             Phrase::DistanceMetres { .. }
             | Phrase::NothingToRepeat
             | Phrase::NotUnderstood { .. }
             | Phrase::NotIt { .. }
             | Phrase::Surroundings { .. }
-            | Phrase::NothingAround => {
+            | Phrase::NothingAround
+            | Phrase::Tactile { .. } => {
                 SpeechClass::Description
             }
         }

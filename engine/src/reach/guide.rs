@@ -1,0 +1,166 @@
+//! Hand guidance: `o = ClosestPoint(hand, target box) - hand` (parry3d), in the body frame
+//! (right, up, forward), said in the user's own units: palms below one forearm, forearms above
+//! (forearm = 0.146 x stature, palm breadth = 0.05 x stature), left / right rather than clock
+//! hours. Left and right have hysteresis, so sensor noise around the target never flips them.
+
+use glam::{Vec2, Vec3};
+use parry3d::math::Pose;
+use parry3d::query::PointQuery;
+use parry3d::shape::Cuboid;
+
+use crate::input::TargetBox;
+use crate::phrase::Side;
+
+/// Forearm length (elbow to wrist) as a fraction of stature (Drillis and Contini).
+pub const FOREARM_RATIO: f32 = 0.146;
+/// Palm breadth across the knuckles as a fraction of stature.
+pub const PALM_RATIO: f32 = 0.05;
+/// Within this along an axis the hand is aligned on it (half a palm at 1.70 m).
+pub const ALIGNED_M: f32 = 0.04;
+/// Once a side was said, the other side is said only beyond this: noise of a few centimetres
+/// around the target must not make it alternate.
+pub const SIDE_SWITCH_M: f32 = 0.07;
+
+/// A distance in body units.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Amount {
+    Palms(u32),
+    Forearms(u32),
+}
+
+pub fn amount(distance_m: f32, user_height_m: f32) -> Amount {
+    let (palm, forearm) = (PALM_RATIO * user_height_m, FOREARM_RATIO * user_height_m);
+    let d = distance_m.abs();
+    if d < forearm {
+        Amount::Palms(((d / palm).round() as u32).max(1))
+    } else {
+        Amount::Forearms(((d / forearm).round() as u32).max(1))
+    }
+}
+
+/// Which way along the vertical.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Vertical {
+    Up,
+    Down,
+}
+
+/// One hand cue: what to move, most important first.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct HandCue {
+    pub lateral: Option<(Side, Amount)>,
+    pub vertical: Option<(Vertical, Amount)>,
+    pub forward: Option<Amount>,
+}
+
+impl HandCue {
+    pub fn is_empty(&self) -> bool {
+        self.lateral.is_none() && self.vertical.is_none() && self.forward.is_none()
+    }
+}
+
+/// The offset from `hand_m` to the nearest point of the target box, world frame.
+pub fn offset_to_box(hand_m: Vec3, target: &TargetBox) -> Vec3 {
+    let (lo, hi) = (Vec3::from_array(target.min_m), Vec3::from_array(target.max_m));
+    let half = ((hi - lo) * 0.5).max(Vec3::splat(1e-4));
+    let centre = (lo + hi) * 0.5;
+    let cuboid = Cuboid::new(half);
+    let pose = Pose::from_translation(centre);
+    let proj = cuboid.project_point(&pose, hand_m, true);
+    proj.point - hand_m
+}
+
+/// The offset in the body frame: (right, up, forward) metres, for a body facing `facing` (x, z).
+pub fn body_frame(offset_world: Vec3, facing: Vec2) -> Vec3 {
+    let f = facing.normalize_or(Vec2::new(0.0, -1.0));
+    let right = Vec2::new(-f.y, f.x);
+    let h = Vec2::new(offset_world.x, offset_world.z);
+    Vec3::new(h.dot(right), offset_world.y, h.dot(f))
+}
+
+/// Turns offsets into cues, remembering the last side said.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CueMaker {
+    side: Option<Side>,
+}
+
+impl CueMaker {
+    pub fn reset(&mut self) {
+        self.side = None;
+    }
+
+    /// The cue for a body-frame offset (right, up, forward).
+    pub fn cue(&mut self, o: Vec3, user_height_m: f32) -> HandCue {
+        let lateral = self.lateral(o.x).map(|side| (side, amount(o.x, user_height_m)));
+        let vertical = (o.y.abs() > ALIGNED_M).then(|| (if o.y > 0.0 { Vertical::Up } else { Vertical::Down }, amount(o.y, user_height_m)));
+        let forward = (o.z > ALIGNED_M).then(|| amount(o.z, user_height_m));
+        HandCue { lateral, vertical, forward }
+    }
+
+    fn lateral(&mut self, right_m: f32) -> Option<Side> {
+        let wanted = if right_m > 0.0 { Side::Right } else { Side::Left };
+        match self.side {
+            // Keep saying the same side while the offset is on that side or just across it.
+            Some(s) if s != wanted && right_m.abs() < SIDE_SWITCH_M => None,
+            _ if right_m.abs() <= ALIGNED_M => None,
+            _ => {
+                self.side = Some(wanted);
+                Some(wanted)
+            }
+        }
+    }
+}
+
+/// Distance from a point to the box (0 inside).
+pub fn distance_to_box(p: Vec3, target: &TargetBox) -> f32 {
+    offset_to_box(p, target).length()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cup() -> TargetBox {
+        TargetBox { label: "cup".into(), min_m: [-0.04, 0.74, -1.04], max_m: [0.04, 0.94, -0.96] }
+    }
+
+    #[test]
+    fn units_are_palms_below_a_forearm_and_forearms_above() {
+        // 1.70 m: palm 8.5 cm, forearm 24.8 cm.
+        assert_eq!(amount(0.02, 1.7), Amount::Palms(1));
+        assert_eq!(amount(0.17, 1.7), Amount::Palms(2));
+        assert_eq!(amount(-0.20, 1.7), Amount::Palms(2));
+        assert_eq!(amount(0.26, 1.7), Amount::Forearms(1));
+        assert_eq!(amount(0.55, 1.7), Amount::Forearms(2));
+        // A shorter person's palm is smaller: the same distance is more palms.
+        assert_eq!(amount(0.17, 1.2), Amount::Palms(3));
+    }
+
+    #[test]
+    fn the_offset_is_to_the_nearest_point_of_the_box_in_the_body_frame() {
+        let o = offset_to_box(Vec3::new(0.3, 0.8, -1.0), &cup());
+        assert!((o - Vec3::new(-0.26, 0.0, 0.0)).length() < 1e-5, "{o:?}");
+        assert_eq!(offset_to_box(Vec3::new(0.0, 0.8, -1.0), &cup()), Vec3::ZERO);
+        // Facing -z: right is +x; facing +x: right is +z.
+        let o = Vec3::new(0.2, 0.1, -0.3);
+        assert!((body_frame(o, Vec2::new(0.0, -1.0)) - Vec3::new(0.2, 0.1, 0.3)).length() < 1e-6);
+        assert!((body_frame(o, Vec2::new(1.0, 0.0)) - Vec3::new(-0.3, 0.1, 0.2)).length() < 1e-6);
+    }
+
+    #[test]
+    fn left_and_right_never_flip_on_noise_around_the_target() {
+        let mut m = CueMaker::default();
+        assert_eq!(m.cue(Vec3::new(-0.2, 0.0, 0.0), 1.7).lateral, Some((Side::Left, Amount::Palms(2))));
+        // Noise of +-6 cm around the edge: never "right".
+        for x in [0.05, -0.01, 0.06, 0.02, -0.05, 0.03] {
+            let c = m.cue(Vec3::new(x, 0.0, 0.0), 1.7);
+            assert_ne!(c.lateral.map(|l| l.0), Some(Side::Right), "{x}");
+        }
+        // Clearly to the right now: it switches.
+        assert_eq!(m.cue(Vec3::new(0.12, 0.0, 0.0), 1.7).lateral.map(|l| l.0), Some(Side::Right));
+        let c = m.cue(Vec3::new(0.0, -0.1, 0.3), 1.7);
+        assert_eq!(c.vertical, Some((Vertical::Down, Amount::Palms(1))));
+        assert_eq!(c.forward, Some(Amount::Forearms(1)));
+        assert!(m.cue(Vec3::ZERO, 1.7).is_empty());
+    }
+}

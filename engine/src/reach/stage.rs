@@ -1,0 +1,417 @@
+//! The reach stage: entered at arrival (about 0.75 m from the target, the walking stage's
+//! approach region), left again when the user walks away (beyond [`EXIT_EXTRA_M`] more, after
+//! [`MIN_DWELL_S`]) or the hand search fails (no progress for [`NO_PROGRESS_S`]); the walking
+//! stage then brings the user back and the stage is entered afresh.
+//!
+//! On entry: a local re-orientation (small body turns until the torso faces the target), then
+//! the height zone and posture ("It is at knee height. Squat down."), the touch route and the
+//! tactile description; then hand cues about once a second, until the palm centre is within
+//! [`REACHED_M`] of the target box: "That is the thermos cup."
+
+use glam::{Vec2, Vec3};
+use serde::{Deserialize, Serialize};
+
+use super::guide::{body_frame, distance_to_box, offset_to_box, CueMaker, HandCue};
+use super::hand::{lift_hand, OneEuro};
+use super::tactile::TouchRoute;
+use crate::guide::clock::{facing, signed_angle_deg};
+use crate::input::{CameraFrame, HandPose, TargetBox, TrackingState};
+use crate::phrase::{HeightZone, Phrase, Posture, Side};
+use crate::plan::route::{distance_to_box_m, reach_m};
+use crate::speech::SpeechClass;
+
+/// Reached: the palm centre this close to the target box (paper: 10 cm)...
+pub const REACHED_M: f32 = 0.10;
+/// ...as lifted, less this margin for the lift's error (a few centimetres of LiDAR noise and
+/// palm thickness), so the true palm is within 10 cm when it is said.
+pub const LIFT_MARGIN_M: f32 = 0.04;
+/// Two consecutive hand fixes must agree before "reached" is said (one noisy lift is not a touch).
+const REACHED_FIXES: u32 = 2;
+/// Leaving: farther than the reach plus this, after at least the dwell.
+pub const EXIT_EXTRA_M: f32 = 0.35;
+pub const MIN_DWELL_S: f64 = 1.5;
+/// Facing the target within this ends the re-orientation; beyond `ORIENT_START_DEG` it is asked for.
+const ORIENT_DONE_DEG: f32 = 15.0;
+const ORIENT_START_DEG: f32 = 25.0;
+const ORIENT_REPEAT_S: f64 = 2.5;
+/// Hand cues at most this often, and repeated after this long without change.
+const CUE_INTERVAL_S: f64 = 1.0;
+const CUE_REPEAT_S: f64 = 4.0;
+/// No hand seen for this long: ask the user to hold it up in front.
+const HAND_LOST_S: f64 = 4.0;
+const SHOW_HAND_REPEAT_S: f64 = 6.0;
+/// The hand got no closer (by `PROGRESS_M`) for this long: the search failed.
+pub const NO_PROGRESS_S: f64 = 20.0;
+const PROGRESS_M: f32 = 0.03;
+/// A lifted hand this far from the last accepted one within `JUMP_WINDOW_S` is a bad lift
+/// (the depth pixel hit the background) unless it repeats.
+const JUMP_M: f32 = 0.35;
+const JUMP_WINDOW_S: f64 = 0.4;
+const JUMPS_TO_ACCEPT: u32 = 3;
+/// Re-anchoring the target stops once the hand is this close to it.
+const ANCHOR_UNTIL_HAND_M: f32 = 0.25;
+/// A hand farther from the camera than the target's far side by this is the background behind it.
+const BEHIND_TARGET_M: f32 = 0.15;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    Orienting,
+    Guiding,
+    Reached,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum ReachEvent {
+    Say(SpeechClass, Phrase),
+    Reached,
+    /// Back to foot guidance (walked away, or the hand search failed).
+    BackToWalking,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReachSnapshot {
+    pub phase: Option<Phase>,
+    /// Smoothed hand point (index fingertip or wrist), world frame.
+    pub hand_m: Option<[f32; 3]>,
+    /// Offset from the hand to the target in the body frame (right, up, forward), metres.
+    pub offset_body_m: Option<[f32; 3]>,
+    pub route: Option<TouchRoute>,
+}
+
+#[derive(Debug, Default)]
+pub struct ReachStage {
+    phase: Option<Phase>,
+    entered_s: f64,
+    object: String,
+    zone: Option<HeightZone>,
+    said_orient_s: Option<f64>,
+    told_context: bool,
+    filter: Option<OneEuro>,
+    last_hand_s: Option<f64>,
+    jumps: u32,
+    reached_fixes: u32,
+    cues: CueMaker,
+    last_cue: Option<(f64, HandCue)>,
+    said_show_hand_s: Option<f64>,
+    best_m: f32,
+    best_at_s: f64,
+    offset_body: Option<Vec3>,
+    route: Option<TouchRoute>,
+}
+
+impl ReachStage {
+    pub fn active(&self) -> bool {
+        matches!(self.phase, Some(Phase::Orienting | Phase::Guiding))
+    }
+
+    /// Whether the target's box may still be re-anchored to the object as seen: until the hand
+    /// comes near it (then the hand occludes it and its boxes are the hand's as much as its own).
+    pub fn anchoring(&self) -> bool {
+        self.active() && self.best_m > ANCHOR_UNTIL_HAND_M
+    }
+
+    pub fn route(&self) -> Option<&TouchRoute> {
+        self.route.as_ref()
+    }
+
+    /// Enter the stage. `route` is the touch route known now (built in, or from the LLM's
+    /// identification); a better one may come later with [`ReachStage::set_route`].
+    pub fn enter(&mut self, t_s: f64, object: &str, target: &TargetBox, floor_y_m: Option<f32>, user_height_m: f32, route: TouchRoute) {
+        *self = ReachStage::default();
+        self.phase = Some(Phase::Orienting);
+        self.entered_s = t_s;
+        self.best_at_s = t_s;
+        self.best_m = f32::INFINITY;
+        self.object = object.to_string();
+        self.zone = floor_y_m.map(|f| HeightZone::of((target.min_m[1] + target.max_m[1]) * 0.5 - f, user_height_m));
+        self.route = Some(route);
+    }
+
+    /// A touch route from the LLM replaces the built-in one (said if the built-in one was not yet).
+    pub fn set_route(&mut self, route: TouchRoute) -> Vec<ReachEvent> {
+        let said = self.told_context;
+        self.route = Some(route.clone());
+        if said && self.active() {
+            return vec![ReachEvent::Say(SpeechClass::Description, Phrase::TouchRoute { anchors: route.anchors, relation: route.relation })];
+        }
+        Vec::new()
+    }
+
+    pub fn leave(&mut self) {
+        self.phase = None;
+    }
+
+    /// The tactile description, again (the user asked).
+    pub fn describe(&self) -> Option<Phrase> {
+        self.route.as_ref().map(|r| Phrase::Tactile { description: r.description.clone(), generic: r.generic })
+    }
+
+    /// One frame while reaching: leaving, re-orientation, lost hand, failed search.
+    pub fn on_frame(&mut self, t_s: f64, frame: &CameraFrame, target: &TargetBox, user_height_m: f32) -> Vec<ReachEvent> {
+        let mut out = Vec::new();
+        if !self.active() || frame.tracking != TrackingState::Normal {
+            return out;
+        }
+        let p = frame.world_from_camera.translation();
+        let body = Vec2::new(p.x, p.z);
+        let dwelt = t_s - self.entered_s >= MIN_DWELL_S;
+        if dwelt && distance_to_box_m(body, target) > reach_m(user_height_m) + EXIT_EXTRA_M {
+            self.phase = None;
+            out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::MovedAway { object: self.object.clone() }));
+            out.push(ReachEvent::BackToWalking);
+            return out;
+        }
+        let Some(fw) = facing(frame.world_from_camera.rotation()) else { return out };
+        let c = target.centre_m();
+        let angle = signed_angle_deg(fw, Vec2::new(c.x - p.x, c.z - p.z));
+        if self.phase == Some(Phase::Orienting) {
+            if angle.abs() <= ORIENT_DONE_DEG || (angle.abs() < ORIENT_START_DEG && self.said_orient_s.is_none()) {
+                self.phase = Some(Phase::Guiding);
+                self.last_hand_s.get_or_insert(t_s);
+                out.extend(self.context());
+            } else if self.said_orient_s.is_none_or(|s| t_s - s >= ORIENT_REPEAT_S) {
+                self.said_orient_s = Some(t_s);
+                let side = if angle > 0.0 { Side::Right } else { Side::Left };
+                out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::ReachTurn { side }));
+            }
+            return out;
+        }
+        let since_hand = t_s - self.last_hand_s.unwrap_or(self.entered_s);
+        if since_hand >= HAND_LOST_S && self.said_show_hand_s.is_none_or(|s| t_s - s >= SHOW_HAND_REPEAT_S) {
+            self.said_show_hand_s = Some(t_s);
+            out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::ShowHand));
+        }
+        if t_s - self.best_at_s >= NO_PROGRESS_S {
+            self.phase = None;
+            out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::ReachRetry { object: self.object.clone() }));
+            out.push(ReachEvent::BackToWalking);
+        }
+        out
+    }
+
+    /// Height, posture, touch route and tactile description: said once, on facing the target.
+    fn context(&mut self) -> Vec<ReachEvent> {
+        self.told_context = true;
+        let mut out = Vec::new();
+        let posture = self.zone.and_then(|zone| match zone {
+            HeightZone::Ankle | HeightZone::Knee => Some(Posture::Squat),
+            HeightZone::AboveHead => Some(Posture::ReachUp),
+            _ => None,
+        });
+        // One utterance: the scheduler keeps one waiting item per class, and these belong together.
+        let (anchors, relation) = self.route.as_ref().map_or((Vec::new(), String::new()), |r| (r.anchors.clone(), r.relation.clone()));
+        let tactile = self.route.as_ref().filter(|r| !r.description.is_empty()).map(|r| (r.description.clone(), r.generic));
+        // Correction class: said before any hand cue (one waiting item per class would let the
+        // first cue replace it), and it is what the user needs first at this scale.
+        out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::ReachContext { zone: self.zone, posture, anchors, relation, tactile }));
+        out
+    }
+
+    /// A hand pose while reaching, with the depth frame it was seen in.
+    pub fn on_hand(&mut self, t_s: f64, pose: &HandPose, depth: &CameraFrame, target: &TargetBox, user_height_m: f32) -> Vec<ReachEvent> {
+        let mut out = Vec::new();
+        if self.phase != Some(Phase::Guiding) || depth.tracking != TrackingState::Normal {
+            return out;
+        }
+        let Some(hand) = lift_hand(pose, depth) else { return out };
+        let camera = depth.world_from_camera.translation();
+        let target_far = Vec3::from_array(target.max_m).distance(camera).max(Vec3::from_array(target.min_m).distance(camera));
+        if hand.range_m > target_far + BEHIND_TARGET_M {
+            return out; // the lift went past the hand to what is behind it
+        }
+        let filter = self.filter.get_or_insert_with(|| OneEuro::new(1.5, 4.0, 1.0));
+        if let (Some(prev), Some(last_s)) = (filter.value(), self.last_hand_s) {
+            if prev.distance(hand.point_m) > JUMP_M && t_s - last_s < JUMP_WINDOW_S {
+                self.jumps += 1;
+                if self.jumps < JUMPS_TO_ACCEPT {
+                    return out;
+                }
+                filter.reset();
+            }
+        }
+        self.jumps = 0;
+        self.last_hand_s = Some(t_s);
+        let smoothed = filter.filter(t_s, hand.point_m);
+        // Reached is judged by the palm centre as lifted (not smoothed: a touch must not wait).
+        let palm = hand.palm_m.unwrap_or(hand.point_m);
+        if distance_to_box(palm, target) <= REACHED_M - LIFT_MARGIN_M {
+            self.reached_fixes += 1;
+            if self.reached_fixes >= REACHED_FIXES {
+                self.phase = Some(Phase::Reached);
+                out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::Reached { object: self.object.clone() }));
+                out.push(ReachEvent::Reached);
+                return out;
+            }
+        } else {
+            self.reached_fixes = 0;
+        }
+        let d = distance_to_box(smoothed, target);
+        if d < self.best_m - PROGRESS_M {
+            self.best_m = d;
+            self.best_at_s = t_s;
+        }
+        let Some(fw) = facing(depth.world_from_camera.rotation()) else { return out };
+        let o = body_frame(offset_to_box(smoothed, target), fw);
+        self.offset_body = Some(o);
+        let cue = self.cues.cue(o, user_height_m);
+        let due = match &self.last_cue {
+            None => true,
+            Some((at, last)) => t_s - at >= CUE_INTERVAL_S && (*last != cue || t_s - at >= CUE_REPEAT_S),
+        };
+        if due && !cue.is_empty() {
+            self.last_cue = Some((t_s, cue.clone()));
+            out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::HandCue(cue)));
+        }
+        out
+    }
+
+    pub fn snapshot(&self) -> ReachSnapshot {
+        ReachSnapshot {
+            phase: self.phase,
+            hand_m: self.filter.and_then(|f| f.value()).map(|v| v.to_array()),
+            offset_body_m: self.offset_body.map(|v| v.to_array()),
+            route: self.route.clone(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ground::extract::tests::frame_with_boxes;
+    use crate::input::{HandJoint, ImageOrigin, Pose};
+    use crate::reach::guide::Amount;
+
+    /// A cup 0.6 m ahead of the camera (at the origin, looking down -z), a little below it (in view).
+    fn target() -> TargetBox {
+        TargetBox { label: "cup".into(), min_m: [-0.04, -0.22, -0.64], max_m: [0.04, -0.02, -0.56] }
+    }
+
+    /// Depth with the cup and a hand-sized box at `hand` (camera frame), and the hand pose whose
+    /// joints all sit on the hand's image position (Vision's bottom-left origin).
+    fn scene(t: f64, hand: Option<Vec3>) -> (CameraFrame, Option<HandPose>) {
+        let tb = target();
+        let cup = ((Vec3::from_array(tb.min_m) + Vec3::from_array(tb.max_m)) * 0.5, Vec3::new(0.04, 0.10, 0.04));
+        let mut boxes = vec![cup];
+        if let Some(h) = hand {
+            boxes.push((h, Vec3::new(0.04, 0.04, 0.01)));
+        }
+        let mut f = frame_with_boxes(3.0, &boxes);
+        f.timestamp_s = t;
+        let pose = hand.map(|h| {
+            let front = Vec3::new(h.x, h.y, h.z + 0.01);
+            let px = f.intrinsics.project(front).unwrap_or_default();
+            let (x, y) = (px.x / f.intrinsics.width_px as f32, 1.0 - px.y / f.intrinsics.height_px as f32);
+            HandPose {
+                frame_timestamp_s: t,
+                chirality: None,
+                origin: ImageOrigin::BottomLeft,
+                joints: (0..21).map(|_| HandJoint { x, y, confidence: 0.9, name: None }).collect(),
+            }
+        });
+        (f, pose)
+    }
+
+    fn said(events: &[ReachEvent]) -> Vec<Phrase> {
+        events.iter().filter_map(|e| if let ReachEvent::Say(_, p) = e { Some(p.clone()) } else { None }).collect()
+    }
+
+    fn entered() -> (ReachStage, Vec<ReachEvent>) {
+        let mut s = ReachStage::default();
+        let route = TouchRoute { anchors: vec!["the table edge".into(), "cup".into()], relation: String::new(), nearby: vec![], description: "Smooth.".into(), generic: true };
+        s.enter(0.0, "cup", &target(), Some(-1.2), 1.7, route);
+        let (f, _) = scene(0.1, None);
+        let ev = s.on_frame(0.1, &f, &target(), 1.7);
+        (s, ev)
+    }
+
+    #[test]
+    fn facing_the_target_gives_height_route_and_description_first() {
+        let (s, ev) = entered();
+        assert_eq!(s.phase, Some(Phase::Guiding));
+        let p = said(&ev);
+        assert!(matches!(&p[0], Phrase::ReachContext { zone: Some(_), tactile: Some(_), .. }), "{p:?}");
+    }
+
+    #[test]
+    fn a_turned_body_is_turned_toward_the_target_first() {
+        let mut s = ReachStage::default();
+        s.enter(0.0, "cup", &target(), None, 1.7, TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true });
+        let (mut f, _) = scene(0.1, None);
+        // Camera turned 60 degrees left: the cup is to the right.
+        f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(60f32.to_radians()), Vec3::ZERO);
+        let p = said(&s.on_frame(0.1, &f, &target(), 1.7));
+        assert_eq!(p, vec![Phrase::ReachTurn { side: Side::Right }]);
+        assert_eq!(s.phase, Some(Phase::Orienting));
+    }
+
+    #[test]
+    fn the_hand_is_guided_in_palms_without_flipping_and_reached_within_10_cm() {
+        let (mut s, _) = entered();
+        let tb = target();
+        let mut t = 0.1;
+        let mut cues = Vec::new();
+        let mut reached_at = None;
+        // From 25 cm left of the cup, moving right, with +-2 cm lateral jitter near the end.
+        for i in 0..40 {
+            t += 0.1;
+            let x = (-0.30 + 0.01 * i as f32).min(-0.06) + if i % 2 == 0 { 0.015 } else { -0.015 };
+            let (f, pose) = scene(t, Some(Vec3::new(x, -0.12, -0.50)));
+            let ev = s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7);
+            for p in said(&ev) {
+                if let Phrase::HandCue(c) = p {
+                    cues.push(c);
+                }
+            }
+            if ev.contains(&ReachEvent::Reached) {
+                reached_at = Some(i);
+                break;
+            }
+        }
+        assert!(!cues.is_empty());
+        assert!(cues.iter().all(|c| c.lateral.is_none_or(|(side, _)| side == Side::Right)), "flipped: {cues:?}");
+        assert!(matches!(cues[0].lateral, Some((Side::Right, Amount::Palms(2..=3)))), "{:?}", cues[0]);
+        assert_eq!(reached_at, None, "6 cm beside the cup and 6 cm in front is not a touch");
+        // Now the hand reaches the cup's side.
+        let mut reached = false;
+        for _ in 0..3 {
+            t += 0.1;
+            let (f, pose) = scene(t, Some(Vec3::new(-0.06, -0.12, -0.58)));
+            reached |= s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7).contains(&ReachEvent::Reached);
+        }
+        assert!(reached);
+        assert_eq!(s.phase, Some(Phase::Reached));
+    }
+
+    #[test]
+    fn a_lost_hand_is_asked_for_and_a_stalled_search_goes_back_to_walking() {
+        let (mut s, _) = entered();
+        let tb = target();
+        let mut t = 0.1;
+        let mut asked = false;
+        let mut back = false;
+        while t < 30.0 && !back {
+            t += 0.1;
+            let (f, _) = scene(t, None);
+            let ev = s.on_frame(t, &f, &tb, 1.7);
+            asked |= said(&ev).contains(&Phrase::ShowHand);
+            back |= ev.contains(&ReachEvent::BackToWalking);
+        }
+        assert!(asked);
+        assert!(back && t >= NO_PROGRESS_S, "gave up at {t}");
+        assert!(!s.active());
+    }
+
+    #[test]
+    fn walking_away_leaves_the_stage_after_the_dwell() {
+        let (mut s, _) = entered();
+        let tb = target();
+        let (mut f, _) = scene(0.5, None);
+        f.world_from_camera = Pose::from_rotation_translation(glam::Quat::IDENTITY, Vec3::new(0.0, 0.0, 1.5));
+        assert!(!s.on_frame(0.5, &f, &tb, 1.7).contains(&ReachEvent::BackToWalking), "within the dwell");
+        let ev = s.on_frame(2.0, &f, &tb, 1.7);
+        assert!(ev.contains(&ReachEvent::BackToWalking));
+        assert!(said(&ev).contains(&Phrase::MovedAway { object: "cup".into() }));
+    }
+}
