@@ -65,6 +65,10 @@ impl Rig {
         self.outputs.iter().filter_map(|(_, o)| if let Output::TargetLocked(l) = o { Some(l.clone()) } else { None }).collect()
     }
 
+    fn cancelled(&self) -> Vec<u64> {
+        self.outputs.iter().filter_map(|(_, o)| if let Output::LlmCancel { id } = o { Some(*id) } else { None }).collect()
+    }
+
     fn answer(&mut self, id: u64, label: &str, confidence: f32) {
         let text = serde_json::json!({
             "label": label, "confidence": confidence, "material": "steel", "shape": "cylinder", "texture": "smooth",
@@ -74,6 +78,19 @@ impl Rig {
         let _ = self.engine.handle_input(self.t_s, Input::LlmReply(LlmReply { id, text }));
         self.drain();
     }
+}
+
+/// The LLM on, `command` said, the thermos seen 8 times with the detector calling it `label`:
+/// the candidate's three requests are out.
+fn candidate(command: &str, label: &str) -> (Rig, Vec<crate::ground::LlmRequest>) {
+    let mut rig = Rig::new(true);
+    rig.say(command);
+    for _ in 0..8 {
+        rig.frame(&[THERMOS], &[(label, 0.8, THERMOS)]);
+    }
+    let requests = rig.requests();
+    assert_eq!(requests.len(), 3, "{requests:?}");
+    (rig, requests)
 }
 
 fn both() -> Vec<(Vec3, Vec3)> {
@@ -142,13 +159,7 @@ fn with_the_llm_three_agreeing_answers_lock_the_target_and_it_is_announced() {
 
 #[test]
 fn disagreeing_answers_ask_again_and_a_wrong_object_is_rejected() {
-    let mut rig = Rig::new(true);
-    rig.say("find the thermos");
-    for _ in 0..8 {
-        rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
-    }
-    let first = rig.requests();
-    assert_eq!(first.len(), 3);
+    let (mut rig, first) = candidate("find the thermos", "bottle");
     rig.answer(first[0].id, "thermos cup", 0.9);
     rig.answer(first[1].id, "water bottle", 0.9);
     rig.answer(first[2].id, "water bottle", 0.9);
@@ -172,13 +183,7 @@ fn disagreeing_answers_ask_again_and_a_wrong_object_is_rejected() {
 
 #[test]
 fn late_invalid_and_failed_answers_never_lock_and_offline_takes_over_with_a_warning() {
-    let mut rig = Rig::new(true);
-    rig.say("find the thermos cup");
-    for _ in 0..8 {
-        rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
-    }
-    let r = rig.requests();
-    assert_eq!(r.len(), 3);
+    let (mut rig, r) = candidate("find the thermos cup", "cup");
     // An answer for a request that does not exist is dropped.
     rig.answer(999, "thermos cup", 1.0);
     assert!(rig.locks().is_empty());
@@ -202,13 +207,7 @@ fn late_invalid_and_failed_answers_never_lock_and_offline_takes_over_with_a_warn
 
 #[test]
 fn unanswered_requests_time_out_and_are_cancelled() {
-    let mut rig = Rig::new(true);
-    rig.say("find the thermos cup");
-    for _ in 0..8 {
-        rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
-    }
-    let r = rig.requests();
-    assert_eq!(r.len(), 3);
+    let (mut rig, r) = candidate("find the thermos cup", "cup");
     let deadline = rig.engine.ground().next_deadline_s().expect("a deadline");
     assert!(deadline > rig.t_s + 10.0, "the host's own timeout and retry come first");
     // Keep the camera on the scene without boxes until past the deadline.
@@ -216,7 +215,7 @@ fn unanswered_requests_time_out_and_are_cancelled() {
     for _ in 0..steps {
         rig.frame(&[THERMOS], &[]);
     }
-    let cancelled: Vec<u64> = rig.outputs.iter().filter_map(|(_, o)| if let Output::LlmCancel { id } = o { Some(*id) } else { None }).collect();
+    let cancelled = rig.cancelled();
     assert!(r.iter().all(|q| cancelled.contains(&q.id)), "{cancelled:?}");
     // A reply after the deadline is dropped.
     rig.answer(r[0].id, "thermos cup", 0.9);
@@ -295,15 +294,9 @@ fn what_is_around_me_names_the_nearest_things_by_clock_and_steps() {
 
 #[test]
 fn a_new_request_cancels_requests_in_flight() {
-    let mut rig = Rig::new(true);
-    rig.say("find the thermos cup");
-    for _ in 0..8 {
-        rig.frame(&[THERMOS], &[("cup", 0.8, THERMOS)]);
-    }
-    let r = rig.requests();
-    assert_eq!(r.len(), 3);
+    let (mut rig, r) = candidate("find the thermos cup", "cup");
     rig.say("stop");
-    let cancelled: Vec<u64> = rig.outputs.iter().filter_map(|(_, o)| if let Output::LlmCancel { id } = o { Some(*id) } else { None }).collect();
+    let cancelled = rig.cancelled();
     assert_eq!(cancelled.len(), 3);
     rig.answer(r[0].id, "thermos cup", 0.9);
     rig.answer(r[1].id, "thermos cup", 0.9);
