@@ -8,7 +8,7 @@ use crate::frames::FrameStore;
 use crate::ground::{GroundEvent, GroundStage, Wanted};
 use crate::guide::clock::{clock_hour, facing, signed_angle_deg};
 use crate::guide::WalkStage;
-use crate::reach::tactile::{offline_route, parse_touch_route, TouchRoute, TOUCH_ROUTE_SCHEMA_NAME};
+use crate::reach::tactile::{offline_route, parse_touch_route, Placement, TouchRoute, TOUCH_ROUTE_SCHEMA_NAME};
 use crate::reach::{ReachEvent, ReachStage};
 use crate::map::Mapper;
 use crate::input::ValidationState;
@@ -656,7 +656,8 @@ impl Engine {
     fn target_description(&self) -> Option<Phrase> {
         let wanted = crate::ground::Wanted::new(&self.wanted_words());
         let target = self.target.as_ref()?;
-        let route = offline_route(&wanted, target, None, false, glam::Vec2::ZERO, self.mapper.voxels(), self.config.user_height_m, self.lock_report.as_ref());
+        let at = Placement { support: None, on_floor: false, body_m: glam::Vec2::ZERO, voxels: self.mapper.voxels() };
+        let route = offline_route(&wanted, target, at, self.config.user_height_m, self.lock_report.as_ref());
         (!route.description.is_empty()).then_some(Phrase::Tactile { description: route.description, generic: route.generic })
     }
 
@@ -671,16 +672,8 @@ impl Engine {
             Some(crate::ground::Support::Floor) => (None, true),
             _ => (None, self.mapper.floor_y_m().is_some_and(|f| target.min_m[1] - f < 0.10)),
         };
-        let route = offline_route(
-            &wanted,
-            &target,
-            support.as_deref(),
-            on_floor,
-            glam::Vec2::new(p.x, p.z),
-            self.mapper.voxels(),
-            self.config.user_height_m,
-            self.lock_report.as_ref(),
-        );
+        let at = Placement { support: support.as_deref(), on_floor, body_m: glam::Vec2::new(p.x, p.z), voxels: self.mapper.voxels() };
+        let route = offline_route(&wanted, &target, at, self.config.user_height_m, self.lock_report.as_ref());
         self.reach.enter(t_s, &object, &target, self.mapper.floor_y_m(), self.config.user_height_m, route);
         if self.ground.llm_enabled() {
             let id = self.ground.allocate_request_id();

@@ -83,7 +83,7 @@ fn every_target_position_is_reached_by_hand_and_confirmed_within_10_cm() {
                     let o = &r.target_object;
                     let lo = tgt.position_m - Vec3::new(o.radius_m, 0.0, o.radius_m);
                     let hi = tgt.position_m + Vec3::new(o.radius_m, o.height_m, o.radius_m);
-                    let frame = sim.truth.iter().filter(|f| f.t_s <= t_done).last().ok_or("no frame")?;
+                    let frame = sim.truth.iter().rfind(|f| f.t_s <= t_done).ok_or("no frame")?;
                     let palm = frame.palm_center_room_m.map(Vec3::from_array).ok_or_else(|| format!("{tag}: arm down at reached"))?;
                     let d = to_box(palm, lo, hi);
                     if d > 0.10 {

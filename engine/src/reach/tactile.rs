@@ -125,18 +125,22 @@ fn capital_sentence(s: &str) -> String {
     }
 }
 
+/// Where the target stands, for the built-in route.
+#[derive(Debug, Clone, Copy)]
+pub struct Placement<'a> {
+    /// What it stands on, when known ("table").
+    pub support: Option<&'a str>,
+    pub on_floor: bool,
+    /// The user's position (world x, z): the edge nearest them is the one to find.
+    pub body_m: Vec2,
+    pub voxels: &'a VoxelMap,
+}
+
 /// The route without an LLM: the surface under the target (from the voxel map) and how far in
-/// from its edge nearest the user the object stands; the description from the knowledge base.
-pub fn offline_route(
-    wanted: &Wanted,
-    target: &TargetBox,
-    support: Option<&str>,
-    on_floor: bool,
-    body_m: Vec2,
-    voxels: &VoxelMap,
-    user_height_m: f32,
-    identified: Option<&ObjectReport>,
-) -> TouchRoute {
+/// from its edge nearest the user the object stands; the description from the LLM's
+/// identification answer when there is one, else from the knowledge base.
+pub fn offline_route(wanted: &Wanted, target: &TargetBox, at: Placement<'_>, user_height_m: f32, identified: Option<&ObjectReport>) -> TouchRoute {
+    let Placement { support, on_floor, body_m, voxels } = at;
     let object = wanted.spoken.clone();
     let (anchors, relation) = if on_floor {
         (vec!["the floor in front of your feet".to_string(), object.clone()], String::new())
@@ -218,14 +222,19 @@ mod tests {
         assert_eq!(schema["required"].as_array().map(Vec::len), Some(8));
     }
 
+    fn at<'a>(support: Option<&'a str>, on_floor: bool, body_m: Vec2, voxels: &'a VoxelMap) -> Placement<'a> {
+        Placement { support, on_floor, body_m, voxels }
+    }
+
     #[test]
     fn offline_routes_use_the_knowledge_base_and_say_so() {
+        let voxels = VoxelMap::new();
         let t = TargetBox { label: "thermos".into(), min_m: [0.0, 0.74, 0.0], max_m: [0.07, 0.94, 0.07] };
-        let route = offline_route(&Wanted::new("thermos"), &t, Some("table"), false, Vec2::new(0.0, 1.0), &VoxelMap::new(), 1.7, None);
+        let route = offline_route(&Wanted::new("thermos"), &t, at(Some("table"), false, Vec2::new(0.0, 1.0), &voxels), 1.7, None);
         assert_eq!(route.anchors[0], "the table edge");
         assert!(route.generic);
         assert!(route.description.starts_with("About a hand tall, smooth and cool, metal, tall cylinder"), "{}", route.description);
-        let floor = offline_route(&Wanted::new("keys"), &t, None, true, Vec2::ZERO, &VoxelMap::new(), 1.7, None);
+        let floor = offline_route(&Wanted::new("keys"), &t, at(None, true, Vec2::ZERO, &voxels), 1.7, None);
         assert_eq!(floor.anchors[0], "the floor in front of your feet");
     }
 }
