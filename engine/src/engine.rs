@@ -395,18 +395,8 @@ impl Engine {
 
     fn on_confirmed(&mut self, t_s: f64, c: crate::ground::Confirmation) {
         let object = self.wanted_words();
-        let centre = c.target.centre_m();
-        let (clock, steps) = match self.frames.latest() {
-            Some(f) => {
-                let p = f.world_from_camera.translation();
-                let to = glam::Vec2::new(centre.x - p.x, centre.z - p.z);
-                let clock = facing(f.world_from_camera.rotation()).map_or(12, |fw| clock_hour(signed_angle_deg(fw, to)));
-                (clock, self.walk.steps_for(to.length()))
-            }
-            None => (12, 1),
-        };
+        let (clock, steps) = self.clock_and_steps_to(c.target.centre_m()).unwrap_or((12, 1));
         let support = match c.support.clone() {
-            crate::ground::Support::On(s) if matches!(s.trim(), "floor" | "the floor" | "ground" | "地上" | "地板") => Support::Floor,
             crate::ground::Support::On(s) => Support::On(s),
             crate::ground::Support::Floor => Support::Floor,
             crate::ground::Support::Surface(h) => Support::AtHeight(HeightZone::of(h, self.config.user_height_m)),
@@ -450,22 +440,25 @@ impl Engine {
         }
     }
 
+    /// Clock direction (from the user's facing) and steps to a world point, from the latest pose.
+    fn clock_and_steps_to(&self, point_m: glam::Vec3) -> Option<(u8, u32)> {
+        let f = self.frames.latest()?;
+        let p = f.world_from_camera.translation();
+        let to = glam::Vec2::new(point_m.x - p.x, point_m.z - p.z);
+        let clock = facing(f.world_from_camera.rotation()).map_or(12, |fw| clock_hour(signed_angle_deg(fw, to)));
+        Some((clock, self.walk.steps_for(to.length())))
+    }
+
     fn describe_surroundings(&mut self, t_s: f64) {
-        let Some(f) = self.frames.latest() else {
+        let Some(p) = self.frames.latest().map(|f| f.world_from_camera.translation()) else {
             self.say_as(t_s, Phrase::NothingAround, SpeechClass::Correction);
             return;
         };
-        let p = f.world_from_camera.translation();
-        let fw = facing(f.world_from_camera.rotation());
         let items: Vec<(String, u8, u32)> = self
             .ground
             .nearby(glam::Vec2::new(p.x, p.z), SURROUNDINGS_ITEMS)
             .into_iter()
-            .map(|(label, c)| {
-                let to = glam::Vec2::new(c.x - p.x, c.z - p.z);
-                let clock = fw.map_or(12, |fw| clock_hour(signed_angle_deg(fw, to)));
-                (label, clock, self.walk.steps_for(to.length()))
-            })
+            .filter_map(|(label, c)| self.clock_and_steps_to(c).map(|(clock, steps)| (label, clock, steps)))
             .collect();
         let phrase = if items.is_empty() { Phrase::NothingAround } else { Phrase::Surroundings { items } };
         self.say_as(t_s, phrase, SpeechClass::Correction);
@@ -668,7 +661,7 @@ impl Engine {
         let wanted = crate::ground::Wanted::new(&object);
         let p = frame.world_from_camera.translation();
         let (support, on_floor) = match &self.lock_support {
-            Some(crate::ground::Support::On(s)) => (Some(s.clone()), matches!(s.as_str(), "floor" | "the floor" | "ground")),
+            Some(crate::ground::Support::On(s)) => (Some(s.clone()), false),
             Some(crate::ground::Support::Floor) => (None, true),
             _ => (None, self.mapper.floor_y_m().is_some_and(|f| target.min_m[1] - f < 0.10)),
         };

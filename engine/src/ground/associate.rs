@@ -29,6 +29,17 @@ pub struct Projected {
     pub fully_in_view: bool,
 }
 
+/// The 8 corners of an axis-aligned box.
+pub fn box_corners(min_m: Vec3, max_m: Vec3) -> [Vec3; 8] {
+    std::array::from_fn(|i| {
+        Vec3::new(
+            if i & 1 == 0 { min_m.x } else { max_m.x },
+            if i & 2 == 0 { min_m.y } else { max_m.y },
+            if i & 4 == 0 { min_m.z } else { max_m.z },
+        )
+    })
+}
+
 /// Project a world box into `frame` (its full-image intrinsics). `None` when it is behind the camera.
 pub fn project_box(camera_from_world: &Affine3A, frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Option<Projected> {
     let k = &frame.intrinsics;
@@ -36,12 +47,7 @@ pub fn project_box(camera_from_world: &Affine3A, frame: &CameraFrame, min_m: Vec
     let mut lo = glam::Vec2::splat(f32::INFINITY);
     let mut hi = glam::Vec2::splat(f32::NEG_INFINITY);
     let mut in_front = 0;
-    for i in 0..8 {
-        let corner = Vec3::new(
-            if i & 1 == 0 { min_m.x } else { max_m.x },
-            if i & 2 == 0 { min_m.y } else { max_m.y },
-            if i & 4 == 0 { min_m.z } else { max_m.z },
-        );
+    for corner in box_corners(min_m, max_m) {
         let Some(px) = k.project(camera_from_world.transform_point3(corner)) else { continue };
         in_front += 1;
         lo = lo.min(px);

@@ -364,7 +364,7 @@ impl GroundStage {
             }
             // Unoccluded: the depth at the box centre reaches the entity.
             let c = [(p.box_norm[0] + p.box_norm[2]) * 0.5, (p.box_norm[1] + p.box_norm[3]) * 0.5];
-            let Some(d) = depth_at_norm(depth, c) else { continue };
+            let Some(d) = crate::reach::hand::median_depth_3x3(depth, glam::Vec2::from(c)) else { continue };
             if let Some(e) = self.entities.get_mut(i) {
                 if d + 0.15 >= p.range_m - e.half_m.max_element() {
                     e.misses += 1;
@@ -412,19 +412,16 @@ impl GroundStage {
         let Some(wanted) = self.wanted.clone() else { return events };
         let llm = self.llm_active(t_s);
         // Most promising first, so the in-flight cap goes to them.
-        let mut order: Vec<(usize, f32)> = self
-            .entities
-            .iter()
-            .enumerate()
-            .map(|(i, e)| (i, fuse(e, false).first().map_or(0.0, |f| f.score)))
-            .collect();
-        order.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
-        for (i, _) in order {
+        // The local fusion of each entity, computed once per detector frame: it orders the
+        // entities and judges each (only statuses change below, which it does not read).
+        let mut order: Vec<(usize, Vec<super::vote::Fused>)> = self.entities.iter().enumerate().map(|(i, e)| (i, fuse(e, false))).collect();
+        let best = |f: &[super::vote::Fused]| f.first().map_or(0.0, |f| f.score);
+        order.sort_by(|a, b| best(&b.1).total_cmp(&best(&a.1)).then(a.0.cmp(&b.0)));
+        for (i, local) in order {
             let e = &self.entities[i];
             if matches!(e.status, EntityStatus::Rejected | EntityStatus::Target) || e.hits < MIN_CANDIDATE_HITS {
                 continue;
             }
-            let local = fuse(e, false);
             let level = local.iter().take(2).filter(|f| f.score >= 0.2).map(|f| wanted.matches(&f.key)).max().unwrap_or(Match::None);
             let (width, height) = e.size_m();
             let size_ok = wanted.size_fits(width, height, SIZE_SLACK);
@@ -569,7 +566,8 @@ impl GroundStage {
         let e = &self.entities[i];
         let said = e.opinions.iter().map(|o| o.report.sits_on.trim()).find(|s| !s.is_empty());
         if let Some(s) = said {
-            return Support::On(s.to_lowercase());
+            let s = s.to_lowercase();
+            return if matches!(s.as_str(), "floor" | "the floor" | "ground" | "地上" | "地板") { Support::Floor } else { Support::On(s) };
         }
         let base = e.min_m();
         let under = self.entities.iter().filter(|o| o.id != e.id && o.hits >= MIN_CANDIDATE_HITS).find(|o| {
@@ -742,29 +740,4 @@ fn make_view(frame_timestamp_s: f64, det: &crate::input::Detection, m: Option<&B
     let azimuth_deg = if azimuth_deg.is_finite() { azimuth_deg } else { 0.0 };
     debug_assert!(bin_of(azimuth_deg) < super::vote::BINS);
     View { frame_timestamp_s, box_norm: b, label: label_key(&det.label), score: det.score, azimuth_deg, quality, sent: false }
-}
-
-/// Median of the valid depths in the 3x3 window at a normalised image point.
-pub fn depth_at_norm(frame: &CameraFrame, p: [f32; 2]) -> Option<f32> {
-    let size = frame.depth_size?;
-    let (w, h) = (size.width_px as i64, size.height_px as i64);
-    let (u, v) = ((p[0] * w as f32) as i64, (p[1] * h as f32) as i64);
-    let mut vals = Vec::with_capacity(9);
-    for dv in -1..=1 {
-        for du in -1..=1 {
-            let (x, y) = (u + du, v + dv);
-            if x < 0 || y < 0 || x >= w || y >= h {
-                continue;
-            }
-            let d = frame.depth_m.get((y * w + x) as usize).copied().unwrap_or(f32::NAN);
-            if d > 0.0 && d.is_finite() {
-                vals.push(d);
-            }
-        }
-    }
-    if vals.is_empty() {
-        return None;
-    }
-    vals.sort_by(f32::total_cmp);
-    Some(vals[vals.len() / 2])
 }

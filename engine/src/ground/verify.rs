@@ -5,7 +5,7 @@
 
 use glam::Vec3;
 
-use super::associate::project_box;
+use super::associate::{box_corners, project_box};
 use crate::input::CameraFrame;
 
 /// The box must be within this range to be judged (nearer, LiDAR fails; farther, it is a few pixels).
@@ -57,12 +57,7 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
     }
     // Near and far extent of the box along the camera's view axis (-z).
     let (mut near, mut far) = (f32::INFINITY, 0.0f32);
-    for i in 0..8 {
-        let c = Vec3::new(
-            if i & 1 == 0 { lifted_min.x } else { max_m.x },
-            if i & 2 == 0 { lifted_min.y } else { max_m.y },
-            if i & 4 == 0 { lifted_min.z } else { max_m.z },
-        );
+    for c in box_corners(lifted_min, max_m) {
         let z = -camera_from_world.transform_point3(c).z;
         near = near.min(z);
         far = far.max(z);
