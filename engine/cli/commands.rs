@@ -30,6 +30,8 @@ enum Command {
     Plan(plan::PlanArgs),
     /// Simulated sessions in every room and target position: how often the locked target is right.
     GroundingEval(crate::grounding_eval::GroundingEvalArgs),
+    /// The paper's user study in simulation: every room, target position and condition.
+    Study(crate::study::StudyArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -41,6 +43,7 @@ pub fn main() -> ExitCode {
         Command::Import(c) => import::run(c),
         Command::Plan(a) => plan::run(a),
         Command::GroundingEval(a) => crate::grounding_eval::run(a),
+        Command::Study(a) => crate::study::run(a),
         Command::Map(a) => map::run(a),
     };
     match result {

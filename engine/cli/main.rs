@@ -5,6 +5,7 @@
 mod commands;
 #[cfg(not(target_arch = "wasm32"))]
 mod grounding_eval;
+mod study;
 #[cfg(not(target_arch = "wasm32"))]
 mod import;
 #[cfg(not(target_arch = "wasm32"))]

@@ -28,6 +28,8 @@ pub const MAX_QUEUED_OUTPUTS: usize = 4096;
 pub const WARNING_REPEAT_INTERVAL_S: f64 = 5.0;
 /// While searching with nothing found, the user is reminded to keep scanning this often.
 pub const STILL_LOOKING_INTERVAL_S: f64 = 15.0;
+/// An exploration leg not walked in this long is over anyway (the user may not have heard it).
+const EXPLORE_LEG_TIMEOUT_S: f64 = 20.0;
 /// "What is around me" names at most this many things.
 pub const SURROUNDINGS_ITEMS: usize = 4;
 
@@ -52,6 +54,9 @@ pub struct Engine {
     ground: GroundStage,
     /// When the user was last told something about the search (for the scan reminder).
     search_said_s: f64,
+    /// Where the user scanned, and the exploration leg being walked (start, length, when said).
+    explorer: crate::guide::explore::Explorer,
+    explore_leg: Option<(glam::Vec2, f32, f64)>,
     /// "Checking" has been said for the current request.
     told_checking: bool,
     told_llm_unavailable: bool,
@@ -102,6 +107,8 @@ impl Engine {
             lock_source: None,
             ground: GroundStage::default(),
             search_said_s: 0.0,
+            explorer: crate::guide::explore::Explorer::default(),
+            explore_leg: None,
             told_checking: false,
             told_llm_unavailable: false,
             reach: ReachStage::default(),
@@ -318,7 +325,7 @@ impl Engine {
         self.guide_walk(t_s, &frame);
         self.guide_reach(t_s, &frame);
         self.check_lock(t_s, &frame);
-        self.remind_search(t_s);
+        self.remind_search(t_s, &frame);
         self.frames.push(t_s, frame);
     }
 
@@ -334,8 +341,37 @@ impl Engine {
         }
     }
 
-    fn remind_search(&mut self, t_s: f64) {
-        if self.stage == Stage::Searching && self.target.is_none() && t_s - self.search_said_s >= STILL_LOOKING_INTERVAL_S {
+    fn remind_search(&mut self, t_s: f64, frame: &CameraFrame) {
+        if self.stage != Stage::Searching || self.target.is_some() || frame.tracking != TrackingState::Normal {
+            return;
+        }
+        let Some(fw) = facing(frame.world_from_camera.rotation()) else { return };
+        let camera = frame.world_from_camera.translation();
+        let body = crate::guide::walk::WalkGuide::body_m(glam::Vec2::new(camera.x, camera.z), fw);
+        self.explorer.on_pose(body, fw);
+        // At the end of a leg (most of it walked, or time for it passed): scan here.
+        if let Some((start, length_m, said_s)) = self.explore_leg {
+            let walked = start.distance(body) >= 0.7 * length_m;
+            if walked || t_s - said_s >= EXPLORE_LEG_TIMEOUT_S {
+                self.explore_leg = None;
+                self.search_said_s = t_s;
+                self.say(t_s, Phrase::ScanAgain);
+            }
+            return;
+        }
+        if self.explorer.scanned_rad() >= crate::guide::explore::FULL_SCAN_RAD && !self.ground.checking() {
+            let radius = crate::map::body_radius_m(self.config.user_height_m);
+            let leads: Vec<glam::Vec2> = self.ground.leads(body, 2.0).into_iter().map(|c| glam::Vec2::new(c.x, c.z)).collect();
+            if let Some(leg) = self.explorer.next_leg(self.mapper.grid(), body, radius, &leads) {
+                let clock = clock_hour(signed_angle_deg(fw, leg.direction));
+                let steps = self.walk.steps_for(leg.distance_m);
+                self.explore_leg = Some((body, leg.distance_m, t_s));
+                self.search_said_s = t_s;
+                self.say(t_s, Phrase::Explore { clock, steps });
+                return;
+            }
+        }
+        if t_s - self.search_said_s >= STILL_LOOKING_INTERVAL_S {
             self.search_said_s = t_s;
             self.say(t_s, Phrase::StillLooking);
         }
@@ -376,6 +412,8 @@ impl Engine {
                     self.release_target(t_s, ReleaseReason::Contradicted);
                     self.walk.restart();
                     self.told_checking = false;
+                    self.explorer.reset();
+                    self.explore_leg = None;
                     self.search_said_s = t_s;
                     if self.stage == Stage::Paused {
                         self.stage_before_pause = Stage::Searching;
@@ -497,6 +535,8 @@ impl Engine {
                 let events = self.ground.set_wanted(Some(Wanted::new(&object)));
                 self.on_ground_events(t_s, events);
                 self.told_checking = false;
+                self.explorer.reset();
+                self.explore_leg = None;
                 self.search_said_s = t_s;
                 self.walk.restart();
                 self.set_stage(t_s, if self.target.is_some() { Stage::Walking } else { Stage::Searching });
@@ -590,6 +630,9 @@ impl Engine {
         for _ in 0..4 {
             let Some((phrase, u)) = self.speech.poll_spoken(t_s, self.config.language) else { break };
             self.walk.on_spoken(&phrase);
+            if matches!(phrase, Phrase::ReachContext { .. } | Phrase::ReachTurn { .. } | Phrase::HandCue(_) | Phrase::TouchRoute { .. }) {
+                self.reach.spoken_until(self.speech.speaking_until_s());
+            }
             self.emit(t_s, Output::Utterance(u));
         }
     }

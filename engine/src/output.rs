@@ -68,6 +68,69 @@ pub struct Utterance {
     pub priority: Priority,
     /// Whether the host should cut off whatever it is saying.
     pub interrupt: bool,
+    /// What the sentence asks the user to do, for whatever acts on it without reading words
+    /// (earcons and haptics, the study's simulated walker). `None`: nothing to do (status).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cue: Option<Cue>,
+}
+
+/// The action an utterance asks for, in the same body-relative terms it says: clock hours from
+/// the current facing (12 = ahead), the user's own steps, palms and forearms.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Cue {
+    /// Turn slowly on the spot to scan; `or_move`: or take a few steps into the room.
+    Scan { or_move: bool },
+    /// Turn to face this clock hour.
+    Turn { clock: u8 },
+    /// Face this clock hour (12: as you are) and walk this many steps.
+    Walk { clock: u8, steps: u32 },
+    /// The target was found there.
+    Found { clock: u8, steps: u32 },
+    /// Stop now (an obstacle right ahead).
+    Stop,
+    /// An obstacle ahead: pass it on this side.
+    Keep { side: crate::phrase::Side },
+    /// Within reach of the target, which is at this clock hour.
+    Arrived { clock: u8 },
+    /// Turn the body a little to this side to face the target.
+    ReachTurn { side: crate::phrase::Side },
+    /// Where the object is in height, and the posture to take for it.
+    Posture {
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        zone: Option<crate::phrase::HeightZone>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        posture: Option<crate::phrase::Posture>,
+    },
+    /// Move the hand: signed counts (right, up, forward positive) in the user's own units.
+    Hand {
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        right: Option<BodyMeasure>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        up: Option<BodyMeasure>,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        forward: Option<BodyMeasure>,
+    },
+    /// Hold the hand up in front of the chest camera.
+    ShowHand,
+    /// The hand did not find it; the guidance starts over from the feet.
+    Retry,
+    /// The hand is on the target.
+    Reached,
+}
+
+/// A signed length in palms or forearms of the user's own body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BodyMeasure {
+    pub count: i32,
+    pub unit: BodyUnit,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BodyUnit {
+    Palm,
+    Forearm,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]

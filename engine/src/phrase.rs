@@ -5,10 +5,12 @@
 //! hours relative to the user's current facing (12 = straight ahead), distances are the user's own
 //! steps. Metres appear only in [`Phrase::DistanceMetres`], which answers an explicit question.
 
+use crate::output::{BodyMeasure, BodyUnit, Cue};
 use crate::Language;
 
 /// Which side to pass an obstacle on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Side {
     Left,
     Right,
@@ -64,6 +66,10 @@ pub enum Phrase {
     // Grounding (torso envelope).
     /// Still searching: a reminder to keep scanning.
     StillLooking,
+    /// Nothing found from here after a full turn: walk this way to look further.
+    Explore { clock: u8, steps: u32 },
+    /// At the end of an exploration leg: scan again.
+    ScanAgain,
     /// A candidate is being checked with the LLM.
     Checking { object: String },
     /// A checked candidate is something else.
@@ -98,7 +104,8 @@ pub enum Phrase {
 }
 
 /// A posture that brings the hand to the object's height.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Posture {
     Squat,
     BendOver,
@@ -116,7 +123,8 @@ pub enum Support {
 }
 
 /// Body-relative height bands (scaled by the user's height).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum HeightZone {
     Ankle,
     Knee,
@@ -170,6 +178,40 @@ impl HeightZone {
 }
 
 impl Phrase {
+    /// What the sentence asks the user to do (see [`Cue`]).
+    pub fn cue(&self) -> Option<Cue> {
+        let measure = |sign: i32, a: &crate::reach::guide::Amount| match *a {
+            crate::reach::guide::Amount::Palms(n) => BodyMeasure { count: sign * n as i32, unit: BodyUnit::Palm },
+            crate::reach::guide::Amount::Forearms(n) => BodyMeasure { count: sign * n as i32, unit: BodyUnit::Forearm },
+        };
+        let walk = |clock: u8, steps: u32| Cue::Walk { clock: hour(clock), steps: said_steps(steps) };
+        Some(match self {
+            Phrase::LookingFor { .. } | Phrase::NotIt { .. } => Cue::Scan { or_move: false },
+            Phrase::NoRouteYet => Cue::Scan { or_move: false },
+            Phrase::StillLooking => Cue::Scan { or_move: true },
+            Phrase::ScanAgain => Cue::Scan { or_move: false },
+            Phrase::Explore { clock, steps } => walk(*clock, *steps),
+            Phrase::TurnTo { clock } | Phrase::WrongWay { clock } | Phrase::PassedTurn { clock } => Cue::Turn { clock: hour(*clock) },
+            Phrase::TurnAndWalk { clock, steps } | Phrase::OffRoute { clock, steps } | Phrase::Unreachable { clock, steps, .. } => walk(*clock, *steps),
+            Phrase::WalkAhead { steps } | Phrase::StepsLeft { steps } => walk(12, *steps),
+            Phrase::Found { clock, steps, .. } => Cue::Found { clock: hour(*clock), steps: said_steps(*steps) },
+            Phrase::StopObstacle { .. } => Cue::Stop,
+            Phrase::ObstacleAhead { keep, .. } => Cue::Keep { side: *keep },
+            Phrase::Arrived { clock, .. } => Cue::Arrived { clock: hour(*clock) },
+            Phrase::ReachTurn { side } => Cue::ReachTurn { side: *side },
+            Phrase::ReachContext { zone, posture, .. } => Cue::Posture { zone: *zone, posture: *posture },
+            Phrase::HandCue(c) => Cue::Hand {
+                right: c.lateral.map(|(side, a)| measure(if side == Side::Right { 1 } else { -1 }, &a)),
+                up: c.vertical.map(|(v, a)| measure(if v == crate::reach::guide::Vertical::Up { 1 } else { -1 }, &a)),
+                forward: c.forward.map(|a| measure(1, &a)),
+            },
+            Phrase::ShowHand => Cue::ShowHand,
+            Phrase::ReachRetry { .. } => Cue::Retry,
+            Phrase::Reached { .. } => Cue::Reached,
+            _ => return None,
+        })
+    }
+
     pub fn text(&self, language: Language) -> String {
         match language {
             Language::English => self.english(),
@@ -228,6 +270,8 @@ impl Phrase {
                 None => format!("About {}.", en_steps(*steps)),
             },
             Phrase::StillLooking => "Still looking. Keep turning slowly, or take a few steps into the room.".into(),
+            Phrase::Explore { clock, steps } => format!("Nothing found here. {} Then I will look again.", en_turn_and_walk(*clock, *steps)),
+            Phrase::ScanAgain => "Stop here and turn slowly to scan.".into(),
             Phrase::Checking { object } => format!("I may see the {}. Checking.", en_object(object)),
             Phrase::NotIt { object, label } => {
                 format!("That is {}, not the {}. Keep scanning.", en_with_article(label), en_object(object))
@@ -337,6 +381,8 @@ impl Phrase {
                 None => format!("大约{}。", zh_steps(*steps)),
             },
             Phrase::StillLooking => "还在寻找。请继续慢慢转身，或者往房间里走几步。".into(),
+            Phrase::Explore { clock, steps } => format!("这里没有找到。{}，然后我再找。", zh_turn_and_walk(*clock, *steps)),
+            Phrase::ScanAgain => "请停在这里，慢慢转身扫描。".into(),
             Phrase::Checking { object } => format!("可能看到了{}，正在确认。", zh_object(object)),
             Phrase::NotIt { object, label } => format!("那是{}，不是{}。请继续扫描。", zh_noun(label), zh_object(object)),
             Phrase::Found { object, support, clock, steps, certain } => {
@@ -689,6 +735,29 @@ const ZH_NOUNS: &[(&str, &str)] = &[
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn cues_carry_what_the_words_ask_for() {
+        use crate::output::{BodyMeasure, BodyUnit, Cue};
+        use crate::reach::guide::{Amount, HandCue, Vertical};
+        assert_eq!(Phrase::TurnAndWalk { clock: 14, steps: 4 }.cue(), Some(Cue::Walk { clock: 2, steps: 4 }), "hours wrap as they are said");
+        assert_eq!(Phrase::WalkAhead { steps: 0 }.cue(), Some(Cue::Walk { clock: 12, steps: 1 }), "steps below one are said as one");
+        assert_eq!(Phrase::WrongWay { clock: 9 }.cue(), Some(Cue::Turn { clock: 9 }));
+        assert_eq!(Phrase::StopObstacle { label: None }.cue(), Some(Cue::Stop));
+        assert_eq!(Phrase::StillLooking.cue(), Some(Cue::Scan { or_move: true }));
+        let hand = HandCue { lateral: Some((Side::Left, Amount::Palms(2))), vertical: Some((Vertical::Down, Amount::Forearms(1))), forward: None };
+        assert_eq!(
+            Phrase::HandCue(hand).cue(),
+            Some(Cue::Hand {
+                right: Some(BodyMeasure { count: -2, unit: BodyUnit::Palm }),
+                up: Some(BodyMeasure { count: -1, unit: BodyUnit::Forearm }),
+                forward: None
+            })
+        );
+        assert_eq!(Phrase::TrackingRestored.cue(), None, "status asks for nothing");
+        let json = serde_json::to_string(&Phrase::Found { object: "cup".into(), support: Support::Floor, clock: 2, steps: 9, certain: true }.cue()).unwrap_or_default();
+        assert_eq!(json, r#"{"kind":"found","clock":2,"steps":9}"#);
+    }
+
     use super::*;
 
     fn en(p: Phrase) -> String {
@@ -814,6 +883,9 @@ mod tests {
         assert_eq!(en(Phrase::UnmappedAhead), "The way ahead isn't mapped yet. Walk slowly.");
         assert_eq!(zh(Phrase::NoRouteYet), "正在寻找路线。请慢慢转身。");
         assert_eq!(zh(Phrase::UnmappedAhead), "前方还没有扫描到，请慢慢走。");
+        assert_eq!(en(Phrase::Explore { clock: 2, steps: 4 }), "Nothing found here. Turn to 2 o'clock. Walk 4 steps. Then I will look again.");
+        assert_eq!(zh(Phrase::Explore { clock: 12, steps: 3 }), "这里没有找到。向前直走3步，然后我再找。");
+        assert_eq!(en(Phrase::ScanAgain), "Stop here and turn slowly to scan.");
     }
 
     #[test]
@@ -840,6 +912,8 @@ mod tests {
             Phrase::WrongWay { clock: 2 },
             Phrase::PassedTurn { clock: 2 },
             Phrase::OffRoute { clock: 2, steps: 4 },
+            Phrase::Explore { clock: 2, steps: 4 },
+            Phrase::ScanAgain,
             Phrase::Arrived { object: "cup".into(), clock: 2 },
             Phrase::Unreachable { object: "cup".into(), clock: 2, steps: 4 },
             Phrase::NoRouteYet,

@@ -155,6 +155,24 @@ fn lifting_uses_the_real_depth_values() {
         let p = Vec2::new((u as f32 + 0.5) / 256.0, (v as f32 + 0.5) / 192.0);
         let d = median_depth_3x3(&frame, p).expect("depth there");
         assert!((d - expected_m).abs() < 1e-6, "({u},{v}): {d} vs {expected_m}");
+        // A fingertip is lifted with the near quartile of the 5x5 window.
+        let mut win5: Vec<u16> = Vec::new();
+        for dv in -2i64..=2 {
+            for du in -2i64..=2 {
+                let (x, y) = (u as i64 + du, v as i64 + dv);
+                if x >= 0 && y >= 0 && x < 256 && y < 192 {
+                    let m = mm[(y as usize) * 256 + x as usize];
+                    if m > 0 {
+                        win5.push(m);
+                    }
+                }
+            }
+        }
+        win5.sort();
+        let near_m = win5[win5.len() / 4] as f32 / 1000.0;
+        assert_eq!(touvigation::reach::hand::near_depth_5x5(&frame, p), Some(near_m));
+        let tip = touvigation::reach::hand::lift_fingertip(&frame, p).expect("lifts");
+        assert!((tip.z + near_m).abs() < 1e-5, "({u},{v}) tip z {}", tip.z);
         let world = lift(&frame, p).expect("lifts");
         // Camera at the origin looking down -z: the point is at that depth on the pixel's ray.
         assert!((world.z + expected_m).abs() < 1e-5, "({u},{v}) z {}", world.z);

@@ -77,6 +77,9 @@ pub struct Entity {
     pub status: EntityStatus,
     /// Distance from the camera at the last observation.
     pub range_m: f32,
+    /// Some box of it was cut by the image border (close up, or at the edge of the picture):
+    /// its measured height may be only the part that was in view.
+    pub seen_cut: bool,
 }
 
 impl Entity {
@@ -97,6 +100,7 @@ impl Entity {
             llm_failures: 0,
             status: EntityStatus::Tracking,
             range_m: m.range_m,
+            seen_cut: m.truncated,
         }
     }
 

@@ -21,6 +21,9 @@ const MAX_SAMPLES: usize = 1024;
 const MIN_OBJECT_PIXELS: usize = 5;
 /// Each box side is pulled in by this fraction: box edges are mostly background.
 const SHRINK: f32 = 0.05;
+/// A box edge this close (normalised) to the image border is cut by it (detector boxes jitter
+/// by a percent or two).
+const EDGE_NORM: f32 = 0.03;
 
 /// One box placed in the world frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -32,6 +35,9 @@ pub struct BoxMeasurement {
     /// Fraction of the examined pixels with a high-confidence depth (`R_depth` of the view score).
     pub depth_reliability: f32,
     pub pixels: usize,
+    /// The detector box touches the image border: the object runs out of the picture, so its
+    /// measured size (and the centre along the cut) is only a part of it.
+    pub truncated: bool,
 }
 
 impl BoxMeasurement {
@@ -104,8 +110,13 @@ pub fn measure_box(frame: &CameraFrame, box_norm: [f32; 4]) -> Option<BoxMeasure
     let d0 = sum_wd / sum_w;
     // The object is as deep as it is wide, roughly: a chair keeps its back, a cup loses the wall.
     let width_m = (u1 - u0) as f32 / k.fx.max(1e-3) * d0;
-    let tolerance_m = (0.06 + 0.02 * d0).max(0.5 * width_m).min(1.0);
     let world_from_camera = frame.world_from_camera.to_affine();
+    // Seen from above (a chest camera looking down at a table), an upright object's top is
+    // nearer the camera than its base by its height times the sine of the pitch: keep that
+    // spread too, or only the top of a bottle is measured and it looks like a cap.
+    let height_m = (v1 - v0) as f32 / k.fy.max(1e-3) * d0;
+    let axis_world = world_from_camera.transform_vector3(Vec3::NEG_Z).normalize_or_zero();
+    let tolerance_m = (0.06 + 0.02 * d0).max(0.5 * width_m).max(0.6 * height_m * axis_world.y.abs()).min(1.0);
     let camera_pos = world_from_camera.translation;
     let points: Vec<Vec3> = samples
         .iter()
@@ -141,6 +152,7 @@ pub fn measure_box(frame: &CameraFrame, box_norm: [f32; 4]) -> Option<BoxMeasure
         range_m: d0,
         depth_reliability: confident as f32 / examined.max(1) as f32,
         pixels: points.len(),
+        truncated: x0 <= EDGE_NORM || y0 <= EDGE_NORM || x1 >= 1.0 - EDGE_NORM || y1 >= 1.0 - EDGE_NORM,
     })
 }
 

@@ -20,7 +20,7 @@
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
-use super::associate::{assign, match_score, project_box};
+use super::associate::{assign, footprints_compatible, match_score, overlap_3d, project_box};
 use super::entity::{Entity, EntityStatus, Opinion};
 use super::extract::{measure_box, BoxMeasurement};
 use super::llm::{identify_prompt, parse_report, LlmPurpose, LlmRequest, Neighbour, ViewRef, LLM_ATTEMPT_TIMEOUT_S, LLM_DEADLINE_S, OBJECT_SCHEMA_NAME};
@@ -37,6 +37,8 @@ const POSE_MATCH_S: f64 = 0.02;
 pub const MAX_ENTITIES: usize = 256;
 /// A box whose placed centre is this close to an existing entity's box is that entity.
 const SAME_OBJECT_MARGIN_M: f32 = 0.04;
+/// Two entities are in one place when this much of the smaller box lies inside the other.
+const SAME_PLACE_OVERLAP: f32 = 0.5;
 /// Misses count only while the entity is this close and unoccluded.
 const MISS_RANGE_M: f32 = 4.0;
 /// An entity is forgotten when its misses exceed this plus twice its hits.
@@ -317,7 +319,8 @@ impl GroundStage {
                 continue;
             }
             let Some(m) = m else { continue };
-            if let Some(e) = self.entities.iter().position(|e| e.contains(m.centre_m, SAME_OBJECT_MARGIN_M)) {
+            let (width_m, _) = m.size_m();
+            if let Some(e) = self.entities.iter().position(|e| e.contains(m.centre_m, SAME_OBJECT_MARGIN_M) && footprints_compatible(e.size_m().0, width_m)) {
                 if !matched_entity[e] {
                     matched_entity[e] = true;
                     matched_det[d] = Some(e);
@@ -330,8 +333,13 @@ impl GroundStage {
             let Some(e) = *e else { continue };
             let det = &dets.items[d];
             let entity = &mut self.entities[e];
-            if let Some(m) = &measured[d] {
-                entity.add_measurement(m);
+            // A box cut by the image border measures part of the object: it confirms the
+            // entity is there but does not reshape it (close up, a bottle's base is below the
+            // picture and its top alone would make it a cap).
+            match &measured[d] {
+                Some(m) if m.truncated => entity.seen_cut = true,
+                Some(m) => entity.add_measurement(m),
+                None => {}
             }
             let view = make_view(dets.frame_timestamp_s, det, measured[d].as_ref(), entity.centre_m, camera_m, angular_speed);
             entity.observe(t_s, &label_key(&det.label), det.score, measured[d].map(|m| m.range_m), view);
@@ -424,7 +432,8 @@ impl GroundStage {
             }
             let level = local.iter().take(2).filter(|f| f.score >= 0.2).map(|f| wanted.matches(&f.key)).max().unwrap_or(Match::None);
             let (width, height) = e.size_m();
-            let size_ok = wanted.size_fits(width, height, SIZE_SLACK);
+            // A thing only ever seen cut by the picture's edge may be taller than it measures.
+            let size_ok = wanted.size_fits(width, height, SIZE_SLACK) || e.seen_cut && wanted.size_fits_cut(width, height, SIZE_SLACK);
             if level == Match::None || !size_ok {
                 if e.status == EntityStatus::Candidate && !self.pending.iter().any(|p| p.entity_id == e.id) {
                     self.entities[i].status = EntityStatus::Tracking;
@@ -458,7 +467,7 @@ impl GroundStage {
                 let dissent = self.entities[i].opinions.len() - agree;
                 let gate = top.score >= LLM_GATE && margin >= GATE_MARGIN;
                 let is_wanted = wanted.matches(&top.key) == Match::Exact;
-                if gate && is_wanted && agree >= dissent + CONFIRM_VOTE_MARGIN {
+                if gate && is_wanted && agree >= dissent + CONFIRM_VOTE_MARGIN && !self.contradicted_in_place(i, &wanted) {
                     events.push(self.confirm(i, &wanted, true, floor_y_m));
                     return events;
                 }
@@ -476,6 +485,20 @@ impl GroundStage {
             events.extend(self.maybe_request(i, t_s, &wanted, floor_y_m));
         }
         events
+    }
+
+    /// Whether another entity in the same place (its box overlaps this one's, a footprint of the
+    /// same size) was named something else by the LLM: the same physical object placed twice,
+    /// once from a box that was really of something behind it. Which is which is not known, so
+    /// neither is locked; the object's own entity, seen from where it is, will be.
+    fn contradicted_in_place(&self, i: usize, wanted: &Wanted) -> bool {
+        let e = &self.entities[i];
+        self.entities.iter().enumerate().any(|(j, other)| {
+            j != i
+                && overlap_3d(e, other) >= SAME_PLACE_OVERLAP
+                && footprints_compatible(e.size_m().0, other.size_m().0)
+                && other.opinions.iter().any(|o| wanted.matches(&o.key) != Match::Exact)
+        })
     }
 
     /// Send the requests a candidate still needs, if views and the in-flight cap allow.
@@ -679,6 +702,32 @@ impl GroundStage {
             return Some(GroundEvent::TargetGone);
         }
         None
+    }
+
+    /// Whether a candidate is being checked (a request in flight, or a candidate awaiting more
+    /// views): the user should stay and keep looking, not walk off.
+    pub fn checking(&self) -> bool {
+        let sent = |id: u32| self.requests_sent.iter().find(|(e, _)| *e == id).map_or(0, |(_, n)| *n);
+        !self.pending.is_empty() || self.entities.iter().any(|e| e.status == EntityStatus::Candidate && sent(e.id) < MAX_REQUESTS_PER_ENTITY)
+    }
+
+    /// Where the wanted thing may be: entities a detector box named as it or as a class that
+    /// stands in for it (and of a plausible width), not ruled out, farther than `min_range_m`
+    /// from `position_m`. Most evidence first. Walking closer lets the detector and the LLM look
+    /// properly at what was only glimpsed from afar.
+    pub fn leads(&self, position_m: Vec2, min_range_m: f32) -> Vec<Vec3> {
+        let Some(wanted) = self.wanted.as_ref() else { return Vec::new() };
+        let mut list: Vec<(f32, u32, Vec3)> = self
+            .entities
+            .iter()
+            .filter(|e| !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
+            .filter(|e| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
+            .filter(|e| wanted.size_fits_cut(e.size_m().0, 0.0, SIZE_SLACK))
+            .map(|e| (Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m), e.hits, e.centre_m))
+            .filter(|(d, _, _)| *d >= min_range_m)
+            .collect();
+        list.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.total_cmp(&b.0)));
+        list.into_iter().map(|(_, _, c)| c).collect()
     }
 
     /// Entities worth naming around `position_m` (world x, z), nearest first.

@@ -187,6 +187,13 @@ impl Wanted {
         let fits = |v: f32, (lo, hi): (f32, f32)| v >= lo * (1.0 - slack) && v <= hi * (1.0 + slack);
         fits(width_m, c.width_m) && fits(height_m, c.height_m)
     }
+
+    /// As [`Self::size_fits`] for a box whose height was cut (by the image border): the height
+    /// seen is a lower bound, so only its upper limit is checked.
+    pub fn size_fits_cut(&self, width_m: f32, height_seen_m: f32, slack: f32) -> bool {
+        let Some(c) = self.concept else { return true };
+        self.size_fits(width_m, c.height_m.0, slack) && height_seen_m <= c.height_m.1 * (1.0 + slack)
+    }
 }
 
 /// The Mandarin name of a label when the knowledge base has one.
@@ -238,6 +245,8 @@ mod tests {
         assert!(!thermos.size_fits(0.08, 0.10, 0.2), "a mug-sized box is not a thermos");
         assert!(!thermos.size_fits(0.30, 0.20, 0.3), "a 30 cm wide cup is implausible");
         assert!(Wanted::new("red widget").size_fits(5.0, 5.0, 0.0));
+        assert!(thermos.size_fits_cut(0.07, 0.08, 0.3), "the top of a thermos cut by the picture's edge may be a thermos");
+        assert!(!thermos.size_fits_cut(0.30, 0.08, 0.3) && !thermos.size_fits_cut(0.07, 0.60, 0.3));
     }
 
     #[test]

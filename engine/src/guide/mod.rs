@@ -2,6 +2,7 @@
 //! the route and the pose into things to say, and the stage that runs them in the engine.
 
 pub mod clock;
+pub mod explore;
 pub mod stage;
 pub mod steps;
 pub mod walk;

@@ -116,27 +116,80 @@ pub fn median_depth_3x3(frame: &CameraFrame, p: Vec2) -> Option<f32> {
     Some(vals[n / 2])
 }
 
-/// A normalised (top-left) image point lifted to the world with the frame's depth.
-pub fn lift(frame: &CameraFrame, p: Vec2) -> Option<Vec3> {
+/// The near quartile of the valid depths in the 5x5 window around a normalised (top-left) image
+/// point: a fingertip is the nearest thing around itself. A joint placed a few pixels off a
+/// finger (detector noise, a coarse depth map) would otherwise be lifted onto the table or the
+/// object behind the hand. A lone flying pixel does not pull it nearer: a quarter of the window
+/// must agree.
+pub fn near_depth_5x5(frame: &CameraFrame, p: Vec2) -> Option<f32> {
     let size = frame.depth_size?;
-    let d = median_depth_3x3(frame, p)?;
+    let (w, h) = (size.width_px as i64, size.height_px as i64);
+    if !(p.is_finite() && (0.0..=1.0).contains(&p.x) && (0.0..=1.0).contains(&p.y)) {
+        return None;
+    }
+    let u = ((p.x * w as f32) as i64).min(w - 1);
+    let v = ((p.y * h as f32) as i64).min(h - 1);
+    let mut vals = [0.0f32; 25];
+    let mut n = 0;
+    for dv in -2..=2 {
+        for du in -2..=2 {
+            let (x, y) = (u + du, v + dv);
+            if x < 0 || y < 0 || x >= w || y >= h {
+                continue;
+            }
+            let i = (y * w + x) as usize;
+            let d = frame.depth_m.get(i).copied().unwrap_or(f32::NAN);
+            let conf_ok = frame.confidence.get(i).is_none_or(|&c| c >= 1);
+            if d > 0.0 && d.is_finite() && conf_ok {
+                vals[n] = d;
+                n += 1;
+            }
+        }
+    }
+    if n < 3 {
+        return None;
+    }
+    let vals = &mut vals[..n];
+    vals.sort_by(f32::total_cmp);
+    Some(vals[n / 4])
+}
+
+/// A normalised (top-left) image point lifted to the world with the frame's depth (the 3x3
+/// median there).
+pub fn lift(frame: &CameraFrame, p: Vec2) -> Option<Vec3> {
+    lift_with(frame, p, median_depth_3x3(frame, p)?)
+}
+
+/// A fingertip lifted with the near quartile around it ([`near_depth_5x5`]): a finger is a few
+/// depth pixels wide, so a joint placed a pixel off it would be lifted onto what is behind.
+pub fn lift_fingertip(frame: &CameraFrame, p: Vec2) -> Option<Vec3> {
+    lift_with(frame, p, near_depth_5x5(frame, p)?)
+}
+
+fn lift_with(frame: &CameraFrame, p: Vec2, d: f32) -> Option<Vec3> {
+    let size = frame.depth_size?;
     let k = frame.intrinsics.scaled_to(size.width_px, size.height_px);
     let (u, v) = (p.x * size.width_px as f32, p.y * size.height_px as f32);
     let p_camera = k.unproject(u, v, d);
     Some(frame.world_from_camera.to_affine().transform_point3(p_camera))
 }
 
+/// A fingertip lifted more than this beyond the palm's range was not on the hand.
+const FINGERTIP_BEHIND_PALM_M: f32 = 0.15;
+
 /// Which joint the hand position came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum HandPoint {
     IndexTip,
+    Palm,
     Wrist,
 }
 
 /// One lifted hand.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LiftedHand {
-    /// The index fingertip, or the wrist when the fingertip is not usable: what guidance steers.
+    /// The index fingertip, or the palm (the wrist) when the fingertip is not usable: what
+    /// guidance steers.
     pub point_m: Vec3,
     pub point: HandPoint,
     /// The palm centre (wrist and knuckles), when it could be lifted: what "reached" is judged by.
@@ -158,10 +211,6 @@ pub fn lift_hand(pose: &HandPose, frame: &CameraFrame) -> Option<LiftedHand> {
         let j = &joints[i];
         (j.confidence >= MIN_JOINT_CONFIDENCE).then(|| lift(frame, top_left(j, pose.origin))).flatten().filter(|p| plausible(*p))
     };
-    let (point_m, point) = match lift_joint(INDEX_TIP) {
-        Some(p) => (p, HandPoint::IndexTip),
-        None => (lift_joint(WRIST)?, HandPoint::Wrist),
-    };
     let palm_joints: Vec<&HandJoint> =
         std::iter::once(WRIST).chain(KNUCKLES).map(|i| &joints[i]).filter(|j| j.confidence >= MIN_JOINT_CONFIDENCE).collect();
     let palm_m = (palm_joints.len() >= 3)
@@ -171,6 +220,19 @@ pub fn lift_hand(pose: &HandPose, frame: &CameraFrame) -> Option<LiftedHand> {
         })
         .flatten()
         .filter(|p| plausible(*p));
+    // The fingertip steers; a fingertip lifted well behind the palm missed the finger and hit
+    // what is behind the hand (a fingertip is at most a hand's length beyond the palm, less
+    // toward the camera's axis). Then the palm steers, and the wrist only without a palm.
+    let tip = {
+        let j = &joints[INDEX_TIP];
+        (j.confidence >= MIN_JOINT_CONFIDENCE).then(|| lift_fingertip(frame, top_left(j, pose.origin))).flatten().filter(|p| plausible(*p))
+    }
+    .filter(|t| palm_m.is_none_or(|palm| t.distance(camera) <= palm.distance(camera) + FINGERTIP_BEHIND_PALM_M));
+    let (point_m, point) = match (tip, palm_m) {
+        (Some(t), _) => (t, HandPoint::IndexTip),
+        (None, Some(palm)) => (palm, HandPoint::Palm),
+        (None, None) => (lift_joint(WRIST)?, HandPoint::Wrist),
+    };
     Some(LiftedHand { point_m, point, palm_m, range_m: point_m.distance(camera) })
 }
 

@@ -34,8 +34,9 @@ pub const MIN_DWELL_S: f64 = 1.5;
 const ORIENT_DONE_DEG: f32 = 15.0;
 const ORIENT_START_DEG: f32 = 25.0;
 const ORIENT_REPEAT_S: f64 = 2.5;
-/// Hand cues at most this often, and repeated after this long without change.
-const CUE_INTERVAL_S: f64 = 1.0;
+/// Hand cues at most this often after the last one was heard out (time to move the hand),
+/// and repeated after this long without change.
+const CUE_INTERVAL_S: f64 = 2.5;
 const CUE_REPEAT_S: f64 = 4.0;
 /// No hand seen for this long: ask the user to hold it up in front.
 const HAND_LOST_S: f64 = 4.0;
@@ -142,6 +143,20 @@ impl ReachStage {
         self.phase = None;
     }
 
+    /// An utterance of this stage was spoken until `until_s` (the host's speech, estimated):
+    /// the user cannot be expected to move the hand before hearing it out, so the search is
+    /// judged from then.
+    pub fn spoken_until(&mut self, until_s: f64) {
+        if self.active() {
+            self.best_at_s = self.best_at_s.max(until_s);
+            // The next cue is judged from the end of this one: a cue computed while the user is
+            // still listening to the last one describes a hand that has not moved yet.
+            if let Some((at, _)) = self.last_cue.as_mut() {
+                *at = at.max(until_s);
+            }
+        }
+    }
+
     /// The tactile description, again (the user asked).
     pub fn describe(&self) -> Option<Phrase> {
         self.route.as_ref().map(|r| Phrase::Tactile { description: r.description.clone(), generic: r.generic })
@@ -239,7 +254,9 @@ impl ReachStage {
             self.reached_fixes += 1;
             if self.reached_fixes >= REACHED_FIXES {
                 self.phase = Some(Phase::Reached);
-                out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::Reached { object: self.object.clone() }));
+                // Safety: said at once and never displaced by a later warning (one waiting item
+                // per class), since the user must stop moving the hand and take the object.
+                out.push(ReachEvent::Say(SpeechClass::Safety, Phrase::Reached { object: self.object.clone() }));
                 out.push(ReachEvent::Reached);
                 return out;
             }

@@ -96,6 +96,8 @@ pub struct Observation {
 #[derive(Debug, Clone, PartialEq)]
 pub struct DetectorRun {
     pub detections: Vec<Detection>,
+    /// What each detection is really of (`None`: a false positive), in the same order.
+    pub owners: Vec<Option<Owner>>,
     pub target: Observation,
     /// The target's reported detection, if it was detected.
     pub target_detection: Option<Detection>,
@@ -162,7 +164,7 @@ impl DetectorModel {
     ) -> DetectorRun {
         let blur = 1.0 / (1.0 + (angular_speed_rad_s / o.blur_half_rad_s).powi(2));
         let w = cam.intrinsics.width_px as f32;
-        let mut detections = Vec::new();
+        let mut detections: Vec<(Detection, Option<Owner>)> = Vec::new();
         let mut target_obs = Observation { owner: Owner::Target, visible_fraction: 0.0, box_norm: None };
         let mut target_detection = None;
         for (k, item) in self.items.iter().enumerate() {
@@ -197,18 +199,19 @@ impl DetectorModel {
                 target_detection = detection.clone();
             }
             if let Some(d) = detection {
-                detections.push(d);
+                detections.push((d, Some(item.owner)));
             }
         }
         let mut remaining = o.false_positive_rate;
         while remaining > 0.0 {
             if rng.chance(remaining.min(1.0)) {
-                detections.push(false_positive(o, rng));
+                detections.push((false_positive(o, rng), None));
             }
             remaining -= 1.0;
         }
-        detections.sort_by(|a, b| b.score.total_cmp(&a.score));
-        DetectorRun { detections, target: target_obs, target_detection }
+        detections.sort_by(|a, b| b.0.score.total_cmp(&a.0.score));
+        let (detections, owners) = detections.into_iter().unzip();
+        DetectorRun { detections, owners, target: target_obs, target_detection }
     }
 }
 

@@ -71,7 +71,11 @@ pub fn run_grounding_session(room: &Room, target_number: usize, seed: u64, setti
         .ok_or_else(|| SimError::NoSuchTarget { room: room.name.clone(), number: target_number, count: room.targets.len() })?
         .clone();
     let room = with_similar_distractors(room, &target, settings.distractor_beside, settings.distractors_elsewhere, seed);
-    let opts = SimOptions { seed, target_lock_at_s: None, max_duration_s: settings.max_duration_s, ..SimOptions::default() };
+    let mut opts = SimOptions { seed, target_lock_at_s: None, max_duration_s: settings.max_duration_s, ..SimOptions::default() };
+    // The scripted walk does not wait for the engine: at the end of the route the person stands
+    // facing the target until the cap, as a person told "checking" would, instead of the
+    // session ending before the answers arrive.
+    opts.walk.look_s = settings.max_duration_s as f32;
     let (mut sim, _) = simulator(&room, target_number, &opts)?;
     let mut engine = Engine::new(Config { user_height_m: opts.user_height_m, seed, ..Config::default() });
     let mut oracle = settings.oracle.clone().map(|o| LlmOracle::new(&room, &target, o, seed));
@@ -123,6 +127,10 @@ pub fn run_grounding_session(room: &Room, target_number: usize, seed: u64, setti
     }
     if settings.trace {
         outcome.trace.push(format!("          true target centre (room) {true_centre:?}"));
+        for o in room.objects.iter().filter(|o| o.id.starts_with("distractor")) {
+            let b = o.bounds();
+            outcome.trace.push(format!("          {} centre (room) {:.2?}", o.id, (b.min_m + b.max_m) * 0.5));
+        }
         for e in engine.ground().snapshot().entities {
             let c = room_from_world_at(&sim, e_last_seen(&engine, e.id)).transform_point3((Vec3::from_array(e.min_m) + Vec3::from_array(e.max_m)) * 0.5);
             let size = Vec3::from_array(e.max_m) - Vec3::from_array(e.min_m);
@@ -202,16 +210,23 @@ fn pass_outputs(engine: &mut Engine, sim: &mut Simulator<'_>, oracle: &mut Optio
     let mut stop = false;
     while let Some(e) = engine.poll_output() {
         if let (Output::LlmRequest(req), Some(o)) = (&e.output, oracle.as_mut()) {
-            // The LLM sees the images: the object that was really in view, wherever drift has
-            // put its box. So map with that view's true camera pose.
-            let view_s = req.views.first().map_or(e.t_s, |v| v.frame_timestamp_s - sim.frame_clock_offset_s());
-            let m = room_from_world_at(sim, view_s);
-            let (at, input) = o.answer(e.t_s, req, |p| m.transform_point3(p));
-            sim.inject(at, input);
+            answer_request(sim, o, e.t_s, req);
         }
         stop |= watch(&e, oracle.as_ref());
     }
     stop
+}
+
+/// The oracle answers an LLM request sent at `t_s`; its answer is queued in the simulator and
+/// comes back as an input in time order. The LLM sees the images: the objects that were really
+/// in the views' boxes, and, for the entity's box, that view's true camera pose (wherever drift
+/// has put the box).
+pub fn answer_request(sim: &mut Simulator<'_>, oracle: &mut LlmOracle, t_s: f64, req: &crate::ground::LlmRequest) {
+    let view_s = req.views.first().map_or(t_s, |v| v.frame_timestamp_s - sim.frame_clock_offset_s());
+    let m = room_from_world_at(sim, view_s);
+    let seen: Vec<_> = req.views.iter().map(|v| sim.detection_owner(v.frame_timestamp_s, v.box_norm)).collect();
+    let (at, input) = oracle.answer(t_s, req, &seen, |p| m.transform_point3(p));
+    sim.inject(at, input);
 }
 
 /// Summary over many outcomes, as `grounding-eval` prints it.

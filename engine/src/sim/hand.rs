@@ -89,7 +89,8 @@ pub fn arm_primitives(body: &BodyModel, state: &BodyState) -> Vec<Primitive> {
 }
 
 /// Why a hand-pose run produced nothing (for statistics and tests).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum HandMiss {
     NoArm,
     OutOfView,

@@ -39,6 +39,7 @@ pub mod room;
 pub mod route;
 pub mod run;
 pub mod scene;
+pub mod study;
 pub mod tracking;
 pub mod walk;
 

@@ -172,6 +172,9 @@ pub struct WalkOptions {
     pub reach_preferred_m: f32,
     /// Hold still with the hand on the target for this long before the walk ends.
     pub hold_s: f32,
+    /// Before the reach, stand facing the target this long (a person waiting for the engine to
+    /// confirm what is in front of them; the grounding evaluation waits out its whole cap).
+    pub look_s: f32,
     /// A deliberate wrong turn at one corner of the route (none by default).
     pub wrong_turn: Option<WrongTurn>,
     /// A deliberate overshoot of one corner of the route (none by default).
@@ -217,6 +220,7 @@ impl Default for WalkOptions {
             reach_max_m: 0.62,
             reach_preferred_m: 0.52,
             hold_s: 1.0,
+            look_s: 0.4,
             wrong_turn: None,
             overshoot: None,
         }
@@ -539,6 +543,7 @@ impl SimOptions {
         range("walk.reach_max_m", w.reach_max_m, w.reach_min_m, 2.0)?;
         range("walk.reach_preferred_m", w.reach_preferred_m, w.reach_min_m, w.reach_max_m)?;
         range("walk.hold_s", w.hold_s, 0.0, 60.0)?;
+        range("walk.look_s", w.look_s, 0.0, 3600.0)?;
         if let Some(d) = &w.wrong_turn {
             if d.at_corner == 0 {
                 return Err(problem("walk.wrong_turn.at_corner", "corners are numbered from 1".into()));

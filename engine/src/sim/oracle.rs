@@ -12,6 +12,7 @@ use glam::Vec3;
 use serde::{Deserialize, Serialize};
 
 use super::room::{Room, Target};
+use super::scene::Owner;
 use crate::ground::LlmRequest;
 use crate::input::{Input, LlmError, LlmErrorKind, LlmReply};
 use crate::rng::Rng;
@@ -110,10 +111,15 @@ impl LlmOracle {
     }
 
     /// The host's answer to `req` sent at `t_s`: when it arrives and what it is. `to_room` maps a
-    /// session world point to the room frame.
-    pub fn answer(&mut self, t_s: f64, req: &LlmRequest, to_room: impl Fn(Vec3) -> Vec3) -> (f64, Input) {
+    /// session world point to the room frame. `seen` is what each of its views really shows (the owner of the detector box
+    /// it was cropped from): the model judges the images, whatever the engine's box has become.
+    /// Without it (no view resolved), the object at the entity's box is what it sees.
+    pub fn answer(&mut self, t_s: f64, req: &LlmRequest, seen: &[Option<Owner>], to_room: impl Fn(Vec3) -> Vec3) -> (f64, Input) {
         let centre = to_room((Vec3::from_array(req.entity_min_m) + Vec3::from_array(req.entity_max_m)) * 0.5);
-        let truth = self.object_at(centre).cloned();
+        let truth = match self.most_seen(seen) {
+            Some(k) => Some(k.clone()),
+            None => self.object_at(centre).cloned(),
+        };
         let truth = truth.as_ref();
         if self.opts.timeout_rate > 0.0 && self.rng.chance(self.opts.timeout_rate) {
             self.answers.push(OracleAnswer { request_id: req.id, truth: truth.map(|k| k.label.clone()), said: None, erred: false });
@@ -186,6 +192,22 @@ impl LlmOracle {
     }
 
     /// The object whose box holds `p` (grown 5 cm), else the nearest centre within 25 cm.
+    /// The object most of the views show (ties: the earliest view, the best), if any resolved.
+    fn most_seen(&self, seen: &[Option<Owner>]) -> Option<&Known> {
+        let index = |o: &Owner| match o {
+            Owner::Object(i) => Some(*i as usize),
+            Owner::Target => self.objects.len().checked_sub(1),
+            _ => None,
+        };
+        let resolved: Vec<usize> = seen.iter().flatten().filter_map(index).collect();
+        let count = |i: usize| resolved.iter().filter(|j| **j == i).count();
+        let best = resolved.iter().copied().fold(None, |best: Option<usize>, i| match best {
+            Some(b) if count(b) >= count(i) => Some(b),
+            _ => Some(i),
+        })?;
+        self.objects.get(best)
+    }
+
     fn object_at(&self, p: Vec3) -> Option<&Known> {
         let inside = self.objects.iter().filter(|k| p.cmpge(k.min_m - Vec3::splat(0.05)).all() && p.cmple(k.max_m + Vec3::splat(0.05)).all());
         // Small things sit inside furniture boxes (a cup on a table): the smallest box wins.

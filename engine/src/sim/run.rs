@@ -13,7 +13,7 @@ use super::detect::{CameraView, DetectorModel};
 use super::hand::{arm_primitives, detect_hand};
 use super::options::{SimOptions, WorldFrame};
 use super::room::{Room, Target};
-use super::scene::Scene;
+use super::scene::{Owner, Scene};
 use super::tracking::TrackingModel;
 use crate::input::{
     CameraFrame, CommandSource, DepthSize, Detections, Input, Intrinsics, Pose, Steps, TargetBox, TrackingState, UserCommand,
@@ -22,6 +22,8 @@ use crate::rng::Rng;
 
 /// Ticks within this much of a frame time count as on it (frame times are `i / fps` in f64).
 const TICK_EPS_S: f64 = 1e-9;
+/// Detector runs whose truth is kept (an hour at 10 Hz): a bound for endless sessions.
+const MAX_DETECTION_LOG: usize = 36_000;
 
 /// Ground truth for one simulated frame (emitted or dropped).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -40,6 +42,9 @@ pub struct FrameTruth {
     pub has_depth: bool,
     /// Whether the hand-pose detector reported a hand on this frame.
     pub hand_reported: bool,
+    /// Why the hand-pose detector, run on this frame, reported nothing.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hand_miss: Option<super::hand::HandMiss>,
     /// Whether the arm was raised (reaching) on this frame.
     pub arm_raised: bool,
     /// The palm centre (room frame) while the arm is raised.
@@ -111,6 +116,9 @@ pub struct Simulator<'r> {
     pending: VecDeque<(f64, u64, Input)>,
     seq: u64,
     truth: Vec<FrameTruth>,
+    /// Every detector run's boxes with what each really is, by frame timestamp: what a vision
+    /// model shown a crop of that box would see.
+    detection_owners: Vec<(f64, Vec<([f32; 4], Option<Owner>)>)>,
     counts: SimCounts,
     lock_pending: Option<PendingLock>,
     lock_sent: Option<TargetLock>,
@@ -153,6 +161,7 @@ impl<'r> Simulator<'r> {
             pending: VecDeque::new(),
             seq: 0,
             truth: Vec::new(),
+            detection_owners: Vec::new(),
             counts: SimCounts::default(),
             lock_pending: None,
             lock_sent: None,
@@ -263,6 +272,7 @@ impl<'r> Simulator<'r> {
             dropped,
             has_depth: false,
             hand_reported: false,
+            hand_miss: None,
             arm_raised: state.arm.is_some(),
             palm_center_room_m: state.arm.map(|a| a.palm_center_m.to_array()),
             true_steps: state.steps,
@@ -309,15 +319,21 @@ impl<'r> Simulator<'r> {
             self.counts.detections += run.detections.len() as u64;
             self.counts.target_detections += run.target_detection.is_some() as u64;
             let at = t + self.opts.detector.latency_s;
+            if self.detection_owners.len() < MAX_DETECTION_LOG {
+                self.detection_owners.push((timestamp_s, run.detections.iter().map(|d| d.box_norm).zip(run.owners).collect()));
+            }
             self.push(at, Input::Detections(Detections { frame_timestamp_s: timestamp_s, items: run.detections }));
         }
         // The hand detector only runs while a hand could be in view (the host gates it the same way).
         if state.arm.is_some() && Self::due(&mut self.next_hand_s, t, self.opts.hand_hz) {
             let hand = detect_hand(&state, &self.body, &self.scene, &arm, &cam, timestamp_s, &self.opts.hand, &mut self.rng_hand);
-            if let Ok(pose) = hand {
-                truth.hand_reported = true;
-                self.counts.hand_poses += 1;
-                self.push(t + self.opts.hand.latency_s, Input::HandPose(pose));
+            match hand {
+                Ok(pose) => {
+                    truth.hand_reported = true;
+                    self.counts.hand_poses += 1;
+                    self.push(t + self.opts.hand.latency_s, Input::HandPose(pose));
+                }
+                Err(miss) => truth.hand_miss = Some(miss),
             }
         }
         self.truth.push(truth);
@@ -355,6 +371,17 @@ impl Simulator<'_> {
     /// Added to session time to make frame timestamps.
     pub fn frame_clock_offset_s(&self) -> f64 {
         self.opts.frame_clock_offset_s
+    }
+
+    /// What the detector box `box_norm` reported for the frame at `frame_timestamp_s` (session
+    /// clock) really is: `None` for a false positive or a box it never reported.
+    pub fn detection_owner(&self, frame_timestamp_s: f64, box_norm: [f32; 4]) -> Option<Owner> {
+        let i = self.detection_owners.partition_point(|(t, _)| *t < frame_timestamp_s);
+        let (t, boxes) = self.detection_owners.get(i)?;
+        if *t != frame_timestamp_s {
+            return None;
+        }
+        boxes.iter().find(|(b, _)| *b == box_norm).and_then(|(_, o)| *o)
     }
 
     /// Queue an input from outside the sensor loop (a host's LLM answer) at `t_s`; it comes out

@@ -23,8 +23,6 @@ const REACH_TOUCH_S: f64 = 2.6;
 const REACH_BEND_S: f64 = 1.2;
 /// The hand stops this far short of the target (along the approach) before closing in.
 const PRE_GRASP_BACKOFF_M: f32 = 0.12;
-/// Before the first walk and before the reach the walker stands still this long.
-const FACE_TARGET_PAUSE_S: f64 = 0.4;
 /// A heading more than this far off the route is off the route (deviation ground truth).
 pub const DEVIATION_HEADING_DEG: f32 = 15.0;
 /// Back within this distance of the corner counts as back at it.
@@ -238,7 +236,7 @@ impl ScriptedWalk {
         if delta.abs() > 1f64.to_radians() {
             b.turn(delta, turn_rate, false);
         }
-        b.stand(FACE_TARGET_PAUSE_S);
+        b.stand(opts.look_s as f64);
         let reach_start = b.t;
         let reach_dur = REACH_TOUCH_S + opts.hold_s as f64;
         b.push(Motion::Reach, reach_dur, b.pos, b.yaw);

@@ -49,7 +49,10 @@ impl SpeechClass {
             | Phrase::TrackingLost
             | Phrase::CameraStalled
             | Phrase::Stopped
-            | Phrase::Paused => SpeechClass::Safety,
+            | Phrase::Paused
+            // The hand is on it: stop moving it and take the object; no later warning may
+            // displace this.
+            | Phrase::Reached { .. } => SpeechClass::Safety,
             // The user must change what they are doing within a step.
             Phrase::WrongWay { .. }
             | Phrase::PassedTurn { .. }
@@ -61,7 +64,6 @@ impl SpeechClass {
             | Phrase::InputRejected
             | Phrase::Found { .. }
             | Phrase::TargetGone { .. }
-            | Phrase::Reached { .. }
             | Phrase::ReachRetry { .. }
             | Phrase::MovedAway { .. } => SpeechClass::Correction,
             Phrase::TurnTo { .. }
@@ -77,6 +79,8 @@ impl SpeechClass {
             | Phrase::TrackingRestored
             | Phrase::CameraResumed
             | Phrase::StillLooking
+            | Phrase::Explore { .. }
+            | Phrase::ScanAgain
             | Phrase::Checking { .. }
             | Phrase::CheckingUnavailable
             | Phrase::ReachTurn { .. }

@@ -113,6 +113,11 @@ impl SpeechScheduler {
         OfferOutcome::Queued
     }
 
+    /// When the host will have finished saying everything emitted so far (estimated).
+    pub fn speaking_until_s(&self) -> f64 {
+        self.speaking_until_s
+    }
+
     /// What to say at `t_s`, if anything. Call after offers and whenever `next_wakeup_s` is due;
     /// at most one utterance comes out per call.
     pub fn poll(&mut self, t_s: f64, language: Language) -> Option<Utterance> {
@@ -267,7 +272,7 @@ impl SpeechScheduler {
     }
 
     fn speak(&mut self, now_s: f64, phrase: Phrase, priority: Priority, interrupt: bool, language: Language) -> Utterance {
-        let utterance = Utterance { text: phrase.text(language), language, priority, interrupt };
+        let utterance = Utterance { text: phrase.text(language), language, priority, interrupt, cue: phrase.cue() };
         self.record_spoken(now_s, &phrase, &utterance);
         utterance
     }

@@ -486,7 +486,7 @@ fn identical_inputs_give_identical_speech() {
 #[test]
 fn speech_said_outside_the_scheduler_counts() {
     let mut s = SpeechScheduler::new();
-    let paused = Utterance { text: Phrase::Paused.text(EN), language: EN, priority: Priority::Urgent, interrupt: true };
+    let paused = Utterance { text: Phrase::Paused.text(EN), language: EN, priority: Priority::Urgent, interrupt: true, cue: None };
     s.note_spoken(0.0, &Phrase::Paused, &paused); // 5 words: 2.0 s
     s.offer(0.1, progress(Phrase::StepsLeft { steps: 3 }));
     assert!((s.next_wakeup_s().unwrap_or(f64::NAN) - (2.0 + MIN_GAP_S)).abs() < 1e-9);

@@ -1,0 +1,206 @@
+//! Search guidance when scanning on the spot finds nothing. A small object is too small for the
+//! detector from across a room, and a blind user cannot tell where the room is open or where
+//! they have already been; the engine can. After a full turn on the spot without a candidate,
+//! it picks the clock direction with the most walkable room ahead (from its own map), preferring
+//! ground away from where the user already scanned, and says how many steps to walk before
+//! scanning again.
+
+use glam::Vec2;
+
+use crate::map::{CellClass, TraversabilityGrid};
+
+/// A full turn on the spot has been scanned.
+pub const FULL_SCAN_RAD: f32 = std::f32::consts::TAU;
+/// Moving this far from where the scan started starts a new scan.
+const MOVED_M: f32 = 0.8;
+/// Directions are tried every clock hour, each up to this far, in this increment.
+const LOOK_AHEAD_M: f32 = 4.0;
+const RAY_STEP_M: f32 = 0.2;
+/// A leg is at most this long (then the user scans again), and at least this long to be worth it.
+const MAX_LEG_M: f32 = 3.0;
+const MIN_LEG_M: f32 = 1.0;
+/// Toward a glimpse, a leg may be this long, and ends this far from it (close enough to see it
+/// well, not so close it is below the camera's view).
+const MAX_LEAD_LEG_M: f32 = 5.0;
+const LEAD_STANDOFF_M: f32 = 1.5;
+/// The leg stops short of what blocks it by this much.
+const STOP_SHORT_M: f32 = 0.6;
+/// Scan spots remembered (the oldest are forgotten).
+const MAX_VISITED: usize = 32;
+
+/// Where the user scanned and how far they turned.
+#[derive(Debug, Clone, Default)]
+pub struct Explorer {
+    anchor_m: Option<Vec2>,
+    last_facing: Option<Vec2>,
+    scanned_rad: f32,
+    visited_m: Vec<Vec2>,
+}
+
+/// One leg: a direction (world, unit) and a distance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Leg {
+    pub direction: Vec2,
+    pub distance_m: f32,
+}
+
+impl Explorer {
+    /// Forget everything (a new search).
+    pub fn reset(&mut self) {
+        *self = Explorer::default();
+    }
+
+    /// The body's position and facing (world, horizontal) on an accepted frame while searching.
+    pub fn on_pose(&mut self, position_m: Vec2, facing: Vec2) {
+        let moved = self.anchor_m.is_none_or(|a| a.distance(position_m) > MOVED_M);
+        if moved {
+            self.anchor_m = Some(position_m);
+            self.scanned_rad = 0.0;
+        }
+        if let Some(prev) = self.last_facing {
+            let turn = prev.perp_dot(facing).atan2(prev.dot(facing));
+            if turn.is_finite() {
+                self.scanned_rad += turn.abs();
+            }
+        }
+        self.last_facing = Some(facing);
+    }
+
+    pub fn scanned_rad(&self) -> f32 {
+        self.scanned_rad
+    }
+
+    /// After a full scan: the leg to walk next, if the map shows room to walk. Toward the first
+    /// of `leads` (glimpses of what may be the object, world x, z) the map lets the user walk
+    /// to; otherwise toward open, new ground. The scan spot is remembered and the turn count
+    /// starts over.
+    pub fn next_leg(&mut self, grid: &TraversabilityGrid, position_m: Vec2, body_radius_m: f32, leads: &[Vec2]) -> Option<Leg> {
+        if self.scanned_rad < FULL_SCAN_RAD {
+            return None;
+        }
+        self.scanned_rad = 0.0;
+        if self.visited_m.len() >= MAX_VISITED {
+            self.visited_m.remove(0);
+        }
+        self.visited_m.push(position_m);
+        for lead in leads {
+            let to = *lead - position_m;
+            let Some(dir) = to.try_normalize() else { continue };
+            let distance_m = (to.length() - LEAD_STANDOFF_M).min(walkable_m(grid, position_m, dir, body_radius_m) - STOP_SHORT_M).min(MAX_LEAD_LEG_M);
+            if distance_m >= MIN_LEG_M {
+                return Some(Leg { direction: dir, distance_m });
+            }
+        }
+        let mut best: Option<(f32, Leg)> = None;
+        for k in 0..12 {
+            let a = k as f32 * std::f32::consts::PI / 6.0;
+            let dir = Vec2::new(a.cos(), a.sin());
+            let free = walkable_m(grid, position_m, dir, body_radius_m);
+            let distance_m = (free - STOP_SHORT_M).min(MAX_LEG_M);
+            if distance_m < MIN_LEG_M {
+                continue;
+            }
+            let end = position_m + dir * distance_m;
+            // New ground first: away from every spot already scanned.
+            let novelty = self.visited_m.iter().map(|v| v.distance(end)).fold(f32::INFINITY, f32::min).min(LOOK_AHEAD_M);
+            let score = distance_m + 1.5 * novelty;
+            if best.is_none_or(|(s, _)| score > s) {
+                best = Some((score, Leg { direction: dir, distance_m }));
+            }
+        }
+        best.map(|(_, leg)| leg)
+    }
+}
+
+/// How far one can walk from `from` along `dir` on the map: blocking cells, or a known cell too
+/// close to one for the body, end it. Unknown ground is not ruled out (it is where to look).
+fn walkable_m(grid: &TraversabilityGrid, from: Vec2, dir: Vec2, body_radius_m: f32) -> f32 {
+    let mut d = 0.0;
+    while d < LOOK_AHEAD_M {
+        let p = from + dir * (d + RAY_STEP_M);
+        let Some((i, j)) = grid.cell_of(p.x, p.y) else { return d + RAY_STEP_M };
+        let class = grid.class_at(i, j);
+        if class.is_blocking() || class == CellClass::Free && grid.clearance_at_m(i, j) < body_radius_m {
+            return d;
+        }
+        d += RAY_STEP_M;
+    }
+    d
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::CELL_M;
+
+    /// A 6 m x 6 m room (origin at 0), walls all round, free inside; `blocked` takes metres.
+    fn room_grid(blocked: impl Fn(f32, f32) -> bool) -> TraversabilityGrid {
+        let n = (6.0 / CELL_M).round() as u32;
+        let classes = (0..n * n)
+            .map(|k| {
+                let (i, j) = ((k % n) as i32, (k / n) as i32);
+                let (x, z) = ((i as f32 + 0.5) * CELL_M, (j as f32 + 0.5) * CELL_M);
+                if i == 0 || j == 0 || i == n as i32 - 1 || j == n as i32 - 1 || blocked(x, z) {
+                    CellClass::Obstacle
+                } else {
+                    CellClass::Free
+                }
+            })
+            .collect();
+        TraversabilityGrid::from_classes((0, 0), n, n, classes).expect("grid")
+    }
+
+    fn scan(e: &mut Explorer, at: Vec2) {
+        for k in 0..=40 {
+            let a = k as f32 * std::f32::consts::TAU / 40.0;
+            e.on_pose(at, Vec2::new(a.cos(), a.sin()));
+        }
+    }
+
+    #[test]
+    fn no_leg_before_a_full_turn_then_toward_open_ground() {
+        let grid = room_grid(|_, _| false);
+        let mut e = Explorer::default();
+        let corner = Vec2::new(0.8, 0.8);
+        e.on_pose(corner, Vec2::X);
+        e.on_pose(corner, Vec2::Y);
+        assert!(e.next_leg(&grid, corner, 0.3, &[]).is_none(), "a quarter turn is not a scan");
+        scan(&mut e, corner);
+        let leg = e.next_leg(&grid, corner, 0.3, &[]).expect("a leg");
+        assert!(leg.direction.x > -1e-3 && leg.direction.y > -1e-3, "from a corner, into the room: {leg:?}");
+        assert!((leg.distance_m - MAX_LEG_M).abs() < 1e-3, "as far as a leg goes: {leg:?}");
+    }
+
+    #[test]
+    fn a_wall_ahead_shortens_or_rules_out_a_direction_and_new_ground_wins() {
+        // A wall across the room at x = 3 m: the long way is along z.
+        let grid = room_grid(|x, _| (x - 3.0).abs() < CELL_M);
+        let mut e = Explorer::default();
+        let at = Vec2::new(2.5, 1.0);
+        scan(&mut e, at);
+        let leg = e.next_leg(&grid, at, 0.3, &[]).expect("a leg");
+        assert!(leg.direction.y > 0.8, "along the free side: {leg:?}");
+        // Walked there and scanned again: it does not send the user back.
+        let there = at + leg.direction * leg.distance_m;
+        e.on_pose(there, Vec2::X);
+        scan(&mut e, there);
+        let next = e.next_leg(&grid, there, 0.3, &[]).expect("another leg");
+        let end = there + next.direction * next.distance_m;
+        assert!(end.distance(at) > 1.0 && end.distance(there) > 1.0, "to new ground, not back where it scanned: {next:?}");
+    }
+
+    #[test]
+    fn a_glimpse_of_the_object_is_walked_toward_if_the_way_is_open() {
+        let grid = room_grid(|x, _| (x - 3.0).abs() < CELL_M);
+        let mut e = Explorer::default();
+        let at = Vec2::new(1.0, 1.0);
+        scan(&mut e, at);
+        let leg = e.next_leg(&grid, at, 0.3, &[Vec2::new(1.0, 5.5)]).expect("a leg");
+        assert!(leg.direction.y > 0.99 && (leg.distance_m - 3.0).abs() < 1e-3, "toward it, stopping 1.5 m short: {leg:?}");
+        // Just behind the wall: the map rules it out and open ground is chosen instead.
+        let near_wall = Vec2::new(2.5, 1.0);
+        scan(&mut e, near_wall);
+        let other = e.next_leg(&grid, near_wall, 0.3, &[Vec2::new(5.0, 1.0)]).expect("a leg");
+        assert!(other.direction.x < 0.9, "not into the wall: {other:?}");
+    }
+}
