@@ -1,10 +1,11 @@
-//! The `touvigation` command line: replay, inspect, simulate, import and plan. It lives outside
+//! The `touvigation` command line: replay, inspect, simulate, import, plan and evaluate. It lives outside
 //! `engine/src` because it does I/O and measures time, which the sans-IO library never does.
 
 #[cfg(not(target_arch = "wasm32"))]
 mod commands;
 #[cfg(not(target_arch = "wasm32"))]
 mod grounding_eval;
+#[cfg(not(target_arch = "wasm32"))]
 mod study;
 #[cfg(not(target_arch = "wasm32"))]
 mod import;
