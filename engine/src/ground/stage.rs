@@ -704,11 +704,11 @@ impl GroundStage {
         None
     }
 
-    /// Whether a candidate is being checked (a request in flight, or a candidate awaiting more
-    /// views): the user should stay and keep looking, not walk off.
+    /// Whether a candidate is being checked (an LLM request in flight): the user should stay
+    /// and keep looking, not walk off. A candidate waiting for views it may never get from here
+    /// does not hold the user (walking on gives it new ones).
     pub fn checking(&self) -> bool {
-        let sent = |id: u32| self.requests_sent.iter().find(|(e, _)| *e == id).map_or(0, |(_, n)| *n);
-        !self.pending.is_empty() || self.entities.iter().any(|e| e.status == EntityStatus::Candidate && sent(e.id) < MAX_REQUESTS_PER_ENTITY)
+        !self.pending.is_empty()
     }
 
     /// Where the wanted thing may be: entities a detector box named as it or as a class that

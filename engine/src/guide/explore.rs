@@ -14,10 +14,10 @@ pub const FULL_SCAN_RAD: f32 = std::f32::consts::TAU;
 /// Moving this far from where the scan started starts a new scan.
 const MOVED_M: f32 = 0.8;
 /// Directions are tried every clock hour, each up to this far, in this increment.
-const LOOK_AHEAD_M: f32 = 4.0;
+const LOOK_AHEAD_M: f32 = 5.0;
 const RAY_STEP_M: f32 = 0.2;
 /// A leg is at most this long (then the user scans again), and at least this long to be worth it.
-const MAX_LEG_M: f32 = 3.0;
+const MAX_LEG_M: f32 = 4.0;
 const MIN_LEG_M: f32 = 1.0;
 /// Toward a glimpse, a leg may be this long, and ends this far from it (close enough to see it
 /// well, not so close it is below the camera's view).
@@ -25,6 +25,9 @@ const MAX_LEAD_LEG_M: f32 = 5.0;
 const LEAD_STANDOFF_M: f32 = 1.5;
 /// The leg stops short of what blocks it by this much.
 const STOP_SHORT_M: f32 = 0.6;
+/// How much new ground counts against leg length, and how far it counts.
+const NOVELTY_WEIGHT: f32 = 3.0;
+const NOVELTY_CAP_M: f32 = 6.0;
 /// Scan spots remembered (the oldest are forgotten).
 const MAX_VISITED: usize = 32;
 
@@ -101,9 +104,10 @@ impl Explorer {
                 continue;
             }
             let end = position_m + dir * distance_m;
-            // New ground first: away from every spot already scanned.
-            let novelty = self.visited_m.iter().map(|v| v.distance(end)).fold(f32::INFINITY, f32::min).min(LOOK_AHEAD_M);
-            let score = distance_m + 1.5 * novelty;
+            // New ground first: away from every spot already scanned (weighted above the
+            // length, or legs bounce around the first spot where furniture keeps rays short).
+            let novelty = self.visited_m.iter().map(|v| v.distance(end)).fold(f32::INFINITY, f32::min).min(NOVELTY_CAP_M);
+            let score = distance_m + NOVELTY_WEIGHT * novelty;
             if best.is_none_or(|(s, _)| score > s) {
                 best = Some((score, Leg { direction: dir, distance_m }));
             }
