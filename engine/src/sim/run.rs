@@ -22,6 +22,8 @@ use crate::rng::Rng;
 
 /// Ticks within this much of a frame time count as on it (frame times are `i / fps` in f64).
 const TICK_EPS_S: f64 = 1e-9;
+/// One detector run's boxes with what each really is.
+type DetectorTruth = Vec<([f32; 4], Option<Owner>)>;
 /// Detector runs whose truth is kept (an hour at 10 Hz): a bound for endless sessions.
 const MAX_DETECTION_LOG: usize = 36_000;
 
@@ -118,7 +120,7 @@ pub struct Simulator<'r> {
     truth: Vec<FrameTruth>,
     /// Every detector run's boxes with what each really is, by frame timestamp: what a vision
     /// model shown a crop of that box would see.
-    detection_owners: Vec<(f64, Vec<([f32; 4], Option<Owner>)>)>,
+    detection_owners: Vec<(f64, DetectorTruth)>,
     counts: SimCounts,
     lock_pending: Option<PendingLock>,
     lock_sent: Option<TargetLock>,

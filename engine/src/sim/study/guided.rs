@@ -8,10 +8,10 @@ use std::cell::RefCell;
 use std::collections::VecDeque;
 use std::rc::Rc;
 
-use glam::{Vec2, Vec3};
+use glam::Vec3;
 
 use super::super::body::{BodyState, Walker};
-use super::super::geometry::{wrap_angle, yaw_of_direction};
+use super::super::geometry::wrap_angle;
 use super::contact::{Touch, Touchables};
 use super::mover::{Mover, Stride, TURN_RATE_RAD_S};
 use super::person::{Person, DISTANCE_ERROR_SD};
@@ -71,8 +71,6 @@ pub struct GuidedWalker {
     rng: Rng,
     task: Task,
     last_t_s: Option<f64>,
-    /// Scanning since the last move; after a full turn "or take a few steps" is taken up.
-    scanned_rad: f32,
     hand_cue_s: f64,
     touched: Vec<usize>,
 }
@@ -94,7 +92,6 @@ impl GuidedWalker {
             rng,
             task: Task::Idle,
             last_t_s: None,
-            scanned_rad: 0.0,
             hand_cue_s: 0.0,
             touched: Vec::new(),
         }
@@ -143,11 +140,9 @@ impl GuidedWalker {
                 }
             }
             Cue::Found { clock, .. } | Cue::Turn { clock } => {
-                self.scanned_rad = 0.0;
                 self.task = self.turn_task(clock, Task::Idle);
             }
             Cue::Walk { clock, steps } => {
-                self.scanned_rad = 0.0;
                 // An update of the count while walking straight on keeps the walk going.
                 if let (12, Task::Walk { heading_rad, .. }) = (clock, &self.task) {
                     let heading = *heading_rad;
@@ -238,7 +233,6 @@ impl GuidedWalker {
             Task::Scan { turned_rad } => {
                 let rate = self.person.swept.scan_rate_deg_s.to_radians();
                 self.mover.turn_toward(self.mover.yaw_rad + 1.0, rate, dt, true);
-                self.scanned_rad += rate * dt;
                 self.task = Task::Scan { turned_rad: turned_rad + rate * dt };
             }
             Task::Turn { to_yaw, then } => {
@@ -338,10 +332,10 @@ pub fn sweep_offset(half_m: f32, row_m: f32, s_m: f32) -> Option<(f32, f32)> {
     }
     let along = s_m - row as f32 * per_row;
     // Rows alternate around the centre: 0, +1, -1, +2, -2 ...
-    let k = row.div_ceil(2) as f32 * if row % 2 == 1 { 1.0 } else { -1.0 };
+    let k = row.div_ceil(2) as f32 * if !row.is_multiple_of(2) { 1.0 } else { -1.0 };
     let f = k * row_m;
     let x = along.min(width);
-    let r = if row % 2 == 0 { -half_m + x } else { half_m - x };
+    let r = if row.is_multiple_of(2) { -half_m + x } else { half_m - x };
     Some((r, f))
 }
 
@@ -383,11 +377,6 @@ impl Walker for GuidedWalker {
     fn end_s(&self) -> Option<f64> {
         None
     }
-}
-
-/// Facing `to` from `from` (yaw).
-pub fn yaw_to(from: Vec2, to: Vec2) -> f32 {
-    yaw_of_direction(to - from)
 }
 
 #[cfg(test)]

@@ -254,13 +254,12 @@ fn run_engine(
     let mut engine = Engine::new(config.clone());
     let llm = Input::Settings(SettingsPatch { llm_enabled: Some(oracle.is_some()), ..SettingsPatch::default() });
     let _ = engine.handle_input(0.0, llm);
-    let reaction_s = person.swept.reaction_s as f64;
-    let mut speaking_until_s = 0.0f64;
+    let mut voice = Voice { speaking_until_s: 0.0, reaction_s: person.swept.reaction_s as f64, rate: config.speech_rate };
     while let Some((t_s, input)) = sim.next() {
         for _ in 0..16 {
             let Some(deadline) = engine.next_timeout().filter(|d| *d <= t_s) else { break };
             engine.handle_timeout(deadline);
-            drain(&mut engine, sim, &mut oracle, inbox, &mut speaking_until_s, reaction_s, config.speech_rate, trace.as_deref_mut());
+            drain(&mut engine, sim, &mut oracle, inbox, &mut voice, trace.as_deref_mut());
         }
         let hand = matches!(input, Input::HandPose(_));
         let _ = engine.handle_input(t_s, input);
@@ -270,7 +269,7 @@ fn run_engine(
                 t.push(format!("  {t_s:7.3}   hand pose: engine {}, true palm {truth:.2?}", serde_json::to_string(&engine.snapshot().reach).unwrap_or_default()));
             }
         }
-        drain(&mut engine, sim, &mut oracle, inbox, &mut speaking_until_s, reaction_s, config.speech_rate, trace.as_deref_mut());
+        drain(&mut engine, sim, &mut oracle, inbox, &mut voice, trace.as_deref_mut());
         if let Some(end) = inbox.borrow().ending {
             return Some(end);
         }
@@ -282,14 +281,20 @@ fn run_engine(
     inbox.borrow().ending
 }
 
+/// The host's speech as the participant hears it: when what was emitted will have been said,
+/// and how long after hearing a cue they act on it.
+struct Voice {
+    speaking_until_s: f64,
+    reaction_s: f64,
+    rate: f32,
+}
+
 fn drain(
     engine: &mut Engine,
     sim: &mut Simulator<'_>,
     oracle: &mut Option<LlmOracle>,
     inbox: &std::rc::Rc<std::cell::RefCell<guided::Inbox>>,
-    speaking_until_s: &mut f64,
-    reaction_s: f64,
-    speech_rate: f32,
+    voice: &mut Voice,
     mut trace: Option<&mut Vec<String>>,
 ) {
     while let Some(e) = engine.poll_output() {
@@ -318,9 +323,9 @@ fn drain(
             Output::Utterance(u) => {
                 // The host speaks utterances one after another; an interrupting one cuts off
                 // what was being said and what was queued behind it.
-                let start = if u.interrupt { e.t_s } else { e.t_s.max(*speaking_until_s) };
-                let end = start + estimate_speech_duration_s(&u.text, u.language, speech_rate);
-                *speaking_until_s = end;
+                let start = if u.interrupt { e.t_s } else { e.t_s.max(voice.speaking_until_s) };
+                let end = start + estimate_speech_duration_s(&u.text, u.language, voice.rate);
+                voice.speaking_until_s = end;
                 let mut b = inbox.borrow_mut();
                 if u.interrupt {
                     b.cues.retain(|(ready, _)| *ready <= e.t_s);
@@ -334,7 +339,7 @@ fn drain(
                     }
                     // "Stop" is acted on at its first word; everything else once heard out.
                     let heard = if *cue == Cue::Stop { start } else { end };
-                    let ready = heard + reaction_s;
+                    let ready = heard + voice.reaction_s;
                     let at = b.cues.iter().position(|(r, _)| *r > ready).unwrap_or(b.cues.len());
                     b.cues.insert(at, (ready, cue.clone()));
                     if let Some(t) = trace.as_deref_mut() {
@@ -347,13 +352,16 @@ fn drain(
     }
 }
 
+/// Body positions (floor x, z) by session time.
+type Positions = Vec<(f64, Vec2)>;
+
 /// The session time a trace line starts with (continuation lines sort after their parent).
 fn trace_time(line: &str) -> Option<f64> {
     line.split_whitespace().next().and_then(|w| w.parse().ok())
 }
 
 /// A baseline without sensors or engine: the walker alone at 20 Hz. Returns the body positions.
-fn run_kinematic<W: Walker>(w: &mut W, cap_s: f64, ending: impl Fn(&W) -> Option<(f64, Ending)>) -> (Vec<(f64, Vec2)>, Option<(f64, Ending)>) {
+fn run_kinematic<W: Walker>(w: &mut W, cap_s: f64, ending: impl Fn(&W) -> Option<(f64, Ending)>) -> (Positions, Option<(f64, Ending)>) {
     let mut positions = Vec::new();
     let steps = (cap_s * 20.0).ceil() as usize;
     for i in 0..=steps {
