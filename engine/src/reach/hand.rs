@@ -82,46 +82,11 @@ pub fn top_left(j: &HandJoint, origin: ImageOrigin) -> Vec2 {
     }
 }
 
-/// The median of the valid depths in the 3x3 window around a normalised (top-left) image point.
-pub fn median_depth_3x3(frame: &CameraFrame, p: Vec2) -> Option<f32> {
-    let size = frame.depth_size?;
-    let (w, h) = (size.width_px as i64, size.height_px as i64);
-    if !(p.is_finite() && (0.0..=1.0).contains(&p.x) && (0.0..=1.0).contains(&p.y)) {
-        return None;
-    }
-    let u = ((p.x * w as f32) as i64).min(w - 1);
-    let v = ((p.y * h as f32) as i64).min(h - 1);
-    let mut vals = [0.0f32; 9];
-    let mut n = 0;
-    for dv in -1..=1 {
-        for du in -1..=1 {
-            let (x, y) = (u + du, v + dv);
-            if x < 0 || y < 0 || x >= w || y >= h {
-                continue;
-            }
-            let i = (y * w + x) as usize;
-            let d = frame.depth_m.get(i).copied().unwrap_or(f32::NAN);
-            let conf_ok = frame.confidence.get(i).is_none_or(|&c| c >= 1);
-            if d > 0.0 && d.is_finite() && conf_ok {
-                vals[n] = d;
-                n += 1;
-            }
-        }
-    }
-    if n == 0 {
-        return None;
-    }
-    let vals = &mut vals[..n];
-    vals.sort_by(f32::total_cmp);
-    Some(vals[n / 2])
-}
-
-/// The near quartile of the valid depths in the 5x5 window around a normalised (top-left) image
-/// point: a fingertip is the nearest thing around itself. A joint placed a few pixels off a
-/// finger (detector noise, a coarse depth map) would otherwise be lifted onto the table or the
-/// object behind the hand. A lone flying pixel does not pull it nearer: a quarter of the window
-/// must agree.
-pub fn near_depth_5x5(frame: &CameraFrame, p: Vec2) -> Option<f32> {
+/// The valid depths (confidence at least medium) in the square window of `radius` (at most 2)
+/// pixels around a normalised (top-left) image point, sorted, on the stack (this runs per
+/// entity per depth frame); `None` off the image or without depth.
+fn window_depths(frame: &CameraFrame, p: Vec2, radius: i64) -> Option<([f32; 25], usize)> {
+    let radius = radius.clamp(0, 2);
     let size = frame.depth_size?;
     let (w, h) = (size.width_px as i64, size.height_px as i64);
     if !(p.is_finite() && (0.0..=1.0).contains(&p.x) && (0.0..=1.0).contains(&p.y)) {
@@ -131,8 +96,8 @@ pub fn near_depth_5x5(frame: &CameraFrame, p: Vec2) -> Option<f32> {
     let v = ((p.y * h as f32) as i64).min(h - 1);
     let mut vals = [0.0f32; 25];
     let mut n = 0;
-    for dv in -2..=2 {
-        for du in -2..=2 {
+    for dv in -radius..=radius {
+        for du in -radius..=radius {
             let (x, y) = (u + du, v + dv);
             if x < 0 || y < 0 || x >= w || y >= h {
                 continue;
@@ -140,18 +105,30 @@ pub fn near_depth_5x5(frame: &CameraFrame, p: Vec2) -> Option<f32> {
             let i = (y * w + x) as usize;
             let d = frame.depth_m.get(i).copied().unwrap_or(f32::NAN);
             let conf_ok = frame.confidence.get(i).is_none_or(|&c| c >= 1);
-            if d > 0.0 && d.is_finite() && conf_ok {
+            if d > 0.0 && d.is_finite() && conf_ok && n < vals.len() {
                 vals[n] = d;
                 n += 1;
             }
         }
     }
-    if n < 3 {
-        return None;
-    }
-    let vals = &mut vals[..n];
-    vals.sort_by(f32::total_cmp);
-    Some(vals[n / 4])
+    vals[..n].sort_by(f32::total_cmp);
+    Some((vals, n))
+}
+
+/// The median of the valid depths in the 3x3 window around a normalised (top-left) image point.
+pub fn median_depth_3x3(frame: &CameraFrame, p: Vec2) -> Option<f32> {
+    let (vals, n) = window_depths(frame, p, 1)?;
+    (n > 0).then(|| vals[n / 2])
+}
+
+/// The near quartile of the valid depths in the 5x5 window around a normalised (top-left) image
+/// point: a fingertip is the nearest thing around itself. A joint placed a few pixels off a
+/// finger (detector noise, a coarse depth map) would otherwise be lifted onto the table or the
+/// object behind the hand. A lone flying pixel does not pull it nearer: a quarter of the window
+/// must agree.
+pub fn near_depth_5x5(frame: &CameraFrame, p: Vec2) -> Option<f32> {
+    let (vals, n) = window_depths(frame, p, 2)?;
+    (n >= 3).then(|| vals[n / 4])
 }
 
 /// A normalised (top-left) image point lifted to the world with the frame's depth (the 3x3

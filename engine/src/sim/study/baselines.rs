@@ -20,7 +20,7 @@ use super::super::room::{ObjectKind, Room, Target};
 use super::contact::{Touch, Touchables};
 use super::guided::{clock_to_rad, sweep_offset};
 use super::mover::{Mover, Stride, TURN_RATE_RAD_S};
-use super::person::{Person, DISTANCE_ERROR_SD};
+use super::person::Person;
 use super::Ending;
 use crate::rng::Rng;
 
@@ -108,9 +108,8 @@ impl Common {
 
     /// Walk `metres` along `heading` with the distance error of walking blind.
     fn walk(&mut self, t_s: f64, heading_rad: f32, metres: f32) -> Doing {
-        let scale = (1.0 + DISTANCE_ERROR_SD * self.rng.normal()).clamp(0.7, 1.3) as f32;
-        let heading = heading_rad + (self.person.initial_heading_sd_rad as f64 * self.rng.normal()) as f32;
-        Doing::Walk { heading_rad: heading, left_m: metres.max(0.0) * scale, since_s: t_s }
+        let (heading_rad, left_m) = self.person.set_off(heading_rad, metres, &mut self.rng);
+        Doing::Walk { heading_rad, left_m, since_s: t_s }
     }
 
     /// Advance the current action; true when it is finished.
@@ -124,9 +123,7 @@ impl Common {
             Doing::Walk { heading_rad, left_m, since_s } => {
                 let before = self.mover.pos_m;
                 let (stride, moved) = self.mover.walk(heading_rad, self.person.speed_m_s, self.person.step_m, dt, &self.person, &mut self.rng);
-                let steps = moved / self.person.step_m.max(0.1);
-                let noise = (self.person.step_noise_sd_rad as f64 * self.rng.normal() * (steps as f64).sqrt()) as f32;
-                let heading = heading_rad + self.person.veer_bias_rad * steps + noise;
+                let heading = self.person.veer(heading_rad, moved, &mut self.rng);
                 let left = left_m - before.distance(self.mover.pos_m);
                 self.doing = Doing::Walk { heading_rad: heading, left_m: left, since_s };
                 left <= 0.0 || stride != Stride::Moved

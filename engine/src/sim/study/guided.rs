@@ -14,7 +14,7 @@ use super::super::body::{BodyState, Walker};
 use super::super::geometry::wrap_angle;
 use super::contact::{Touch, Touchables};
 use super::mover::{Mover, Stride, TURN_RATE_RAD_S};
-use super::person::{Person, DISTANCE_ERROR_SD};
+use super::person::Person;
 use super::Ending;
 use crate::output::{BodyMeasure, BodyUnit, Cue};
 use crate::phrase::{HeightZone, Posture, Side};
@@ -106,12 +106,10 @@ impl GuidedWalker {
         Task::Turn { to_yaw: wrap_angle(self.mover.yaw_rad + turn), then: Box::new(then) }
     }
 
-    /// A walk of `steps` of the person's own steps, with the distance error of walking blind
-    /// and an initial heading error.
+    /// A walk of `steps` of the person's own steps.
     fn walk_task(&mut self, steps: u32, heading_rad: f32) -> Task {
-        let scale = (1.0 + DISTANCE_ERROR_SD * self.rng.normal()).clamp(0.7, 1.3) as f32;
-        let heading = heading_rad + (self.person.initial_heading_sd_rad as f64 * self.rng.normal()) as f32;
-        Task::Walk { heading_rad: heading, left_m: steps as f32 * self.person.step_m * scale, blocked_since_s: None }
+        let (heading_rad, left_m) = self.person.set_off(heading_rad, steps as f32 * self.person.step_m, &mut self.rng);
+        Task::Walk { heading_rad, left_m, blocked_since_s: None }
     }
 
     fn measure_m(&mut self, m: Option<BodyMeasure>) -> f32 {
@@ -146,8 +144,8 @@ impl GuidedWalker {
                 // An update of the count while walking straight on keeps the walk going.
                 if let (12, Task::Walk { heading_rad, .. }) = (clock, &self.task) {
                     let heading = *heading_rad;
-                    let scale = (1.0 + DISTANCE_ERROR_SD * self.rng.normal()).clamp(0.7, 1.3) as f32;
-                    self.task = Task::Walk { heading_rad: heading, left_m: steps as f32 * self.person.step_m * scale, blocked_since_s: None };
+                    let left_m = super::person::walked_distance(steps as f32 * self.person.step_m, &mut self.rng);
+                    self.task = Task::Walk { heading_rad: heading, left_m, blocked_since_s: None };
                     return;
                 }
                 let asked = clock_to_rad(clock);
@@ -244,10 +242,7 @@ impl GuidedWalker {
                 let speed = self.person.speed_m_s;
                 let before = self.mover.pos_m;
                 let (stride, moved) = self.mover.walk(heading_rad, speed, self.person.step_m, dt, &self.person, &mut self.rng);
-                // Veering: a personal bias and per-step noise, applied per step walked.
-                let steps = moved / self.person.step_m.max(0.1);
-                let noise = (self.person.step_noise_sd_rad as f64 * self.rng.normal() * (steps as f64).sqrt()) as f32;
-                let heading = heading_rad + self.person.veer_bias_rad * steps + noise;
+                let heading = self.person.veer(heading_rad, moved, &mut self.rng);
                 let left = left_m - before.distance(self.mover.pos_m);
                 self.task = match stride {
                     Stride::Moved if left <= 0.0 => Task::Idle,

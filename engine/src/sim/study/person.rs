@@ -80,6 +80,12 @@ const INITIAL_HEADING_SD_DEG: f64 = 3.0;
 const BIAS_SD_DEG_PER_STEP: f64 = 0.5;
 const STEP_NOISE_SD_DEG: f64 = 2.5;
 
+/// What a person walks when meaning to walk `metres` blind.
+pub fn walked_distance(metres: f32, rng: &mut Rng) -> f32 {
+    let scale = (1.0 + DISTANCE_ERROR_SD * rng.normal()).clamp(0.7, 1.3) as f32;
+    metres.max(0.0) * scale
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Person {
     pub height_m: f32,
@@ -125,6 +131,19 @@ impl Person {
     /// Forearm length (elbow to wrist), 0.146 of stature (Drillis & Contini).
     pub fn forearm_m(&self) -> f32 {
         super::super::body::FOREARM_RATIO * self.height_m
+    }
+
+    /// A walk of `metres` along `heading_rad` as this person sets off: the distance with the
+    /// error of walking blind, the heading with an initial error.
+    pub fn set_off(&self, heading_rad: f32, metres: f32, rng: &mut Rng) -> (f32, f32) {
+        let metres = walked_distance(metres, rng);
+        (heading_rad + (self.initial_heading_sd_rad as f64 * rng.normal()) as f32, metres)
+    }
+
+    /// The heading after walking `moved_m`: the personal bias and per-step noise of veering.
+    pub fn veer(&self, heading_rad: f32, moved_m: f32, rng: &mut Rng) -> f32 {
+        let steps = moved_m / self.step_m.max(0.1);
+        heading_rad + self.veer_bias_rad * steps + (self.step_noise_sd_rad as f64 * rng.normal() * (steps as f64).sqrt()) as f32
     }
 
     /// The angle a person turns when asked to turn by `asked_rad`: over-rotation in the turn's
