@@ -11,6 +11,8 @@ pub enum Command {
     DescribeSurroundings,
     /// "What does it feel like?": the target's tactile description again.
     DescribeTarget,
+    /// Start the clock-direction tutorial.
+    Tutorial,
     Unknown { text: String },
 }
 
@@ -27,6 +29,8 @@ pub fn parse(text: &str) -> Command {
     let cleaned = lower.trim_end_matches(['.', '!', '?', '。', '！', '？']).trim();
     match cleaned {
         "stop" | "cancel" | "quit" | "停" | "停止" | "取消" => return Command::Stop,
+        "tutorial" | "start the tutorial" | "start tutorial" | "start the clock tutorial" | "clock tutorial" | "practice"
+        | "practise" | "teach me clock directions" | "教程" | "开始教程" | "练习" | "开始练习" | "钟点练习" => return Command::Tutorial,
         "pause" | "wait" | "hold on" | "暂停" | "等一下" => return Command::Pause,
         "resume" | "continue" | "go on" | "继续" | "恢复" => return Command::Resume,
         "repeat" | "again" | "say again" | "say that again" | "what" | "重复" | "再说一遍" => return Command::Repeat,
@@ -85,6 +89,8 @@ mod tests {
         assert_eq!(parse("repeat"), Command::Repeat);
         assert_eq!(parse("暂停"), Command::Pause);
         assert_eq!(parse("what is around me"), Command::DescribeSurroundings);
+        assert_eq!(parse("Start the tutorial."), Command::Tutorial);
+        assert_eq!(parse("开始教程"), Command::Tutorial);
     }
 
     #[test]

@@ -15,6 +15,31 @@ pub enum Language {
     Mandarin,
 }
 
+/// How much the engine says beyond what the user must act on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verbosity {
+    /// Only what to do now: no look-ahead turns ("Then turn to 3 o'clock") and no progress of
+    /// identification ("Checking...", "That is a mug, not the thermos cup").
+    Brief,
+    #[default]
+    Normal,
+    /// Every step of a countdown, not only 10, 5, 4, 3, 2 and 1.
+    Detailed,
+}
+
+impl Verbosity {
+    /// Whether a phrase is said at this verbosity (safety and corrections always are).
+    pub fn says(self, phrase: &crate::phrase::Phrase) -> bool {
+        use crate::phrase::Phrase;
+        match phrase {
+            Phrase::ThenTurn { .. } | Phrase::Checking { .. } | Phrase::NotIt { .. } => self != Verbosity::Brief,
+            Phrase::StepsLeft { steps } => self == Verbosity::Detailed || crate::guide::walk::SPOKEN_COUNTS.contains(steps),
+            _ => true,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct Config {
@@ -25,11 +50,12 @@ pub struct Config {
     pub seed: u64,
     /// Speech rate multiplier the host applies; the scheduler uses it to estimate how long speech lasts.
     pub speech_rate: f32,
+    pub verbosity: Verbosity,
 }
 
 impl Default for Config {
     fn default() -> Self {
-        Config { user_height_m: 1.70, language: Language::English, seed: 0, speech_rate: 1.0 }
+        Config { user_height_m: 1.70, language: Language::English, seed: 0, speech_rate: 1.0, verbosity: Verbosity::Normal }
     }
 }
 

@@ -71,6 +71,8 @@ pub struct Engine {
     /// The touch-route request in flight.
     reach_llm: Option<u64>,
     walk: WalkStage,
+    /// The clock-direction tutorial while it runs (stage `Tutorial`, or paused from it).
+    tutorial: Option<crate::guide::tutorial::Tutorial>,
     speech: SpeechScheduler,
     tracking: Option<TrackingState>,
     stage: Stage,
@@ -94,9 +96,11 @@ impl Engine {
         let config = config.sanitized();
         Engine {
             walk: WalkStage::new(config.user_height_m),
+            tutorial: None,
             speech: {
                 let mut s = SpeechScheduler::new();
                 s.set_speech_rate(config.speech_rate);
+                s.set_verbosity(config.verbosity);
                 s
             },
             config,
@@ -167,6 +171,10 @@ impl Engine {
                 if let Some(r) = s.speech_rate {
                     self.config.speech_rate = r;
                     self.speech.set_speech_rate(r);
+                }
+                if let Some(v) = s.verbosity {
+                    self.config.verbosity = v;
+                    self.speech.set_verbosity(v);
                 }
                 if let Some(enabled) = s.llm_enabled {
                     self.ground.set_llm_enabled(enabled);
@@ -294,6 +302,10 @@ impl Engine {
     pub(crate) fn tracking(&self) -> Option<TrackingState> {
         self.tracking
     }
+    pub(crate) fn tutorial(&self) -> Option<&crate::guide::tutorial::Tutorial> {
+        self.tutorial.as_ref()
+    }
+
     pub(crate) fn stage(&self) -> Stage {
         self.stage
     }
@@ -324,6 +336,7 @@ impl Engine {
         self.mapper.on_frame(&frame, self.config.user_height_m);
         self.guide_walk(t_s, &frame);
         self.guide_reach(t_s, &frame);
+        self.guide_tutorial(t_s, &frame);
         self.check_lock(t_s, &frame);
         self.remind_search(t_s, &frame);
         self.frames.push(t_s, frame);
@@ -527,6 +540,7 @@ impl Engine {
     fn on_command(&mut self, t_s: f64, text: &str) {
         match command::parse(text) {
             Command::Find { object } => {
+                self.tutorial = None;
                 self.requested_object = Some(object.clone());
                 // A target locked for another object no longer applies.
                 if self.target.as_ref().is_some_and(|t| !same_object(&t.label, &object)) {
@@ -544,6 +558,7 @@ impl Engine {
                 self.say_as(t_s, Phrase::LookingFor { object }, SpeechClass::Correction);
             }
             Command::Stop => {
+                self.tutorial = None;
                 self.requested_object = None;
                 self.release_target(t_s, ReleaseReason::Cancelled);
                 let events = self.ground.set_wanted(None);
@@ -579,7 +594,44 @@ impl Engine {
                 Some(p) => self.say_as(t_s, p, SpeechClass::Correction),
                 None => self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction),
             },
+            Command::Tutorial => {
+                // The tutorial replaces whatever task was running: directions for two things at
+                // once would be dangerous.
+                self.requested_object = None;
+                self.release_target(t_s, ReleaseReason::Cancelled);
+                let events = self.ground.set_wanted(None);
+                self.on_ground_events(t_s, events);
+                self.walk.restart();
+                self.speech.stop();
+                self.tutorial = Some(crate::guide::tutorial::Tutorial::new());
+                self.set_stage(t_s, Stage::Tutorial);
+            }
             Command::Unknown { text } => self.say_as(t_s, Phrase::NotUnderstood { heard: text }, SpeechClass::Correction),
+        }
+    }
+
+    /// The tutorial's turn on each well-tracked frame: it sees the facing, the position and the
+    /// free floor ahead, and says, plays or finishes.
+    fn guide_tutorial(&mut self, t_s: f64, frame: &CameraFrame) {
+        use crate::guide::tutorial::{TutorialEvent, TutorialView};
+        if self.stage != Stage::Tutorial || frame.tracking != TrackingState::Normal {
+            return;
+        }
+        let Some(tutorial) = self.tutorial.as_mut() else { return };
+        let Some(facing) = facing(frame.world_from_camera.rotation()) else { return };
+        let p = frame.world_from_camera.translation();
+        let position_m = glam::Vec2::new(p.x, p.z);
+        let free_ahead_m = free_floor_ahead_m(self.mapper.grid(), position_m, facing, self.config.user_height_m);
+        let view = TutorialView { t_s, facing, position_m, free_ahead_m, step_length_m: self.walk.step_length_m() };
+        for event in tutorial.on_frame(&view) {
+            match event {
+                TutorialEvent::Say(phrase) => self.say(t_s, phrase),
+                TutorialEvent::Earcon(kind) => self.emit(t_s, Output::Earcon { kind }),
+                TutorialEvent::Finished => {
+                    self.tutorial = None;
+                    self.set_stage(t_s, Stage::Idle);
+                }
+            }
         }
     }
 
@@ -819,6 +871,26 @@ impl Engine {
 }
 
 /// Whether a spoken object name and a target label name the same thing ("cup" and "thermos cup").
+/// How far the floor straight ahead is known and free to walk (0 when the map has not seen it).
+/// Cells closer to an obstacle than the body's radius count as not free.
+fn free_floor_ahead_m(grid: &crate::map::TraversabilityGrid, from_m: glam::Vec2, facing: glam::Vec2, user_height_m: f32) -> f32 {
+    const STEP_M: f32 = 0.05;
+    const MAX_M: f32 = 5.0;
+    let radius_m = crate::map::body_radius_m(user_height_m);
+    let mut d = 0.0;
+    // The first half metre is under and just in front of the chest, where the camera cannot see.
+    while d < MAX_M {
+        let p = from_m + facing * (d + STEP_M);
+        let Some((i, j)) = grid.cell_of(p.x, p.y) else { break };
+        let free = grid.class_at(i, j) == crate::map::CellClass::Free && grid.clearance_at_m(i, j) >= radius_m;
+        if !free && d >= 0.5 {
+            break;
+        }
+        d += STEP_M;
+    }
+    d
+}
+
 fn same_object(label: &str, object: &str) -> bool {
     let (l, o) = (label.to_lowercase(), object.to_lowercase());
     l.contains(&o) || o.contains(&l)

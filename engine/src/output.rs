@@ -30,6 +30,9 @@ pub enum Output {
     TargetLocked(TargetLock),
     /// The lock was released.
     TargetReleased { reason: ReleaseReason },
+    /// Play a short tone (the host's earcons): the clock-direction tutorial's "you face it",
+    /// a counted step and "complete".
+    Earcon { kind: crate::guide::tutorial::EarconKind },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -168,4 +171,6 @@ pub enum Stage {
     Reaching,
     /// The hand touched the target and it was confirmed: the task is done.
     Done,
+    /// The clock-direction tutorial is running.
+    Tutorial,
 }

@@ -101,6 +101,23 @@ pub enum Phrase {
     /// The palm touches the target.
     Reached { object: String },
     MovedAway { object: String },
+    // The clock-direction tutorial (guide/tutorial.rs).
+    /// What clock directions are, and the first one to face.
+    TutorialIntro { clock: u8 },
+    /// Face this clock direction (relative to where the user faces now).
+    TutorialTurn { clock: u8 },
+    /// Not facing it yet: keep turning toward `side`.
+    TutorialMore { side: Side },
+    /// A direction not found in time; on to the next.
+    TutorialSkip,
+    /// Walk this many steps straight ahead; the count goes down.
+    TutorialWalk { steps: u32 },
+    /// Steps still to walk.
+    TutorialCount { steps: u32 },
+    /// The end: how many of the asked directions were faced.
+    TutorialDone { faced: usize, asked: usize },
+    /// The end, without the walk: the floor ahead is too short.
+    TutorialNoRoom { faced: usize, asked: usize },
 }
 
 /// A posture that brings the hand to the object's height.
@@ -208,6 +225,10 @@ impl Phrase {
             Phrase::ShowHand => Cue::ShowHand,
             Phrase::ReachRetry { .. } => Cue::Retry,
             Phrase::Reached { .. } => Cue::Reached,
+            Phrase::TutorialIntro { clock } | Phrase::TutorialTurn { clock } => Cue::Turn { clock: hour(*clock) },
+            Phrase::TutorialMore { side } => Cue::Keep { side: *side },
+            Phrase::TutorialWalk { steps } | Phrase::TutorialCount { steps } => walk(12, *steps),
+            Phrase::TutorialDone { .. } | Phrase::TutorialNoRoom { .. } => Cue::Stop,
             _ => return None,
         })
     }
@@ -334,6 +355,21 @@ impl Phrase {
             }
             Phrase::Reached { object } => format!("That is the {}.", en_object(object)),
             Phrase::MovedAway { object } => format!("You moved away from the {}. I will guide you back.", en_object(object)),
+            Phrase::TutorialIntro { clock } => format!(
+                "Clock directions tutorial. 12 o'clock is straight ahead, 3 o'clock to your right, 6 o'clock behind you, 9 o'clock to your left. When you face the direction I ask for, you hear a tone. Turn to {} o'clock.",
+                hour(*clock)
+            ),
+            Phrase::TutorialTurn { clock } => format!("Turn to {} o'clock.", hour(*clock)),
+            Phrase::TutorialMore { side } => format!("Keep turning to your {}.", en_side(*side)),
+            Phrase::TutorialSkip => "Let's try another direction.".into(),
+            Phrase::TutorialWalk { steps } => format!("Good. Now walk {} straight ahead. I will count down.", en_steps(*steps)),
+            Phrase::TutorialCount { steps } => format!("{}.", said_steps(*steps)),
+            Phrase::TutorialDone { faced, asked } => {
+                format!("Stop. Well done. You found {faced} of {asked} directions. The tutorial is over. Say find and the name of an object.")
+            }
+            Phrase::TutorialNoRoom { faced, asked } => format!(
+                "You found {faced} of {asked} directions. There is not enough free floor ahead to practise walking, so the tutorial ends here."
+            ),
         }
     }
 
@@ -448,6 +484,16 @@ impl Phrase {
             Phrase::ReachRetry { object } => format!("从这里引导不到{}。请后退一步，我重新引导您。", zh_object(object)),
             Phrase::Reached { object } => format!("这就是{}。", zh_object(object)),
             Phrase::MovedAway { object } => format!("您离开了{}，我带您回去。", zh_object(object)),
+            Phrase::TutorialIntro { clock } => {
+                format!("钟点方向练习。12点钟是正前方，3点钟在右边，6点钟在身后，9点钟在左边。面对我说的方向时，您会听到提示音。转到{}点钟方向。", hour(*clock))
+            }
+            Phrase::TutorialTurn { clock } => format!("转到{}点钟方向。", hour(*clock)),
+            Phrase::TutorialMore { side } => format!("继续向{}转。", zh_side(*side)),
+            Phrase::TutorialSkip => "我们换一个方向。".into(),
+            Phrase::TutorialWalk { steps } => format!("很好。现在向前直走{}，我来倒数。", zh_steps(*steps)),
+            Phrase::TutorialCount { steps } => format!("{}。", said_steps(*steps)),
+            Phrase::TutorialDone { faced, asked } => format!("停。做得很好。{asked}个方向您找到了{faced}个。练习结束。请说“帮我找”加物品名称。"),
+            Phrase::TutorialNoRoom { faced, asked } => format!("{asked}个方向您找到了{faced}个。前方空地不够，不练习走路，练习到此结束。"),
         }
     }
 }

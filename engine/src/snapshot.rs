@@ -32,6 +32,11 @@ pub struct Snapshot {
     pub ground: crate::ground::GroundSnapshot,
     /// The hand stage: phase, smoothed hand, body-frame offset to the target, touch route.
     pub reach: crate::reach::ReachSnapshot,
+    /// Where the locked target is from the user, for a host's audio beacon (stereo-panned
+    /// tick): while walking to it or reaching for it.
+    pub beacon: Option<Beacon>,
+    /// The clock-direction tutorial's phase while it runs (`starting`, `orienting`, `walking`).
+    pub tutorial: Option<String>,
     pub frames_accepted: u64,
     pub depth_frames_accepted: u64,
     pub inputs_accepted: u64,
@@ -59,11 +64,39 @@ impl Snapshot {
             walk: engine.walk().snapshot(),
             ground: engine.ground().snapshot(),
             reach: engine.reach().snapshot(),
+            beacon: Beacon::of(engine),
+            tutorial: engine.tutorial().map(|t| t.phase().to_string()),
             frames_accepted: frames.frames_accepted(),
             depth_frames_accepted: frames.depth_frames_accepted(),
             inputs_accepted,
             inputs_rejected,
             outputs_dropped,
         }
+    }
+}
+
+/// The target's direction and distance from the chest camera, body-relative.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Beacon {
+    /// Horizontal angle from the user's facing to the target centre: positive to the right,
+    /// 0 ahead, +-180 behind.
+    pub bearing_deg: f32,
+    /// Horizontal distance from the camera to the target centre.
+    pub distance_m: f32,
+}
+
+impl Beacon {
+    fn of(engine: &Engine) -> Option<Beacon> {
+        if !matches!(engine.stage(), Stage::Walking | Stage::Reaching) {
+            return None;
+        }
+        let target = engine.target()?;
+        let frame = engine.frames().latest()?;
+        let facing = crate::guide::facing(frame.world_from_camera.rotation())?;
+        let p = frame.world_from_camera.translation();
+        let c = (glam::Vec3::from(target.min_m) + glam::Vec3::from(target.max_m)) * 0.5;
+        let to = glam::Vec2::new(c.x - p.x, c.z - p.z);
+        let bearing_deg = crate::guide::signed_angle_deg(facing, to);
+        (bearing_deg.is_finite() && to.is_finite()).then_some(Beacon { bearing_deg, distance_m: to.length() })
     }
 }

@@ -304,3 +304,127 @@ pub fn replay_transcript(bytes: &[u8]) -> Result<Vec<String>, JsError> {
 pub fn llm_schema(name: &str) -> Result<String, JsError> {
     crate::ground::schema_json(name).ok_or_else(|| JsError::new(&format!("no LLM answer schema named {name:?}")))
 }
+
+/// A session's inputs as plain JS values, for hosts that play a recording through their own
+/// adapter (the fake iOS host in the browser tests, the recording-then-replay check):
+/// `{ meta, truncated, skipped, inputs: [{ t_s, input, depth_m?, confidence? }] }`. `input` is the
+/// engine `Input` JSON (for a frame without its buffers, which come as typed arrays).
+#[wasm_bindgen(js_name = sessionInputs)]
+pub fn session_inputs(bytes: &[u8]) -> Result<JsValue, JsError> {
+    let s = session::read_session(bytes).map_err(session_err)?;
+    let list = js_sys::Array::new();
+    for (t_s, input) in &s.inputs {
+        list.push(&input_to_js(*t_s, input));
+    }
+    let obj = js_sys::Object::new();
+    let set = |k: &str, v: &JsValue| {
+        let _ = js_sys::Reflect::set(&obj, &JsValue::from_str(k), v);
+    };
+    set("meta", &to_js(&s.meta));
+    set("truncated", &s.truncated.as_ref().map(|t| to_js(&serde_json::json!({ "offset": t.offset, "reason": t.reason }))).unwrap_or(JsValue::NULL));
+    set("skipped", &JsValue::from_f64(s.skipped.len() as f64));
+    set("inputs", &list);
+    Ok(obj.into())
+}
+
+/// One timed input as `{ t_s, input, depth_m?, confidence? }` (buffers as typed array copies).
+fn input_to_js(t_s: f64, input: &Input) -> JsValue {
+    let obj = js_sys::Object::new();
+    let set = |k: &str, v: &JsValue| {
+        let _ = js_sys::Reflect::set(&obj, &JsValue::from_str(k), v);
+    };
+    set("t_s", &JsValue::from_f64(t_s));
+    set("input", &to_js(input));
+    if let Input::Frame(f) = input {
+        if !f.depth_m.is_empty() {
+            set("depth_m", &js_sys::Float32Array::from(f.depth_m.as_slice()).into());
+        }
+        if !f.confidence.is_empty() {
+            set("confidence", &js_sys::Uint8Array::from(f.confidence.as_slice()).into());
+        }
+    }
+    obj.into()
+}
+
+/// The room models the desktop app can walk in, built in.
+const ROOMS: [(&str, &str); 2] = [("L1", include_str!("../../fixtures/rooms/L1.json")), ("L2", include_str!("../../fixtures/rooms/L2.json"))];
+
+#[derive(serde::Deserialize, Default)]
+#[serde(default)]
+struct SimWalkOptions {
+    room: Option<String>,
+    target: Option<usize>,
+    seed: Option<u64>,
+    user_height_m: Option<f32>,
+}
+
+#[derive(serde::Deserialize, Default)]
+#[serde(default)]
+struct SimControls {
+    turn_rad_s: f32,
+    walk_m_s: f32,
+}
+
+/// The simulated walk for the desktop app: the host's controls move the simulated person and
+/// each `step` returns the sensor inputs a chest-worn phone would have given meanwhile, as
+/// `{ t_s, input, depth_m?, confidence? }` (feed them to the engine like a phone's).
+#[wasm_bindgen]
+pub struct SimWalk {
+    inner: crate::sim::interactive::InteractiveSim,
+}
+
+#[wasm_bindgen]
+impl SimWalk {
+    /// `options`: `{ room: "L1" | "L2", target: 1..=6, seed, user_height_m }`, all optional.
+    #[wasm_bindgen(constructor)]
+    pub fn new(options: JsValue) -> Result<SimWalk, JsError> {
+        let o: SimWalkOptions = if options.is_undefined() || options.is_null() {
+            SimWalkOptions::default()
+        } else {
+            serde_wasm_bindgen::from_value(options).map_err(|e| JsError::new(&format!("bad simulated walk options: {e}")))?
+        };
+        let name = o.room.unwrap_or_else(|| "L1".to_string());
+        let text = ROOMS
+            .iter()
+            .find(|(n, _)| n.eq_ignore_ascii_case(&name))
+            .map(|(_, t)| *t)
+            .ok_or_else(|| JsError::new(&format!("no built-in room {name:?} (there are L1 and L2)")))?;
+        let room = crate::sim::Room::from_json(text).map_err(|e| JsError::new(&e.to_string()))?;
+        let inner = crate::sim::interactive::InteractiveSim::new(&room, o.target.unwrap_or(1), o.seed.unwrap_or(1), o.user_height_m.unwrap_or(1.7))
+            .map_err(|e| JsError::new(&e.to_string()))?;
+        Ok(SimWalk { inner })
+    }
+
+    /// Move for `dt_s` seconds (at most 0.5) with `controls` `{ turn_rad_s (+ = left), walk_m_s }`.
+    pub fn step(&mut self, dt_s: f64, controls: JsValue) -> Result<js_sys::Array, JsError> {
+        let c: SimControls = if controls.is_undefined() || controls.is_null() {
+            SimControls::default()
+        } else {
+            serde_wasm_bindgen::from_value(controls).map_err(|e| JsError::new(&format!("bad controls: {e}")))?
+        };
+        let controls = crate::sim::interactive::Controls { turn_rad_s: c.turn_rad_s, walk_m_s: c.walk_m_s };
+        let list = js_sys::Array::new();
+        for (t_s, input) in self.inner.step(dt_s, controls) {
+            list.push(&input_to_js(t_s, &input));
+        }
+        Ok(list)
+    }
+
+    /// Let the simulated vision LLM answer an engine `llm_request` (the output's fields); the
+    /// answer comes back as an `llm_reply` among a later step's inputs.
+    pub fn answer(&mut self, t_s: f64, request: JsValue) -> Result<(), JsError> {
+        let req: crate::ground::LlmRequest = serde_wasm_bindgen::from_value(request).map_err(|e| JsError::new(&format!("bad llm_request: {e}")))?;
+        self.inner.answer(t_s, &req);
+        Ok(())
+    }
+
+    /// `{ t_s, position_m: [x, z], yaw_rad, target_m, target_distance_m, blocked, steps }`, room frame.
+    pub fn truth(&self) -> JsValue {
+        to_js(&self.inner.truth())
+    }
+
+    /// The session metadata (`{ config, source, description }`) to record with.
+    pub fn meta(&self) -> JsValue {
+        to_js(self.inner.meta())
+    }
+}

@@ -5,6 +5,7 @@ pub mod clock;
 pub mod explore;
 pub mod stage;
 pub mod steps;
+pub mod tutorial;
 pub mod walk;
 
 pub use clock::{clock_hour, facing, signed_angle_deg};

@@ -74,6 +74,11 @@ impl WalkStage {
     }
 
     /// Steps for a distance at the user's learned step length.
+    /// The step length learned so far (the height prior until walking teaches it).
+    pub fn step_length_m(&self) -> f32 {
+        self.guide.steps.s_hat_m()
+    }
+
     pub fn steps_for(&self, distance_m: f32) -> u32 {
         self.guide.steps.steps_for(distance_m)
     }

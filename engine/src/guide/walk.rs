@@ -63,8 +63,9 @@ pub const OBSTACLE_LOOKAHEAD_M: f32 = 2.0;
 pub const OBSTACLE_NEAR_ROUTE_M: f32 = 0.35;
 /// The route ahead is looked at this far for unmapped floor.
 pub const UNMAPPED_LOOKAHEAD_M: f32 = 1.5;
-/// Step counts are spoken when they reach these values (and at every segment start).
-const SPOKEN_COUNTS: [u32; 6] = [10, 5, 4, 3, 2, 1];
+/// Step counts are spoken when they reach these values (and at every segment start); at the
+/// detailed verbosity every count is (the speech scheduler filters, see `Verbosity::says`).
+pub const SPOKEN_COUNTS: [u32; 6] = [10, 5, 4, 3, 2, 1];
 /// Body positions kept for the speed estimate (frames).
 const MOTION_WINDOW: usize = 12;
 const MAX_DESCRIBED_OBSTACLES: usize = 64;
@@ -388,7 +389,7 @@ impl WalkGuide {
         if !self.was_ahead && self.last_count != Some(steps) {
             say.push(Say { phrase: Phrase::WalkAhead { steps }, class: SpeechClass::Progress });
             self.last_count = Some(steps);
-        } else if self.last_count.is_some_and(|c| steps < c) && SPOKEN_COUNTS.contains(&steps) {
+        } else if self.last_count.is_some_and(|c| steps < c) {
             say.push(Say { phrase: Phrase::StepsLeft { steps }, class: SpeechClass::Progress });
             self.last_count = Some(steps);
         }

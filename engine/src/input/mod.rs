@@ -293,4 +293,6 @@ pub struct SettingsPatch {
     pub speech_rate: Option<f32>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub llm_enabled: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verbosity: Option<crate::config::Verbosity>,
 }

@@ -33,6 +33,7 @@ pub mod distractors;
 pub mod geometry;
 pub mod ground_eval;
 pub mod hand;
+pub mod interactive;
 pub mod options;
 pub mod oracle;
 pub mod room;

@@ -128,7 +128,7 @@ pub struct Simulator<'r> {
 
 impl<'r> Simulator<'r> {
     /// `walker` moves the person; `body` is the same body model the walker plans with.
-    pub fn new(room: &'r Room, target: &Target, opts: &SimOptions, walker: Box<dyn Walker + 'r>, body: BodyModel) -> Simulator<'r> {
+    pub fn new(room: &Room, target: &Target, opts: &SimOptions, walker: Box<dyn Walker + 'r>, body: BodyModel) -> Simulator<'r> {
         let seed = opts.seed;
         let intrinsics = session_intrinsics(opts, &mut Rng::fork(seed, "intrinsics"));
         let c = &opts.camera;

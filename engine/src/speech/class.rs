@@ -65,7 +65,15 @@ impl SpeechClass {
             | Phrase::Found { .. }
             | Phrase::TargetGone { .. }
             | Phrase::ReachRetry { .. }
-            | Phrase::MovedAway { .. } => SpeechClass::Correction,
+            | Phrase::MovedAway { .. }
+            // Tutorial prompts answer what the user just did (a turn, a step): said at once.
+            | Phrase::TutorialTurn { .. }
+            | Phrase::TutorialMore { .. }
+            | Phrase::TutorialSkip
+            | Phrase::TutorialWalk { .. }
+            | Phrase::TutorialCount { .. }
+            | Phrase::TutorialDone { .. }
+            | Phrase::TutorialNoRoom { .. } => SpeechClass::Correction,
             Phrase::TurnTo { .. }
             | Phrase::TurnAndWalk { .. }
             | Phrase::WalkAhead { .. }
@@ -87,7 +95,8 @@ impl SpeechClass {
             | Phrase::ReachContext { .. }
             | Phrase::TouchRoute { .. }
             | Phrase::HandCue(_)
-            | Phrase::ShowHand => SpeechClass::Progress,
+            | Phrase::ShowHand
+            | Phrase::TutorialIntro { .. } => SpeechClass::Progress,
             Phrase::DistanceMetres { .. }
             | Phrase::NothingToRepeat
             | Phrase::NotUnderstood { .. }

@@ -35,6 +35,8 @@ pub enum OfferOutcome {
     Duplicate,
     /// Paused: only safety speaks, everything else is dropped.
     Muted,
+    /// Not said at the user's verbosity setting.
+    Omitted,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -50,6 +52,7 @@ pub struct SpeechScheduler {
     now_s: f64,
     clock_started: bool,
     speech_rate: f32,
+    verbosity: crate::config::Verbosity,
     /// The freshest offer of each class, indexed by `SpeechClass::index`.
     pending: [Option<Phrase>; 4],
     repeat_requested: bool,
@@ -73,6 +76,7 @@ impl SpeechScheduler {
             now_s: 0.0,
             clock_started: false,
             speech_rate: 1.0,
+            verbosity: crate::config::Verbosity::Normal,
             pending: [None, None, None, None],
             repeat_requested: false,
             last_spoken: None,
@@ -88,6 +92,10 @@ impl SpeechScheduler {
         self.speech_rate = speech_rate;
     }
 
+    pub fn set_verbosity(&mut self, verbosity: crate::config::Verbosity) {
+        self.verbosity = verbosity;
+    }
+
     /// A stage would like `item` said. Offer as often as the state is updated: the scheduler
     /// keeps only the freshest item of each class and drops lower classes when a higher one
     /// arrives. `t_s` that is not finite or goes backwards counts as no time passing.
@@ -95,6 +103,9 @@ impl SpeechScheduler {
         let now_s = self.advance(t_s);
         if self.paused && item.class != SpeechClass::Safety {
             return OfferOutcome::Muted;
+        }
+        if !self.verbosity.says(&item.phrase) {
+            return OfferOutcome::Omitted;
         }
         if let Some(clock) = held_direction(&item.phrase) {
             self.direction.note_offered(clock, now_s);

@@ -1,0 +1,174 @@
+// A live session: the wasm engine fed by a sensor adapter (the iOS bridge, WebXR, the simulated
+// walk), with every input recorded as it is given. Adapters only translate their platform's data
+// into the engine's inputs (docs/inputs.md) and call `frame` / `input`; this module owns the
+// session clock, the engine's timers, the output drain and the recording, so all three hosts
+// behave the same and a recording replays to the same transcript.
+
+/** Engine outputs are drained after every input; the engine's queue is bounded, so this is cheap. */
+const MAX_OUTPUTS_PER_DRAIN = 4096;
+
+/** Milliseconds -> seconds on a monotonic clock; injectable so tests can drive time. */
+const defaultClock = () => performance.now() / 1000;
+
+export class LiveSession {
+  /**
+   * @param {object} opts
+   * @param {{Engine: Function, Recorder: Function}} opts.pkg the wasm package (pkg/touvigation.js)
+   * @param {object} [opts.config] engine config: `{ user_height_m, language, seed, speech_rate }`
+   * @param {string} [opts.source] where the inputs come from: `ios`, `webxr`, `simulator`, ...
+   * @param {string} [opts.description] stored in the recording's metadata
+   * @param {boolean} [opts.record] keep a recording of every input (default true)
+   * @param {(emitted: {t_s: number, output: object}) => void} [opts.onOutput] each engine output
+   * @param {() => number} [opts.clock] monotonic seconds (default `performance.now() / 1000`)
+   */
+  constructor({ pkg, config = {}, source = 'live', description = '', record = true, onOutput = () => {}, clock = defaultClock }) {
+    this.pkg = pkg;
+    this.config = { ...config };
+    this.source = source;
+    this.engine = new pkg.Engine(this.config);
+    this.recorder = record ? new pkg.Recorder({ config: this.config, source, description }) : null;
+    this.recordError = null;
+    this.onOutput = onOutput;
+    this.clock = clock;
+    this.start_clock_s = clock();
+    this.last_t_s = 0;
+    this.counts = { frames: 0, depthFrames: 0, inputs: 0, rejected: 0, outputs: 0, recorded: 0 };
+    this.closed = false;
+  }
+
+  /** Session seconds now, on the host's monotonic clock. */
+  now_s() {
+    return Math.max(this.last_t_s, this.clock() - this.start_clock_s);
+  }
+
+  /** Session times never go backwards: a late-arriving message is filed at the latest time. */
+  sessionTime(t_s) {
+    const t = Number.isFinite(t_s) ? Math.max(t_s, this.last_t_s) : this.now_s();
+    this.last_t_s = t;
+    return t;
+  }
+
+  /**
+   * A camera frame. `frame` is the JSON part (`timestamp_s`, `world_from_camera`, `intrinsics`,
+   * `tracking`, `depth_size`); depth in metres (Float32Array) and confidence (Uint8Array 0/1/2)
+   * may be null for a frame without depth.
+   */
+  frame(t_s, frame, depth_m = null, confidence = null) {
+    if (this.closed) return;
+    const t = this.sessionTime(t_s);
+    const depth = depth_m ?? new Float32Array(0);
+    const conf = confidence ?? new Uint8Array(0);
+    this.record((r) => r.writeFrame(t, frame, depth, conf));
+    const res = this.engine.handleFrame(t, frame, depth, conf);
+    this.counts.frames += 1;
+    if (depth.length > 0) this.counts.depthFrames += 1;
+    this.account(res);
+    this.pump(t);
+  }
+
+  /** The same with depth as 16-bit millimetres (0 = no depth). Recorded as the metres the engine sees. */
+  frameMillimetres(t_s, frame, depth_mm, confidence = null) {
+    const depth_m = new Float32Array(depth_mm.length);
+    for (let i = 0; i < depth_mm.length; i++) depth_m[i] = depth_mm[i] / 1000;
+    this.frame(t_s, frame, depth_m, confidence);
+  }
+
+  /** Any other input (`detections`, `hand_pose`, `steps`, `user_command`, `llm_reply`, ...). */
+  input(t_s, input) {
+    if (this.closed) return;
+    const t = this.sessionTime(t_s);
+    this.record((r) => r.writeInput(t, input));
+    const res = this.engine.handleInput(t, input);
+    this.counts.inputs += 1;
+    this.account(res);
+    this.pump(t);
+  }
+
+  /** A spoken or typed command, timed now. */
+  command(text, source = 'typed') {
+    this.input(undefined, { type: 'user_command', text, source });
+  }
+
+  /** Fire the engine's timers that are due by `t_s` (default now) and hand out its outputs. */
+  pump(t_s = this.now_s()) {
+    if (this.closed) return [];
+    const next = this.engine.nextTimeout();
+    if (next !== undefined && next !== null && next <= t_s) {
+      this.engine.handleTimeout(t_s);
+      this.last_t_s = Math.max(this.last_t_s, t_s);
+    }
+    const out = [];
+    for (let i = 0; i < MAX_OUTPUTS_PER_DRAIN; i++) {
+      const emitted = this.engine.pollOutput();
+      if (emitted === undefined || emitted === null) break;
+      out.push(emitted);
+      this.counts.outputs += 1;
+      this.onOutput(emitted);
+    }
+    return out;
+  }
+
+  /** When `pump` next has work (session seconds), or null. */
+  nextTimeout() {
+    const next = this.engine.nextTimeout();
+    return next === undefined ? null : next;
+  }
+
+  snapshot() {
+    return this.engine.snapshot();
+  }
+
+  latestDepth() {
+    return this.engine.latestDepth();
+  }
+
+  gridCells() {
+    return this.engine.gridCells();
+  }
+
+  /** Whether a recording is still being written. */
+  get recording() {
+    return this.recorder !== null;
+  }
+
+  /**
+   * End the recording and return it as MCAP bytes (Uint8Array), or null when none was kept.
+   * The session itself goes on without recording.
+   */
+  stopRecording() {
+    if (!this.recorder) return null;
+    const r = this.recorder;
+    this.recorder = null;
+    try {
+      return r.finish();
+    } finally {
+      r.free?.();
+    }
+  }
+
+  /** Stop: no more inputs are taken; returns the recording (or null). */
+  close() {
+    if (this.closed) return null;
+    const bytes = this.stopRecording();
+    this.closed = true;
+    this.engine.free?.();
+    return bytes;
+  }
+
+  record(write) {
+    if (!this.recorder) return;
+    try {
+      write(this.recorder);
+      this.counts.recorded += 1;
+    } catch (e) {
+      // An input the recorder cannot serialise is also one the engine rejects (same serde
+      // types); the engine reports it as a warning. Keep the first reason for the UI.
+      if (!this.recordError) this.recordError = e instanceof Error ? e.message : String(e);
+    }
+  }
+
+  account(res) {
+    // The engine answers null, or `{ code, message }` for an input it rejected (and warns about).
+    if (res !== null && res !== undefined) this.counts.rejected += 1;
+  }
+}
