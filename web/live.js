@@ -6,6 +6,8 @@
 
 /** Engine outputs are drained after every input; the engine's queue is bounded, so this is cheap. */
 const MAX_OUTPUTS_PER_DRAIN = 4096;
+/** Timers fired in one catch-up (each firing moves the deadline on; this only bounds a bug). */
+const MAX_TIMER_FIRINGS = 64;
 
 /** Milliseconds -> seconds on a monotonic clock; injectable so tests can drive time. */
 const defaultClock = () => performance.now() / 1000;
@@ -56,6 +58,7 @@ export class LiveSession {
   frame(t_s, frame, depth_m = null, confidence = null) {
     if (this.closed) return;
     const t = this.sessionTime(t_s);
+    this.fireDueTimers(t);
     const depth = depth_m ?? new Float32Array(0);
     const conf = confidence ?? new Uint8Array(0);
     this.record((r) => r.writeFrame(t, frame, depth, conf));
@@ -77,6 +80,7 @@ export class LiveSession {
   input(t_s, input) {
     if (this.closed) return;
     const t = this.sessionTime(t_s);
+    this.fireDueTimers(t);
     this.record((r) => r.writeInput(t, input));
     const res = this.engine.handleInput(t, input);
     this.counts.inputs += 1;
@@ -89,14 +93,30 @@ export class LiveSession {
     this.input(undefined, { type: 'user_command', text, source });
   }
 
+  /**
+   * Fire every engine timer due by `t_s` at its own deadline, as replay does
+   * (engine/src/replay.rs): a timer that fell due before an input is handled before it, so a
+   * recording replays to exactly the transcript the user heard.
+   */
+  fireDueTimers(t_s) {
+    for (let i = 0; i < MAX_TIMER_FIRINGS && !this.closed; i++) {
+      const deadline = this.nextTimeout();
+      if (deadline === null || !(deadline <= t_s)) return;
+      this.engine.handleTimeout(deadline);
+      this.last_t_s = Math.max(this.last_t_s, deadline);
+      this.drain();
+    }
+  }
+
   /** Fire the engine's timers that are due by `t_s` (default now) and hand out its outputs. */
   pump(t_s = this.now_s()) {
     if (this.closed) return [];
-    const next = this.engine.nextTimeout();
-    if (next !== undefined && next !== null && next <= t_s) {
-      this.engine.handleTimeout(t_s);
-      this.last_t_s = Math.max(this.last_t_s, t_s);
-    }
+    this.fireDueTimers(t_s);
+    return this.drain();
+  }
+
+  /** Hand out the engine's queued outputs (to `onOutput`, and returned). */
+  drain() {
     const out = [];
     for (let i = 0; i < MAX_OUTPUTS_PER_DRAIN; i++) {
       const emitted = this.engine.pollOutput();

@@ -88,7 +88,10 @@ export function describeLlmSettings(settings) {
   return `On: ${settings.model} at ${url.host}, ${key}; ${images}.${clear}`;
 }
 
+// One fieldset, so the group has a name for screen readers where the form sits on the Settings screen.
 const FORM_HTML = `
+  <fieldset class="llm-fieldset">
+  <legend class="visually-hidden">Vision LLM</legend>
   <p class="llm-note" data-part="note"></p>
   <div class="llm-check">
     <input type="checkbox" id="llm-enabled" name="enabled">
@@ -118,6 +121,7 @@ const FORM_HTML = `
   </div>
   <p id="llm-images-help" class="llm-help">When unchecked, only text about the object (its size, place and what the detector saw) is sent. When checked, crops of camera frames around the object are sent to the endpoint above: images leave this device only when this is checked.</p>
   <p id="llm-status" class="llm-status" role="status" aria-live="polite" aria-atomic="true"></p>
+  </fieldset>
 `;
 
 /**

@@ -1,12 +1,14 @@
 // The engine's outputs as text: a log list (not live), a polite live region for utterances and an
-// assertive one for warning/urgent utterances, and speech.
+// assertive one for warning/urgent utterances, and speech. Used by the player and the live
+// screens alike; `speaker` is anything with `speak(emitted, { force })` (web/speech.js's
+// Speaker, or the iOS host's synthesiser).
 
 const MAX_LOG_ENTRIES = 400;
 const MAX_KEPT_OUTPUTS = 5000;
 
 export class OutputPanel {
   /**
-   * @param {{ log: HTMLOListElement, polite: HTMLElement, assertive: HTMLElement, speaker: import('./speech.js').Speaker }} els
+   * @param {{ log: HTMLOListElement, polite: HTMLElement, assertive: HTMLElement, speaker: { speak(emitted: object, opts?: { force?: boolean }): void } }} els
    */
   constructor({ log, polite, assertive, speaker }) {
     this.log = log;
@@ -62,6 +64,24 @@ export class OutputPanel {
     const urgent = said.findLast((e) => isUrgent(e.output));
     const shown = urgent ?? said[said.length - 1];
     if (shown) this.announce(shown.output);
+  }
+
+  /**
+   * A line from the host, not the engine (what the user said or typed), in the log only: it is
+   * not an output, so it is not kept in `outputs` and never announced.
+   */
+  note(kind, text) {
+    const li = document.createElement('li');
+    li.className = 'note';
+    const k = document.createElement('span');
+    k.className = 'kind';
+    k.textContent = kind;
+    const body = document.createElement('span');
+    body.textContent = text;
+    li.append(k, ' ', body);
+    this.log.append(li);
+    while (this.log.childElementCount > MAX_LOG_ENTRIES) this.log.firstElementChild.remove();
+    this.log.scrollTop = this.log.scrollHeight;
   }
 
   /** Say the last utterance again: announce it and speak it now (even while speech is paused). */

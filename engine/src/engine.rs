@@ -324,7 +324,9 @@ impl Engine {
 
     fn on_frame(&mut self, t_s: f64, frame: CameraFrame) {
         self.validation.last_frame_timestamp_s = Some(frame.timestamp_s);
-        if self.frames.frames_accepted() == 0 {
+        // "Say what you are looking for" only when nothing has been asked yet (a host may send
+        // the command, or start the tutorial, before the camera's first frame).
+        if self.frames.frames_accepted() == 0 && self.stage == Stage::Idle {
             self.say(t_s, Phrase::Ready);
         }
         if self.camera_stalled {

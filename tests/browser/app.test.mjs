@@ -373,8 +373,12 @@ describe('web app', () => {
       await page.focus('#speed');
       await page.keyboard.press('ArrowLeft');
       assert.equal((await state(page)).playing, false);
-      // Tab reaches the controls, and the focused one shows a visible outline.
+      // The skip link leads to the controls (without changing the screen's URL); Tab reaches
+      // the first one, and the focused one shows a visible outline.
       await page.focus('a.skip-link');
+      await page.keyboard.press('Enter');
+      assert.equal(await page.evaluate(() => document.activeElement.id), 'controls');
+      assert.match(await page.evaluate(() => location.hash), /^#player$/);
       await page.keyboard.press('Tab');
       const focused = await page.evaluate(() => {
         const el = document.activeElement;

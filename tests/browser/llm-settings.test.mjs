@@ -1,5 +1,5 @@
-// Browser test of the vision-LLM settings form (web/llm-settings.js, mounted by web/main.js) and
-// of the camera crop encoder (web/llm.js cropToJpegDataUrl), run by `node --test tests/browser/`.
+// Browser test of the vision-LLM settings form (web/llm-settings.js, mounted by web/main.js on
+// the Settings screen) and of the camera crop encoder (web/llm.js cropToJpegDataUrl), run by `node --test tests/browser/`.
 //
 // Opens the player page (scripts/serve.mjs on a free port, Debian chromium via playwright-core),
 // fills the form, reloads, and checks that the settings persist in localStorage under
@@ -68,7 +68,7 @@ async function openPage(context) {
     if (msg.type() === 'error') errors.push(`console: ${msg.text()}`);
   });
   page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
-  await page.goto(baseUrl);
+  await page.goto(`${baseUrl}#settings`); // the form is on the Settings screen
   await page.waitForSelector('#llm-enabled', { state: 'attached', timeout: WAIT_MS });
   return { page, errors };
 }
@@ -105,8 +105,7 @@ describe('vision LLM settings', () => {
       });
 
       // Fill it in. Typing in the fields does not trigger page shortcuts (k plays, m mutes).
-      await page.waitForFunction(() => window.touvigation?.state().loaded, null, { timeout: WAIT_MS });
-      if (await page.evaluate(() => window.touvigation.state().playing)) await page.click('#play');
+      await page.waitForFunction(() => window.touvigation?.screen() === 'settings', null, { timeout: WAIT_MS });
       await page.waitForFunction(() => !window.touvigation.state().playing);
       const speak0 = await page.isChecked('#speak');
       await page.check('#llm-enabled');
