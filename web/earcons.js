@@ -78,7 +78,11 @@ export class Earcons {
     this.stats = { played: 0, ticks: 0, deferred: 0, dropped: 0, locked: 0, unknown: 0 };
     /** What was played, newest last: `{ name, at_s, freqs, pan }`. */
     this.history = [];
-    this.unlockHandler = () => this.unlock();
+    this.unlockHandler = (e) => {
+      // A touch's pointerdown carries no user activation (the context would stay suspended).
+      if (e?.type === 'pointerdown' && e.pointerType !== 'mouse') return;
+      this.unlock();
+    };
     if (win && (win.AudioContext || win.webkitAudioContext || createContext)) {
       for (const type of GESTURE_EVENTS) win.addEventListener(type, this.unlockHandler, true);
     }
@@ -112,9 +116,14 @@ export class Earcons {
       this.master = this.ctx.createGain();
       this.master.gain.value = this.volume;
       this.master.connect(this.ctx.destination);
-      if (this.win) for (const type of GESTURE_EVENTS) this.win.removeEventListener(type, this.unlockHandler, true);
     }
-    if (this.ctx.state === 'suspended' && typeof this.ctx.resume === 'function') this.ctx.resume().catch(() => {});
+    // The gesture listeners stay until the context really runs: a gesture the browser did not
+    // count leaves it suspended, and the next one must try again.
+    const running = () => {
+      if (this.ctx?.state !== 'suspended' && this.win) for (const type of GESTURE_EVENTS) this.win.removeEventListener(type, this.unlockHandler, true);
+    };
+    if (this.ctx.state === 'suspended' && typeof this.ctx.resume === 'function') this.ctx.resume().then(running, () => {});
+    else running();
     return true;
   }
 

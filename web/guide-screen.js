@@ -58,7 +58,10 @@ class NativeSpeech {
     const u = emitted.output;
     if (force) this.paused = false;
     if (this.announcer && this.mode !== 'speech' && !this.voiceOver) this.announcer.announce({ text: u.text, language: u.language, priority: u.priority, t_s: emitted.t_s }, { force });
-    if (!this.enabled || this.mode === 'screen-reader' || this.paused) return;
+    // With VoiceOver running the host reads `speak` through VoiceOver itself, so it is the only
+    // path left in screen-reader mode (the live regions are kept empty then).
+    const routed = this.mode !== 'screen-reader' || this.voiceOver;
+    if (!this.enabled || !routed || this.paused) return;
     try {
       this.bridge.speak({ text: u.text, language: u.language, rate: this.rate, priority: u.priority, interrupt: force || u.interrupt === true });
       this.stats.spoken += 1;
@@ -397,6 +400,9 @@ export class LiveController {
     let wasListening = false;
     b.addEventListener('pointerdown', (e) => {
       if (e.button !== 0 || !this.voice) return;
+      // Without a session, starting one needs a real user gesture (WebXR, audio): a touch's
+      // pointerdown is not one, so the click below starts it and then listens.
+      if (!this.session && e.pointerType !== 'mouse') return;
       downMs = performance.now();
       wasListening = this.voiceState === 'listening';
       if (!wasListening) this.listen({ continuous: true });
@@ -411,6 +417,10 @@ export class LiveController {
     b.addEventListener('pointerup', up);
     b.addEventListener('pointercancel', up);
     b.addEventListener('click', (e) => {
+      if (e.detail !== 0 && downMs === null && !this.session) {
+        this.listen({ continuous: false }); // a touch press with no session yet (see pointerdown)
+        return;
+      }
       if (e.detail !== 0) return; // pointer presses were handled above
       if (this.voiceState === 'listening') this.voice?.stop();
       else this.listen({ continuous: false });
@@ -455,6 +465,9 @@ export class LiveController {
    * (it arrives with the host's timing), so it is only shown; elsewhere it is sent.
    */
   voiceCommand(text, source) {
+    // One command per press: stop listening, so our speech (held while the microphone is open)
+    // resumes and the answer is heard before it goes stale.
+    if (this.voiceState === 'listening') this.voice?.stop?.();
     if (this.bridge && this.session) this.panel.note('you:', `${text} (voice)`);
     else this.command(text, source);
   }
@@ -464,7 +477,8 @@ export class LiveController {
     if (!this.voice) return;
     if (state.recognition === 'idle') this.voice.handleNativeEnd?.();
     else if (state.recognition === 'unavailable' || state.recognition === 'not_authorized') {
-      this.voice.handleNativeError?.({ error: state.recognition === 'not_authorized' ? 'not-allowed' : 'service-not-allowed', message: state.reason });
+      // Not authorised is for good; "unavailable" (busy, offline, locale not ready) may pass.
+      this.voice.handleNativeError?.({ error: state.recognition === 'not_authorized' ? 'not-allowed' : 'network', message: state.reason });
     }
   }
 
@@ -525,6 +539,7 @@ export class LiveController {
         description: this.describeSession(kind, s),
         onOutput: (e) => this.onOutput(e),
         clock: clocks[kind],
+        onProblem: (message) => (session?.broken ? this.fail(message) : this.warnUser(message)),
       });
     } catch (e) {
       this.fail(`The engine could not start a live session: ${errorText(e)}.`);
@@ -540,10 +555,11 @@ export class LiveController {
       holder.source = source;
       this.source = source;
       this.broker = this.makeBroker(session, source);
-      this.sendLlmEnabled();
       // WebXR resolves false (its reason already reported) rather than rejecting.
       const started = source ? await source.start() : null;
       if (started === false) throw new Error(this.lastSourceError ?? 'it did not start');
+      // After the start: the simulator can only answer as the vision LLM once it runs.
+      if (this.session === session) this.sendLlmEnabled();
       if (this.speech instanceof NativeSpeech && started?.voiceover_running === true) this.speech.voiceOver = true;
     } catch (e) {
       this.source = null;
@@ -553,8 +569,9 @@ export class LiveController {
         // it never started
       }
       if (this.session === session) {
+        const reported = this.lastSourceError !== null && errorText(e) === this.lastSourceError;
         this.discard();
-        this.fail(`Could not start ${SOURCE_NAMES[kind]}: ${errorText(e).replace(/\.$/, '')}.`);
+        if (!reported) this.fail(`Could not start ${SOURCE_NAMES[kind]}: ${errorText(e).replace(/\.$/, '')}.`);
       }
       return;
     }
@@ -578,8 +595,11 @@ export class LiveController {
 
   makeSource(kind, session, s) {
     this.lastSourceError = null;
-    const onError = (e, detail) => this.sourceFailed(e, detail);
-    const onState = (state) => this.sourceState(state);
+    // A stopped source's late callbacks (WebXR's end event, the bridge's drops) concern a session
+    // that is over: they must not overwrite what the user was told about the stop.
+    const current = () => this.session === session;
+    const onError = (e, detail) => current() && this.sourceFailed(e, detail);
+    const onState = (state) => current() && this.sourceState(state);
     switch (kind) {
       case 'simulator':
         return new SimWalkSource({ pkg: this.pkg, session, room: s.sim_room, target: s.sim_target, seed: this.seed, user_height_m: s.user_height_m, onError });
@@ -640,18 +660,23 @@ export class LiveController {
     } catch (e) {
       this.alerts.set('guide', `The sensors did not stop cleanly: ${errorText(e)}.`);
     }
-    this.broker?.cancelAll();
-    // An empty settings input at the stop time ends the recording there, so its replay fires
-    // the same timers up to the stop as the user heard (replay fires none after the last input).
-    session.fireDueTimers();
-    session.input(undefined, { type: 'settings' });
-    this.flush();
-    const duration_s = session.last_t_s;
-    const inputs = session.counts.recorded;
+    this.pendingCommands = [];
     let bytes = null;
     let failure = null;
     try {
-      bytes = session.close();
+      this.broker?.cancelAll();
+      // An empty settings input at the stop time ends the recording there, so its replay fires
+      // the same timers up to the stop as the user heard (replay fires none after the last input).
+      session.fireDueTimers();
+      session.input(undefined, { type: 'settings' });
+      this.flush();
+    } catch (e) {
+      failure = errorText(e);
+    }
+    const duration_s = session.last_t_s;
+    const inputs = session.counts.recorded;
+    try {
+      bytes = session.close(); // never throws; null when nothing could be kept
     } catch (e) {
       failure = errorText(e);
     }
@@ -719,9 +744,29 @@ export class LiveController {
     else if (state?.message) this.say(state.message);
   }
 
+  /** Something that stops guidance: in the alert region (read by screen readers) and spoken. */
   fail(message) {
     this.alerts.set('guide', message);
+    this.speakHost(message, 'urgent');
+  }
+
+  /** A problem guidance survives (the recording stopped at its limit): shown and spoken. */
+  warnUser(message) {
     this.say(message);
+    this.speakHost(message, 'warning');
+  }
+
+  /**
+   * The app's own message through the current speech path, so a user who relies on our voice
+   * (no screen reader) hears it too. It goes through the same speaker as guidance: no flood.
+   */
+  speakHost(text, priority) {
+    try {
+      const t_s = this.session?.now_s?.() ?? 0;
+      this.speech?.speak?.({ t_s, output: { type: 'utterance', text, language: 'en', priority, interrupt: priority === 'urgent' } });
+    } catch {
+      // the message is already on screen and in the alert region
+    }
   }
 
   /** A command from the user (voice, typed, a button). Starts guidance when it is not running. */

@@ -85,7 +85,11 @@ export class Speaker {
     /** What was said, newest last, at most HISTORY_MAX: `{ t_s, text, language, priority, via }`. */
     this.history = [];
     if (!this.unlocked && win) {
-      this.unlockHandler = () => this.unlock();
+      this.unlockHandler = (e) => {
+        // A touch's pointerdown carries no user activation; its pointerup / touchend will.
+        if (e?.type === 'pointerdown' && e.pointerType !== 'mouse') return;
+        this.unlock();
+      };
       for (const type of GESTURE_EVENTS) win.addEventListener(type, this.unlockHandler, true);
     }
   }

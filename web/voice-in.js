@@ -13,6 +13,8 @@ import { langTag } from './speech.js';
 
 /** Errors that mean recognition cannot work here (until the user changes a setting). */
 export const UNAVAILABLE_ERRORS = Object.freeze(['not-allowed', 'service-not-allowed', 'network', 'audio-capture', 'language-not-supported']);
+/** Errors that, once recognition has worked, only end this attempt. */
+export const TRANSIENT_ERRORS = Object.freeze(['network']);
 /** A recogniser that has not reported `start` by then is treated as unavailable. */
 export const PROBE_TIMEOUT_MS = 3000;
 /**
@@ -326,6 +328,16 @@ export class VoiceInput {
 
   handleError(code, message) {
     this.stats.errors += 1;
+    // Losing the speech service for a moment (no network, the host's recogniser busy) is not
+    // losing voice input for the rest of the visit: the next press tries again.
+    if (TRANSIENT_ERRORS.includes(code) && this.available) {
+      if (this.rec) {
+        detach(this.rec);
+        this.rec = null;
+      }
+      this.setState('ready', describeError(code, message));
+      return;
+    }
     if (UNAVAILABLE_ERRORS.includes(code)) {
       if (this.rec) {
         detach(this.rec);

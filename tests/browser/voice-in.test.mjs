@@ -192,7 +192,9 @@ describe('voice input (web/voice-in.js)', () => {
       });
       l = await log(page);
       assert.deepEqual(l.commands.length, 2, 'nothing from the aborted attempt');
-      assert.equal(l.states.at(-1), 'unavailable: network');
+      // A network error while listening ends that attempt only: the next press tries again.
+      assert.equal(l.states.at(-1), 'ready: network');
+      assert.equal(await page.evaluate(() => { __v.listen(); return __v.state; }), 'listening');
       assert.deepEqual(errors, []);
     } finally {
       await context.close();
