@@ -30,6 +30,26 @@ pub const WARNING_REPEAT_INTERVAL_S: f64 = 5.0;
 pub const STILL_LOOKING_INTERVAL_S: f64 = 15.0;
 /// An exploration leg not walked in this long is over anyway (the user may not have heard it).
 const EXPLORE_LEG_TIMEOUT_S: f64 = 20.0;
+/// An exploration leg is done within this fraction of its length from its end (at least this).
+const EXPLORE_ARRIVED_FRACTION: f32 = 0.3;
+const EXPLORE_ARRIVED_MIN_M: f32 = 0.6;
+/// Off course: walked this far more than this many degrees away from the leg's end, or
+/// (before walking) facing that far away once the instruction was heard out and a moment passed.
+const EXPLORE_OFF_COURSE_M: f32 = 0.5;
+const EXPLORE_OFF_COURSE_DEG: f32 = 50.0;
+const EXPLORE_ACT_GRACE_S: f64 = 2.5;
+/// Corrections on a leg are at least this far apart (each one restarts the leg's clock).
+const EXPLORE_CORRECTION_INTERVAL_S: f64 = 5.0;
+
+/// An exploration leg being walked: toward `end_m` (world x, z), said (or last corrected) at `said_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ExploreLeg {
+    end_m: glam::Vec2,
+    length_m: f32,
+    /// Where the user was when it was said (or last corrected).
+    from_m: glam::Vec2,
+    said_s: f64,
+}
 /// "What is around me" names at most this many things.
 pub const SURROUNDINGS_ITEMS: usize = 4;
 
@@ -56,7 +76,7 @@ pub struct Engine {
     search_said_s: f64,
     /// Where the user scanned, and the exploration leg being walked (start, length, when said).
     explorer: crate::guide::explore::Explorer,
-    explore_leg: Option<(glam::Vec2, f32, f64)>,
+    explore_leg: Option<ExploreLeg>,
     /// "Checking" has been said for the current request.
     told_checking: bool,
     told_llm_unavailable: bool,
@@ -364,23 +384,40 @@ impl Engine {
         let camera = frame.world_from_camera.translation();
         let body = crate::guide::walk::WalkGuide::body_m(glam::Vec2::new(camera.x, camera.z), fw);
         self.explorer.on_pose(body, fw);
-        // At the end of a leg (most of it walked, or time for it passed): scan here.
-        if let Some((start, length_m, said_s)) = self.explore_leg {
-            let walked = start.distance(body) >= 0.7 * length_m;
-            if walked || t_s - said_s >= EXPLORE_LEG_TIMEOUT_S {
+        // At the end of a leg (close to its end, or time for it passed): scan here. On the way,
+        // a user who heads elsewhere (they were still turning while the leg was said, or veered)
+        // is turned back toward its end.
+        if let Some(mut leg) = self.explore_leg {
+            let to_end = leg.end_m - body;
+            let arrived = to_end.length() <= (EXPLORE_ARRIVED_FRACTION * leg.length_m).max(EXPLORE_ARRIVED_MIN_M);
+            if arrived || t_s - leg.said_s >= EXPLORE_LEG_TIMEOUT_S {
                 self.explore_leg = None;
                 self.search_said_s = t_s;
                 self.say(t_s, Phrase::ScanAgain);
+                return;
+            }
+            let heard = t_s >= self.speech.speaking_until_s() + EXPLORE_ACT_GRACE_S;
+            let off_deg = signed_angle_deg(fw, to_end);
+            let moved = body - leg.from_m;
+            let walking_off = moved.length() >= EXPLORE_OFF_COURSE_M && signed_angle_deg(moved, to_end).abs() > EXPLORE_OFF_COURSE_DEG;
+            let facing_off = off_deg.abs() > EXPLORE_OFF_COURSE_DEG;
+            if heard && t_s - leg.said_s >= EXPLORE_CORRECTION_INTERVAL_S && (walking_off || facing_off && moved.length() < EXPLORE_OFF_COURSE_M) {
+                let clock = clock_hour(off_deg);
+                leg.from_m = body;
+                leg.said_s = t_s;
+                self.explore_leg = Some(leg);
+                self.say(t_s, Phrase::Explore { clock, steps: self.walk.steps_for(to_end.length()) });
             }
             return;
         }
-        if self.explorer.scanned_rad() >= crate::guide::explore::FULL_SCAN_RAD && !self.ground.checking() {
+        if self.explorer.scan_done() && !self.ground.checking() {
             let radius = crate::map::body_radius_m(self.config.user_height_m);
             let leads: Vec<glam::Vec2> = self.ground.leads(body, 2.0).into_iter().map(|c| glam::Vec2::new(c.x, c.z)).collect();
             if let Some(leg) = self.explorer.next_leg(self.mapper.grid(), body, radius, &leads) {
                 let clock = clock_hour(signed_angle_deg(fw, leg.direction));
                 let steps = self.walk.steps_for(leg.distance_m);
-                self.explore_leg = Some((body, leg.distance_m, t_s));
+                let end_m = body + leg.direction * leg.distance_m;
+                self.explore_leg = Some(ExploreLeg { end_m, length_m: leg.distance_m, from_m: body, said_s: t_s });
                 self.search_said_s = t_s;
                 self.say(t_s, Phrase::Explore { clock, steps });
                 return;

@@ -342,6 +342,9 @@ impl Phrase {
                 if let Some((description, generic)) = tactile {
                     s.push(' ');
                     s.push_str(&Phrase::Tactile { description: description.clone(), generic: *generic }.english());
+                    if !s.ends_with(['.', '!', '?']) {
+                        s.push('.');
+                    }
                 }
                 s
             }

@@ -1,16 +1,20 @@
 //! Search guidance when scanning on the spot finds nothing. A small object is too small for the
 //! detector from across a room, and a blind user cannot tell where the room is open or where
 //! they have already been; the engine can. After a full turn on the spot without a candidate,
-//! it picks the clock direction with the most walkable room ahead (from its own map), preferring
-//! ground away from where the user already scanned, and says how many steps to walk before
-//! scanning again.
+//! it picks the clock direction whose leg ends where the most furniture and walls (anything the
+//! object could stand on or against) come within a small object's detection range for the
+//! first time, from its own map; then ground away from where the user already scanned. It says
+//! how many steps to walk before scanning again.
 
 use glam::Vec2;
 
-use crate::map::{CellClass, TraversabilityGrid};
+use crate::map::{CellClass, TraversabilityGrid, CELL_M};
 
-/// A full turn on the spot has been scanned.
+/// A full turn on the spot has been scanned (where the search starts).
 pub const FULL_SCAN_RAD: f32 = std::f32::consts::TAU;
+/// At the end of a leg the way back was seen from the last spot: turning this far (a half turn
+/// and a little, so the sides overlap) shows what is new.
+pub const LEG_SCAN_RAD: f32 = 1.25 * std::f32::consts::PI;
 /// Moving this far from where the scan started starts a new scan.
 const MOVED_M: f32 = 0.8;
 /// Directions are tried every clock hour, each up to this far, in this increment.
@@ -30,6 +34,16 @@ const NOVELTY_WEIGHT: f32 = 3.0;
 const NOVELTY_CAP_M: f32 = 6.0;
 /// Scan spots remembered (the oldest are forgotten).
 const MAX_VISITED: usize = 32;
+/// A small object (a cup, 7 x 25 cm) is about 50 px across at this range on a 1920 px wide
+/// image, which is where detectors find it reliably; beyond, it shrinks below their minimum.
+pub const SEEN_CLOSE_M: f32 = 3.5;
+/// Each square metre of furniture brought within `SEEN_CLOSE_M` for the first time is worth this
+/// many metres of new ground: a small table top (0.7 m2) outweighs a leg to empty floor 4 m
+/// further on, since furniture is where the object is. (Walls, one cell thick on the map, add
+/// about 2 per metre.)
+const COVERAGE_WEIGHT: f32 = 20.0;
+/// Coverage is counted on every other grid cell (10 cm): enough for square metres.
+const COVERAGE_STRIDE: u32 = 2;
 
 /// Where the user scanned and how far they turned.
 #[derive(Debug, Clone, Default)]
@@ -73,12 +87,18 @@ impl Explorer {
         self.scanned_rad
     }
 
+    /// Whether the user has turned far enough here to move on: a full turn at the first spot,
+    /// less after a leg (what lies behind was scanned from the spot before).
+    pub fn scan_done(&self) -> bool {
+        self.scanned_rad >= if self.visited_m.is_empty() { FULL_SCAN_RAD } else { LEG_SCAN_RAD }
+    }
+
     /// After a full scan: the leg to walk next, if the map shows room to walk. Toward the first
     /// of `leads` (glimpses of what may be the object, world x, z) the map lets the user walk
     /// to; otherwise toward open, new ground. The scan spot is remembered and the turn count
     /// starts over.
     pub fn next_leg(&mut self, grid: &TraversabilityGrid, position_m: Vec2, body_radius_m: f32, leads: &[Vec2]) -> Option<Leg> {
-        if self.scanned_rad < FULL_SCAN_RAD {
+        if !self.scan_done() {
             return None;
         }
         self.scanned_rad = 0.0;
@@ -107,13 +127,44 @@ impl Explorer {
             // New ground first: away from every spot already scanned (weighted above the
             // length, or legs bounce around the first spot where furniture keeps rays short).
             let novelty = self.visited_m.iter().map(|v| v.distance(end)).fold(f32::INFINITY, f32::min).min(NOVELTY_CAP_M);
-            let score = distance_m + NOVELTY_WEIGHT * novelty;
+            let coverage = unseen_obstacle_m2(grid, end, &self.visited_m);
+            let score = distance_m + NOVELTY_WEIGHT * novelty + COVERAGE_WEIGHT * coverage;
             if best.is_none_or(|(s, _)| score > s) {
                 best = Some((score, Leg { direction: dir, distance_m }));
             }
         }
         best.map(|(_, leg)| leg)
     }
+}
+
+/// Square metres of obstacle (furniture, walls: where an object stands) within `SEEN_CLOSE_M`
+/// of `at` that no scan spot in `visited` had that close.
+fn unseen_obstacle_m2(grid: &TraversabilityGrid, at: Vec2, visited: &[Vec2]) -> f32 {
+    let (ox, oz) = grid.origin_m();
+    let r_cells = (SEEN_CLOSE_M / CELL_M).ceil() as i64;
+    let (ci, cj) = (((at.x - ox) / CELL_M).floor() as i64, ((at.y - oz) / CELL_M).floor() as i64);
+    let (w, h) = (grid.width() as i64, grid.height() as i64);
+    let stride = COVERAGE_STRIDE as i64;
+    let near: Vec<Vec2> = visited.iter().copied().filter(|v| v.distance(at) < 2.0 * SEEN_CLOSE_M).collect();
+    let r2 = SEEN_CLOSE_M * SEEN_CLOSE_M;
+    let mut cells = 0u32;
+    let mut j = (cj - r_cells).max(0) / stride * stride;
+    while j <= (cj + r_cells).min(h - 1) {
+        let mut i = (ci - r_cells).max(0) / stride * stride;
+        while i <= (ci + r_cells).min(w - 1) {
+            let (x, z) = grid.centre_m(i as u32, j as u32);
+            let c = Vec2::new(x, z);
+            if c.distance_squared(at) <= r2
+                && grid.class_at(i as u32, j as u32) == CellClass::Obstacle
+                && near.iter().all(|v| v.distance_squared(c) > r2)
+            {
+                cells += 1;
+            }
+            i += stride;
+        }
+        j += stride;
+    }
+    cells as f32 * (CELL_M * COVERAGE_STRIDE as f32).powi(2)
 }
 
 /// How far one can walk from `from` along `dir` on the map: blocking cells, or a known cell too
@@ -135,7 +186,6 @@ fn walkable_m(grid: &TraversabilityGrid, from: Vec2, dir: Vec2, body_radius_m: f
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::CELL_M;
 
     /// A 6 m x 6 m room (origin at 0), walls all round, free inside; `blocked` takes metres.
     fn room_grid(blocked: impl Fn(f32, f32) -> bool) -> TraversabilityGrid {
@@ -206,5 +256,37 @@ mod tests {
         scan(&mut e, near_wall);
         let other = e.next_leg(&grid, near_wall, 0.3, &[Vec2::new(5.0, 1.0)]).expect("a leg");
         assert!(other.direction.x < 0.9, "not into the wall: {other:?}");
+    }
+
+    /// A `w` x `h` m room (origin at 0), walls all round, free inside; `blocked` takes metres.
+    fn sized_grid(w_m: f32, h_m: f32, blocked: impl Fn(f32, f32) -> bool) -> TraversabilityGrid {
+        let (w, h) = ((w_m / CELL_M).round() as u32, (h_m / CELL_M).round() as u32);
+        let classes = (0..w * h)
+            .map(|k| {
+                let (i, j) = (k % w, k / w);
+                let (x, z) = ((i as f32 + 0.5) * CELL_M, (j as f32 + 0.5) * CELL_M);
+                if i == 0 || j == 0 || i == w - 1 || j == h - 1 || blocked(x, z) {
+                    CellClass::Obstacle
+                } else {
+                    CellClass::Free
+                }
+            })
+            .collect();
+        TraversabilityGrid::from_classes((0, 0), w, h, classes).expect("grid")
+    }
+
+    #[test]
+    fn furniture_not_yet_seen_close_draws_the_leg() {
+        // A long room; a 1 m table near the east end. From the middle, east and west are as open
+        // (the table stops the east leg a little shorter), but only east brings it within range.
+        let table = |x: f32, z: f32| (10.0..11.0).contains(&x) && (1.5..2.5).contains(&z);
+        let grid = sized_grid(12.0, 4.0, table);
+        let mut e = Explorer::default();
+        let at = Vec2::new(6.0, 2.0);
+        scan(&mut e, at);
+        let leg = e.next_leg(&grid, at, 0.3, &[]).expect("a leg");
+        assert!(leg.direction.x > 0.8, "toward the unseen table: {leg:?}");
+        assert!(unseen_obstacle_m2(&grid, at + leg.direction * leg.distance_m, &[at]) > 0.9, "the table counts once seen close");
+        assert!(unseen_obstacle_m2(&grid, at, &[at]) == 0.0, "nothing is new where the user already scanned");
     }
 }

@@ -205,7 +205,7 @@ impl ReachStage {
         out
     }
 
-    /// Height, posture, touch route and tactile description: said once, on facing the target.
+    /// Height, posture, touch route and the gist of the tactile description: said once, on facing the target.
     fn context(&mut self) -> Vec<ReachEvent> {
         self.told_context = true;
         let mut out = Vec::new();
@@ -216,7 +216,9 @@ impl ReachStage {
         });
         // One utterance: the scheduler keeps one waiting item per class, and these belong together.
         let (anchors, relation) = self.route.as_ref().map_or((Vec::new(), String::new()), |r| (r.anchors.clone(), r.relation.clone()));
-        let tactile = self.route.as_ref().filter(|r| !r.description.is_empty()).map(|r| (r.description.clone(), r.generic));
+        // The gist of how it feels: this is said while the user is about to reach, so it must be
+        // short; "describe it" gives the whole description.
+        let tactile = self.route.as_ref().filter(|r| !r.description.is_empty()).map(|r| (tactile_gist(&r.description), r.generic));
         // Correction class: said before any hand cue (one waiting item per class would let the
         // first cue replace it), and it is what the user needs first at this scale.
         out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::ReachContext { zone: self.zone, posture, anchors, relation, tactile }));
@@ -293,6 +295,31 @@ impl ReachStage {
     }
 }
 
+/// The first clause or two of a tactile description, at most `TACTILE_GIST_WORDS` words: "Stainless
+/// steel, with tall cylinder, cool smooth metal, ..." -> "Stainless steel, with tall cylinder".
+pub fn tactile_gist(description: &str) -> String {
+    const TACTILE_GIST_WORDS: usize = 8;
+    const ENOUGH_WORDS: usize = 6;
+    let mut out = String::new();
+    let mut words = 0;
+    for clause in description.split([',', '.', ';', '\u{ff0c}', '\u{3002}', '\u{ff1b}']).map(str::trim).filter(|c| !c.is_empty()) {
+        let n = clause.split_whitespace().count().max(1);
+        if !out.is_empty() && (words >= ENOUGH_WORDS || words + n > TACTILE_GIST_WORDS) {
+            break;
+        }
+        if !out.is_empty() {
+            out.push_str(if clause.is_ascii() { ", " } else { "\u{ff0c}" });
+        }
+        if out.is_empty() && n > TACTILE_GIST_WORDS {
+            out = clause.split_whitespace().take(TACTILE_GIST_WORDS).collect::<Vec<_>>().join(" ");
+            break;
+        }
+        out.push_str(clause);
+        words += n;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -349,6 +376,11 @@ mod tests {
         assert_eq!(s.phase, Some(Phase::Guiding));
         let p = said(&ev);
         assert!(matches!(&p[0], Phrase::ReachContext { zone: Some(_), tactile: Some(_), .. }), "{p:?}");
+        assert_eq!(tactile_gist("Stainless steel, with tall cylinder, cool smooth metal, slightly textured screw lid."), "Stainless steel, with tall cylinder, cool smooth metal");
+        assert_eq!(tactile_gist("About a hand tall, smooth and cool, metal, tall cylinder"), "About a hand tall, smooth and cool");
+        assert_eq!(tactile_gist("smooth"), "smooth");
+        assert_eq!(tactile_gist("a b c d e f g h i j"), "a b c d e f g h");
+        assert_eq!(tactile_gist(""), "");
     }
 
     #[test]

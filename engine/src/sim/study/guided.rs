@@ -36,6 +36,10 @@ pub struct Inbox {
     /// Times a new direction starts being spoken: the person stops turning or walking to
     /// listen, so the clock hour they then act on is relative to where they faced when it was said.
     pub holds: VecDeque<f64>,
+    /// Times a "walk straight ahead" starts being spoken: a person walking on keeps walking (it
+    /// is a count update), but one who is turning or scanning stops to listen, as for any new
+    /// direction.
+    pub soft_holds: VecDeque<f64>,
     pub ending: Option<(f64, Ending)>,
     pub wrong_touches: u32,
     pub collisions: u32,
@@ -338,16 +342,23 @@ impl Walker for GuidedWalker {
     fn body_at(&mut self, t_s: f64) -> BodyState {
         let dt = self.last_t_s.map_or(0.0, |l| (t_s - l) as f32).clamp(0.0, 0.1);
         self.last_t_s = Some(t_s);
-        let hold = {
+        let (hold, soft_hold) = {
             let mut inbox = self.inbox.borrow_mut();
             let mut hold = false;
             while inbox.holds.front().is_some_and(|h| *h <= t_s) {
                 inbox.holds.pop_front();
                 hold = true;
             }
-            hold
+            let mut soft = false;
+            while inbox.soft_holds.front().is_some_and(|h| *h <= t_s) {
+                inbox.soft_holds.pop_front();
+                soft = true;
+            }
+            (hold, soft)
         };
-        if hold && matches!(self.task, Task::Turn { .. } | Task::Walk { .. } | Task::Scan { .. }) {
+        if hold && matches!(self.task, Task::Turn { .. } | Task::Walk { .. } | Task::Scan { .. })
+            || soft_hold && matches!(self.task, Task::Turn { .. } | Task::Scan { .. })
+        {
             self.task = Task::Idle;
         }
         loop {

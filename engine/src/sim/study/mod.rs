@@ -330,12 +330,15 @@ fn drain(
                 if u.interrupt {
                     b.cues.retain(|(ready, _)| *ready <= e.t_s);
                     b.holds.retain(|h| *h <= e.t_s);
+                    b.soft_holds.retain(|h| *h <= e.t_s);
                 }
                 if let Some(cue) = &u.cue {
                     let redirects = matches!(cue, Cue::Turn { .. } | Cue::Found { .. } | Cue::Stop | Cue::Arrived { .. } | Cue::ReachTurn { .. } | Cue::Retry)
                         || matches!(cue, Cue::Walk { clock, .. } if *clock != 12);
                     if redirects {
                         b.holds.push_back(start);
+                    } else if matches!(cue, Cue::Walk { .. }) {
+                        b.soft_holds.push_back(start);
                     }
                     // "Stop" is acted on at its first word; everything else once heard out.
                     let heard = if *cue == Cue::Stop { start } else { end };
