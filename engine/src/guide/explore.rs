@@ -10,11 +10,9 @@ use glam::Vec2;
 
 use crate::map::{CellClass, TraversabilityGrid, CELL_M};
 
-/// A full turn on the spot has been scanned (where the search starts).
+/// A full turn on the spot has been scanned. (A half turn after a leg was tried: it found the
+/// object sooner but from farther, and fewer walks to it ended in a touch; see docs/study.md.)
 pub const FULL_SCAN_RAD: f32 = std::f32::consts::TAU;
-/// At the end of a leg the way back was seen from the last spot: turning this far (a half turn
-/// and a little, so the sides overlap) shows what is new.
-pub const LEG_SCAN_RAD: f32 = 1.25 * std::f32::consts::PI;
 /// Moving this far from where the scan started starts a new scan.
 const MOVED_M: f32 = 0.8;
 /// Directions are tried every clock hour, each up to this far, in this increment.
@@ -87,10 +85,9 @@ impl Explorer {
         self.scanned_rad
     }
 
-    /// Whether the user has turned far enough here to move on: a full turn at the first spot,
-    /// less after a leg (what lies behind was scanned from the spot before).
+    /// Whether the user has turned a full turn here, so the next leg can be given.
     pub fn scan_done(&self) -> bool {
-        self.scanned_rad >= if self.visited_m.is_empty() { FULL_SCAN_RAD } else { LEG_SCAN_RAD }
+        self.scanned_rad >= FULL_SCAN_RAD
     }
 
     /// After a full scan: the leg to walk next, if the map shows room to walk. Toward the first

@@ -66,6 +66,11 @@ pub const UNMAPPED_LOOKAHEAD_M: f32 = 1.5;
 /// Step counts are spoken when they reach these values (and at every segment start); at the
 /// detailed verbosity every count is (the speech scheduler filters, see `Verbosity::says`).
 pub const SPOKEN_COUNTS: [u32; 6] = [10, 5, 4, 3, 2, 1];
+/// A turn counts as progressing while the angle to the waypoint shrinks by this much...
+const TURN_PROGRESS_DEG: f32 = 3.0;
+/// ...at least once in this many frames (1.5 s at 60 Hz; the reaction to an instruction is
+/// covered by its speech, during which the direction is held anyway).
+const TURN_STALLED_FRAMES: u32 = 90;
 /// Body positions kept for the speed estimate (frames).
 const MOTION_WINDOW: usize = 12;
 const MAX_DESCRIBED_OBSTACLES: usize = 64;
@@ -135,6 +140,9 @@ pub struct WalkGuide {
     last_corner: Option<(Vec2, Vec2)>,
     was_ahead: bool,
     offered_clock: Option<u8>,
+    /// While a turn asked for is being made: its side, the smallest |angle| to the waypoint so
+    /// far, and frames since it last shrank.
+    turn_progress: Option<(f32, f32, u32)>,
     reference: Option<Reference>,
     /// The leg the user was last sent along (from, toward).
     leg: Option<(Vec2, Vec2)>,
@@ -168,6 +176,7 @@ impl WalkGuide {
             last_corner: None,
             was_ahead: false,
             offered_clock: None,
+            turn_progress: None,
             reference: None,
             leg: None,
             latest: None,
@@ -350,6 +359,7 @@ impl WalkGuide {
             req.replan = true;
             say.push(Say { phrase: Phrase::OffRoute { clock, steps }, class: SpeechClass::Correction });
             self.offered_clock = Some(clock);
+            self.turn_progress = Some((angle.signum(), angle.abs(), 0));
             self.was_ahead = false;
             return (say, req);
         }
@@ -358,6 +368,7 @@ impl WalkGuide {
         if let Some(phrase) = self.past_the_turn(v, body, clock, angle) {
             say.push(Say { phrase, class: SpeechClass::Correction });
             self.offered_clock = Some(clock);
+            self.turn_progress = Some((angle.signum(), angle.abs(), 0));
             self.was_ahead = false;
             return (say, req);
         }
@@ -370,20 +381,37 @@ impl WalkGuide {
             say.push(Say { phrase, class: SpeechClass::Correction });
             self.rebase();
             self.offered_clock = Some(clock);
+            self.turn_progress = Some((angle.signum(), angle.abs(), 0));
             self.was_ahead = false;
             return (say, req);
         }
 
-        // 5. A turn is needed.
+        // 5. A turn is needed. While the user turns toward it as asked (same side, the angle
+        // shrinking), the clock hour passes 2, 1, ... on its own: a new instruction then would
+        // only stop them mid-turn, so the one given stands until they overshoot or stop turning.
         if !is_ahead(angle, self.was_ahead) {
-            if self.offered_clock != Some(clock) {
+            let turning_as_asked = match self.turn_progress.as_mut() {
+                Some((side, best, frames)) if angle.signum() == *side => {
+                    if angle.abs() < *best - TURN_PROGRESS_DEG {
+                        *best = angle.abs();
+                        *frames = 0;
+                    } else {
+                        *frames += 1;
+                    }
+                    *frames < TURN_STALLED_FRAMES
+                }
+                _ => false,
+            };
+            if self.offered_clock != Some(clock) && !turning_as_asked {
                 say.push(Say { phrase: Phrase::TurnAndWalk { clock, steps }, class: SpeechClass::Progress });
                 self.offered_clock = Some(clock);
+                self.turn_progress = Some((angle.signum(), angle.abs(), 0));
                 self.last_count = Some(steps);
             }
             self.was_ahead = false;
             return (say, req);
         }
+        self.turn_progress = None;
 
         // 6. Ahead: counting down, then the next turn.
         if !self.was_ahead && self.last_count != Some(steps) {
