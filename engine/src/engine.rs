@@ -597,13 +597,7 @@ impl Engine {
                 self.say_as(t_s, Phrase::LookingFor { object }, SpeechClass::Correction);
             }
             Command::Stop => {
-                self.tutorial = None;
-                self.requested_object = None;
-                self.release_target(t_s, ReleaseReason::Cancelled);
-                let events = self.ground.set_wanted(None);
-                self.on_ground_events(t_s, events);
-                self.walk.restart();
-                self.speech.stop();
+                self.end_task(t_s);
                 self.set_stage(t_s, Stage::Idle);
                 self.say(t_s, Phrase::Stopped);
             }
@@ -636,17 +630,23 @@ impl Engine {
             Command::Tutorial => {
                 // The tutorial replaces whatever task was running: directions for two things at
                 // once would be dangerous.
-                self.requested_object = None;
-                self.release_target(t_s, ReleaseReason::Cancelled);
-                let events = self.ground.set_wanted(None);
-                self.on_ground_events(t_s, events);
-                self.walk.restart();
-                self.speech.stop();
+                self.end_task(t_s);
                 self.tutorial = Some(crate::guide::tutorial::Tutorial::new());
                 self.set_stage(t_s, Stage::Tutorial);
             }
             Command::Unknown { text } => self.say_as(t_s, Phrase::NotUnderstood { heard: text }, SpeechClass::Correction),
         }
+    }
+
+    /// Drop the running task (search, walk, reach or tutorial) and silence what it queued.
+    fn end_task(&mut self, t_s: f64) {
+        self.tutorial = None;
+        self.requested_object = None;
+        self.release_target(t_s, ReleaseReason::Cancelled);
+        let events = self.ground.set_wanted(None);
+        self.on_ground_events(t_s, events);
+        self.walk.restart();
+        self.speech.stop();
     }
 
     /// The tutorial's turn on each well-tracked frame: it sees the facing, the position and the

@@ -13,99 +13,39 @@
 
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
-import { spawn } from 'node:child_process';
 import fs from 'node:fs';
 import path from 'node:path';
-import { fileURLToPath } from 'node:url';
-import { chromium } from 'playwright-core';
+import { OUT, ROOT, openPage as openHarnessPage, startHarness, stopHarness } from './harness.mjs';
 import { makeSyntheticSession } from './synthetic-session.mjs';
 
-const ROOT = path.resolve(path.dirname(fileURLToPath(import.meta.url)), '../..');
-const OUT = path.join(ROOT, 'tests/out');
 const DEFAULT_SESSION = 'fixtures/sessions/l1-default.mcap';
-const CHROMIUM = process.env.CHROMIUM ?? '/usr/bin/chromium';
-const LAUNCH_ARGS = [
-  '--headless',
-  '--no-sandbox',
-  '--disable-gpu',
-  '--disable-quic',
-  '--no-first-run',
-  '--disable-background-networking',
-  '--disable-component-update',
-  '--disable-sync',
-];
 const WAIT_MS = 30_000;
 
-let server;
+let harness;
 let baseUrl;
 let browser;
 let sessionQuery = ''; // '' opens the default session
 let sessionBytes;
 
-function startServer() {
-  return new Promise((resolve, reject) => {
-    const child = spawn(process.execPath, [path.join(ROOT, 'scripts/serve.mjs'), '--port', '0'], {
-      cwd: ROOT,
-      stdio: ['ignore', 'pipe', 'pipe'],
-    });
-    let out = '';
-    const timer = setTimeout(() => reject(new Error(`serve.mjs printed no URL: ${out}`)), 10_000);
-    child.stdout.setEncoding('utf8');
-    child.stdout.on('data', (chunk) => {
-      out += chunk;
-      const m = out.match(/Serving .* at (http:\/\/\S+)/);
-      if (m) {
-        clearTimeout(timer);
-        resolve({ child, url: m[1] });
-      }
-    });
-    child.stderr.on('data', (chunk) => {
-      out += chunk;
-    });
-    child.on('exit', (code) => {
-      clearTimeout(timer);
-      reject(new Error(`serve.mjs exited with ${code}: ${out}`));
-    });
-  });
-}
-
 before(async () => {
-  assert.ok(fs.existsSync(path.join(ROOT, 'pkg/touvigation.js')), 'pkg/ is missing: build it with `bash scripts/build.sh`');
-  assert.ok(fs.existsSync(CHROMIUM), `no chromium at ${CHROMIUM} (apt-get install chromium)`);
-  fs.mkdirSync(OUT, { recursive: true });
   const defaultPath = path.join(ROOT, DEFAULT_SESSION);
   assert.ok(fs.existsSync(defaultPath), `${DEFAULT_SESSION} is missing: generate it with \`bash scripts/default-session.sh\``);
   sessionBytes = fs.readFileSync(defaultPath);
+  harness = await startHarness();
+  ({ baseUrl, browser } = harness);
   fs.writeFileSync(path.join(OUT, 'synthetic.mcap'), Buffer.from(await makeSyntheticSession()));
-  ({ child: server, url: baseUrl } = await startServer());
-  browser = await chromium.launch({ executablePath: CHROMIUM, args: LAUNCH_ARGS });
 });
 
 after(async () => {
-  await browser?.close();
-  if (server) {
-    server.removeAllListeners('exit');
-    server.kill('SIGTERM');
-  }
+  await stopHarness(harness);
 });
 
 /**
  * A fresh page on `query`, collecting console errors and page errors. `allow`: console error
  * texts to ignore (for example the 404 of a session that is missing on purpose).
  */
-async function openPage(query = sessionQuery, { allow = [] } = {}) {
-  const context = await browser.newContext({ colorScheme: 'light', viewport: { width: 1280, height: 900 }, deviceScaleFactor: 1 });
-  const page = await context.newPage();
-  const errors = [];
-  page.on('console', (msg) => {
-    if (msg.type() !== 'error') return;
-    const text = msg.text();
-    if (allow.some((a) => text.includes(a))) return;
-    errors.push(`console: ${text}`);
-  });
-  page.on('pageerror', (e) => errors.push(`pageerror: ${e.message}`));
-  await page.goto(baseUrl + query);
-  return { page, context, errors };
+function openPage(query = sessionQuery, { allow = [] } = {}) {
+  return openHarnessPage(browser, baseUrl + query, { allow });
 }
 
 async function waitLoaded(page) {

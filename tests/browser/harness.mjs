@@ -89,3 +89,14 @@ export async function openPage(browser, url, { allow = [], init = null, initArg 
   await page.goto(url);
   return { page, context, errors };
 }
+
+/**
+ * A fresh same-origin page at `path` serving `html` (a blank page under a CSP, with whatever
+ * controls a module test needs), for importing the app's modules in isolation.
+ */
+export async function openHtmlPage(h, path, html, { init = null, initArg = undefined } = {}) {
+  const p = await openPage(h.browser, 'about:blank', { init, initArg });
+  await p.context.route(`${h.baseUrl}${path}`, (r) => r.fulfill({ contentType: 'text/html; charset=utf-8', body: html }));
+  await p.page.goto(`${h.baseUrl}${path}`);
+  return p;
+}

@@ -4,7 +4,7 @@
 
 import { after, before, describe, test } from 'node:test';
 import assert from 'node:assert/strict';
-import { openPage, startHarness, stopHarness } from './harness.mjs';
+import { openHtmlPage, startHarness, stopHarness } from './harness.mjs';
 
 let h;
 before(async () => {
@@ -17,10 +17,9 @@ after(async () => {
 describe('LiveSession (web/live.js)', () => {
   test('timers fire without inputs; the recording stops at its limit and still replays; a trap closes once', async () => {
     // A blank same-origin page under the app's CSP, where the modules are imported.
-    const { page, context, errors } = await openPage(h.browser, 'about:blank');
     const csp = "default-src 'self'; script-src 'self' 'wasm-unsafe-eval'";
-    await context.route(`${h.baseUrl}/__blank`, (r) => r.fulfill({ contentType: 'text/html; charset=utf-8', body: `<!doctype html><meta http-equiv="Content-Security-Policy" content="${csp}"><title>blank</title>` }));
-    await page.goto(`${h.baseUrl}/__blank`);
+    const html = `<!doctype html><meta http-equiv="Content-Security-Policy" content="${csp}"><title>blank</title>`;
+    const { page, context, errors } = await openHtmlPage(h, '/__blank', html);
     try {
       const r = await page.evaluate(async () => {
         const pkg = await import('/pkg/touvigation.js');

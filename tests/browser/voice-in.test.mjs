@@ -4,7 +4,7 @@
 
 import assert from 'node:assert/strict';
 import { after, before, describe, test } from 'node:test';
-import { openPage, startHarness, stopHarness } from './harness.mjs';
+import { openHtmlPage, startHarness, stopHarness } from './harness.mjs';
 
 const BLANK = '/__voice-test.html';
 const BLANK_HTML = `<!doctype html><html lang="en"><head><meta charset="utf-8">
@@ -22,11 +22,8 @@ after(async () => {
   await stopHarness(h);
 });
 
-async function openBlank({ init = null, initArg } = {}) {
-  const p = await openPage(h.browser, 'about:blank', { init, initArg });
-  await p.context.route(`${h.baseUrl}${BLANK}`, (r) => r.fulfill({ contentType: 'text/html; charset=utf-8', body: BLANK_HTML }));
-  await p.page.goto(`${h.baseUrl}${BLANK}`);
-  return p;
+function openBlank({ init = null, initArg } = {}) {
+  return openHtmlPage(h, BLANK, BLANK_HTML, { init, initArg });
 }
 
 /**
