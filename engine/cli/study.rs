@@ -50,6 +50,10 @@ pub struct StudyArgs {
     /// Run one trial (ROOM:TARGET:SEED:CONDITION) and print its transcript.
     #[arg(long)]
     trace: Option<String>,
+    /// Set a swept parameter for the whole run (NAME=VALUE, repeatable), e.g.
+    /// `--set detector_size_scale=0.5`; the names are the sensitivity table's.
+    #[arg(long = "set", value_name = "NAME=VALUE")]
+    set: Vec<String>,
 }
 
 fn load_rooms(dir: &PathBuf) -> Result<Vec<Room>, String> {
@@ -110,7 +114,13 @@ pub fn run(args: &StudyArgs) -> Result<(), String> {
     if !(1.0..=3600.0).contains(&args.cap_s) {
         return Err("--cap-s must be from 1 to 3600".into());
     }
-    let settings = StudySettings { cap_s: args.cap_s, ..StudySettings::default() };
+    let mut swept = Swept::default();
+    for spec in &args.set {
+        let (name, value) = spec.split_once('=').ok_or_else(|| format!("--set takes NAME=VALUE, not {spec:?}"))?;
+        let value: f32 = value.trim().parse().map_err(|_| format!("--set {name}: {value:?} is not a number"))?;
+        swept.set(name.trim(), value)?;
+    }
+    let settings = StudySettings { cap_s: args.cap_s, swept, ..StudySettings::default() };
     if let Some(spec) = &args.trace {
         let parts: Vec<&str> = spec.split(':').collect();
         let [name, t, s, c] = parts[..] else { return Err("--trace takes ROOM:TARGET:SEED:CONDITION".into()) };

@@ -38,6 +38,14 @@ const EXPLORE_ARRIVED_MIN_M: f32 = 0.6;
 const EXPLORE_OFF_COURSE_M: f32 = 0.5;
 const EXPLORE_OFF_COURSE_DEG: f32 = 50.0;
 const EXPLORE_ACT_GRACE_S: f64 = 2.5;
+/// A user turning toward the leg's end is not corrected: only when their facing has not come
+/// this much closer to it for this long (a turn takes a few seconds, and a correction said
+/// mid-turn stops them to listen and starts the turn again).
+const EXPLORE_TURN_PROGRESS_DEG: f32 = 5.0;
+const EXPLORE_TURN_STALLED_S: f64 = 1.5;
+/// "Still looking" is not said while the user is turning as asked: this much turn since the
+/// last reminder counts as scanning.
+const SCANNING_PROGRESS_RAD: f32 = 0.35;
 /// Corrections on a leg are at least this far apart (each one restarts the leg's clock).
 const EXPLORE_CORRECTION_INTERVAL_S: f64 = 5.0;
 
@@ -49,6 +57,16 @@ struct ExploreLeg {
     /// Where the user was when it was said (or last corrected).
     from_m: glam::Vec2,
     said_s: f64,
+    /// The smallest angle (degrees) between the user's facing and the way to the end since the
+    /// leg was said, and when it last came `EXPLORE_TURN_PROGRESS_DEG` closer.
+    best_off_deg: f32,
+    improved_s: f64,
+}
+
+impl ExploreLeg {
+    fn new(end_m: glam::Vec2, length_m: f32, from_m: glam::Vec2, said_s: f64) -> ExploreLeg {
+        ExploreLeg { end_m, length_m, from_m, said_s, best_off_deg: f32::INFINITY, improved_s: said_s }
+    }
 }
 /// "What is around me" names at most this many things.
 pub const SURROUNDINGS_ITEMS: usize = 4;
@@ -77,6 +95,8 @@ pub struct Engine {
     /// Where the user scanned, and the exploration leg being walked (start, length, when said).
     explorer: crate::guide::explore::Explorer,
     explore_leg: Option<ExploreLeg>,
+    /// How far the user had turned on the spot at the last "still looking" check.
+    scanned_at_reminder_rad: f32,
     /// "Checking" has been said for the current request.
     told_checking: bool,
     told_llm_unavailable: bool,
@@ -133,6 +153,7 @@ impl Engine {
             search_said_s: 0.0,
             explorer: crate::guide::explore::Explorer::default(),
             explore_leg: None,
+            scanned_at_reminder_rad: 0.0,
             told_checking: false,
             told_llm_unavailable: false,
             reach: ReachStage::default(),
@@ -398,26 +419,33 @@ impl Engine {
             }
             let heard = t_s >= self.speech.speaking_until_s() + EXPLORE_ACT_GRACE_S;
             let off_deg = signed_angle_deg(fw, to_end);
+            if off_deg.abs() < leg.best_off_deg - EXPLORE_TURN_PROGRESS_DEG {
+                leg.best_off_deg = off_deg.abs();
+                leg.improved_s = t_s;
+            }
             let moved = body - leg.from_m;
             let walking_off = moved.length() >= EXPLORE_OFF_COURSE_M && signed_angle_deg(moved, to_end).abs() > EXPLORE_OFF_COURSE_DEG;
-            let facing_off = off_deg.abs() > EXPLORE_OFF_COURSE_DEG;
+            let turning_toward = t_s - leg.improved_s < EXPLORE_TURN_STALLED_S;
+            let facing_off = off_deg.abs() > EXPLORE_OFF_COURSE_DEG && !turning_toward;
             if heard && t_s - leg.said_s >= EXPLORE_CORRECTION_INTERVAL_S && (walking_off || facing_off && moved.length() < EXPLORE_OFF_COURSE_M) {
                 let clock = clock_hour(off_deg);
-                leg.from_m = body;
-                leg.said_s = t_s;
-                self.explore_leg = Some(leg);
+                leg = ExploreLeg::new(leg.end_m, leg.length_m, body, t_s);
                 self.say(t_s, Phrase::Explore { clock, steps: self.walk.steps_for(to_end.length()) });
             }
+            self.explore_leg = Some(leg);
             return;
         }
-        if self.explorer.scan_done() && !self.ground.checking() {
+        // A leg's clock hour is relative to where the user faces as they hear it: while
+        // something else is being said they are still turning, so the leg waits for quiet.
+        let quiet = t_s >= self.speech.speaking_until_s();
+        if self.explorer.scan_done() && !self.ground.checking() && quiet {
             let radius = crate::map::body_radius_m(self.config.user_height_m);
             let leads: Vec<glam::Vec2> = self.ground.leads(body, 2.0).into_iter().map(|c| glam::Vec2::new(c.x, c.z)).collect();
             if let Some(leg) = self.explorer.next_leg(self.mapper.grid(), body, radius, &leads) {
                 let clock = clock_hour(signed_angle_deg(fw, leg.direction));
                 let steps = self.walk.steps_for(leg.distance_m);
                 let end_m = body + leg.direction * leg.distance_m;
-                self.explore_leg = Some(ExploreLeg { end_m, length_m: leg.distance_m, from_m: body, said_s: t_s });
+                self.explore_leg = Some(ExploreLeg::new(end_m, leg.distance_m, body, t_s));
                 self.search_said_s = t_s;
                 self.say(t_s, Phrase::Explore { clock, steps });
                 return;
@@ -425,7 +453,15 @@ impl Engine {
         }
         if t_s - self.search_said_s >= STILL_LOOKING_INTERVAL_S {
             self.search_said_s = t_s;
-            self.say(t_s, Phrase::StillLooking);
+            // A user turning as asked needs no reminder; one who stopped does.
+            let scanned = self.explorer.turned_rad();
+            // (The count starts again with a new search.)
+            let since_rad = if scanned >= self.scanned_at_reminder_rad { scanned - self.scanned_at_reminder_rad } else { scanned };
+            let scanning = since_rad >= SCANNING_PROGRESS_RAD;
+            self.scanned_at_reminder_rad = scanned;
+            if !scanning {
+                self.say(t_s, Phrase::StillLooking);
+            }
         }
     }
 
@@ -446,7 +482,8 @@ impl Engine {
                     if self.stage == Stage::Searching {
                         self.search_said_s = t_s;
                         let object = self.wanted_words();
-                        self.say(t_s, Phrase::NotIt { object, label });
+                        let walking_on = self.explore_leg.is_some();
+                        self.say(t_s, Phrase::NotIt { object, label, walking_on });
                     }
                 }
                 GroundEvent::Confirmed(c) => self.on_confirmed(t_s, c),

@@ -72,8 +72,9 @@ pub enum Phrase {
     ScanAgain,
     /// A candidate is being checked with the LLM.
     Checking { object: String },
-    /// A checked candidate is something else.
-    NotIt { object: String, label: String },
+    /// A checked candidate is something else. `walking_on`: the user is on an exploration leg,
+    /// so they are not told to stop and scan (they keep walking the leg).
+    NotIt { object: String, label: String, walking_on: bool },
     /// The target is confirmed and locked. `certain` is false when no LLM double-checked it.
     Found { object: String, support: Support, clock: u8, steps: u32, certain: bool },
     /// The LLM does not answer: identification goes on without it.
@@ -97,6 +98,10 @@ pub enum Phrase {
     /// Move the hand: left/right, up/down, forward, in palms and forearms.
     HandCue(crate::reach::guide::HandCue),
     ShowHand,
+    /// The hand was last seen close to the object, which is below or beside the camera's view
+    /// (a floor or low-shelf target): the hand cannot be seen there, so the user keeps
+    /// reaching where they were sent and feels for it, rather than bringing the hand back up.
+    HandOutOfView,
     ReachRetry { object: String },
     /// The palm touches the target.
     Reached { object: String },
@@ -203,6 +208,7 @@ impl Phrase {
         };
         let walk = |clock: u8, steps: u32| Cue::Walk { clock: hour(clock), steps: said_steps(steps) };
         Some(match self {
+            Phrase::NotIt { walking_on: true, .. } => return None,
             Phrase::LookingFor { .. } | Phrase::NotIt { .. } => Cue::Scan { or_move: false },
             Phrase::NoRouteYet => Cue::Scan { or_move: false },
             Phrase::StillLooking => Cue::Scan { or_move: true },
@@ -223,6 +229,7 @@ impl Phrase {
                 forward: c.forward.map(|a| measure(1, &a)),
             },
             Phrase::ShowHand => Cue::ShowHand,
+            Phrase::HandOutOfView => return None,
             Phrase::ReachRetry { .. } => Cue::Retry,
             Phrase::Reached { .. } => Cue::Reached,
             Phrase::TutorialIntro { clock } | Phrase::TutorialTurn { clock } => Cue::Turn { clock: hour(*clock) },
@@ -291,11 +298,12 @@ impl Phrase {
                 None => format!("About {}.", en_steps(*steps)),
             },
             Phrase::StillLooking => "Still looking. Keep turning slowly, or take a few steps into the room.".into(),
-            Phrase::Explore { clock, steps } => format!("Nothing found here. {} Then I will look again.", en_turn_and_walk(*clock, *steps)),
+            Phrase::Explore { clock, steps } => format!("{} Then scan again.", en_turn_and_walk(*clock, *steps)),
             Phrase::ScanAgain => "Stop here and turn slowly to scan.".into(),
             Phrase::Checking { object } => format!("I may see the {}. Checking.", en_object(object)),
-            Phrase::NotIt { object, label } => {
-                format!("That is {}, not the {}. Keep scanning.", en_with_article(label), en_object(object))
+            Phrase::NotIt { object, label, walking_on } => {
+                let then = if *walking_on { "" } else { " Keep scanning." };
+                format!("That is {}, not the {}.{then}", en_with_article(label), en_object(object))
             }
             Phrase::Found { object, support, clock, steps, certain } => {
                 let mut s = format!("{} found", capitalised(en_object(object)));
@@ -353,6 +361,7 @@ impl Phrase {
             Phrase::Tactile { description, generic: false } => description.trim().to_string(),
             Phrase::HandCue(c) => en_hand_cue(c),
             Phrase::ShowHand => "I can't see your hand. Hold it out in front of you, below the phone.".into(),
+            Phrase::HandOutOfView => "Your hand is out of my view there. Keep it low and feel around slowly.".into(),
             Phrase::ReachRetry { object } => {
                 format!("I can't guide your hand to the {} from here. Step back; I will guide you in again.", en_object(object))
             }
@@ -420,10 +429,13 @@ impl Phrase {
                 None => format!("大约{}。", zh_steps(*steps)),
             },
             Phrase::StillLooking => "还在寻找。请继续慢慢转身，或者往房间里走几步。".into(),
-            Phrase::Explore { clock, steps } => format!("这里没有找到。{}，然后我再找。", zh_turn_and_walk(*clock, *steps)),
+            Phrase::Explore { clock, steps } => format!("{}，然后再扫描。", zh_turn_and_walk(*clock, *steps)),
             Phrase::ScanAgain => "请停在这里，慢慢转身扫描。".into(),
             Phrase::Checking { object } => format!("可能看到了{}，正在确认。", zh_object(object)),
-            Phrase::NotIt { object, label } => format!("那是{}，不是{}。请继续扫描。", zh_noun(label), zh_object(object)),
+            Phrase::NotIt { object, label, walking_on } => {
+                let then = if *walking_on { "" } else { "请继续扫描。" };
+                format!("那是{}，不是{}。{then}", zh_noun(label), zh_object(object))
+            }
             Phrase::Found { object, support, clock, steps, certain } => {
                 let place = match support {
                     Support::On(what) if zh_name_known(what) => format!("在{}上，", zh_noun(what)),
@@ -484,6 +496,7 @@ impl Phrase {
             Phrase::Tactile { description, generic: false } => description.trim().to_string(),
             Phrase::HandCue(c) => zh_hand_cue(c),
             Phrase::ShowHand => "看不到您的手。请把手伸到手机前下方。".into(),
+            Phrase::HandOutOfView => "您的手在我的视野外。请保持在那里，慢慢摸索。".into(),
             Phrase::ReachRetry { object } => format!("从这里引导不到{}。请后退一步，我重新引导您。", zh_object(object)),
             Phrase::Reached { object } => format!("这就是{}。", zh_object(object)),
             Phrase::MovedAway { object } => format!("您离开了{}，我带您回去。", zh_object(object)),
@@ -932,9 +945,16 @@ mod tests {
         assert_eq!(en(Phrase::UnmappedAhead), "The way ahead isn't mapped yet. Walk slowly.");
         assert_eq!(zh(Phrase::NoRouteYet), "正在寻找路线。请慢慢转身。");
         assert_eq!(zh(Phrase::UnmappedAhead), "前方还没有扫描到，请慢慢走。");
-        assert_eq!(en(Phrase::Explore { clock: 2, steps: 4 }), "Nothing found here. Turn to 2 o'clock. Walk 4 steps. Then I will look again.");
-        assert_eq!(zh(Phrase::Explore { clock: 12, steps: 3 }), "这里没有找到。向前直走3步，然后我再找。");
+        assert_eq!(en(Phrase::Explore { clock: 2, steps: 4 }), "Turn to 2 o'clock. Walk 4 steps. Then scan again.");
+        assert_eq!(zh(Phrase::Explore { clock: 12, steps: 3 }), "向前直走3步，然后再扫描。");
         assert_eq!(en(Phrase::ScanAgain), "Stop here and turn slowly to scan.");
+        // On an exploration leg a rejected candidate does not stop the walk.
+        let not_it = |walking_on| Phrase::NotIt { object: "thermos cup".into(), label: "paper cup".into(), walking_on };
+        assert_eq!(en(not_it(false)), "That is a paper cup, not the thermos cup. Keep scanning.");
+        assert_eq!(not_it(false).cue(), Some(Cue::Scan { or_move: false }));
+        assert_eq!(en(not_it(true)), "That is a paper cup, not the thermos cup.");
+        assert_eq!(not_it(true).cue(), None);
+        assert!(!zh(not_it(true)).contains("扫描"));
     }
 
     #[test]

@@ -49,6 +49,8 @@ pub struct Explorer {
     anchor_m: Option<Vec2>,
     last_facing: Option<Vec2>,
     scanned_rad: f32,
+    /// Every turn since the search (re)started, on the spot or walking: never reset by a move.
+    turned_rad: f32,
     visited_m: Vec<Vec2>,
 }
 
@@ -76,6 +78,7 @@ impl Explorer {
             let turn = prev.perp_dot(facing).atan2(prev.dot(facing));
             if turn.is_finite() {
                 self.scanned_rad += turn.abs();
+                self.turned_rad += turn.abs();
             }
         }
         self.last_facing = Some(facing);
@@ -83,6 +86,11 @@ impl Explorer {
 
     pub fn scanned_rad(&self) -> f32 {
         self.scanned_rad
+    }
+
+    /// All turning since the search started (see `turned_rad`).
+    pub fn turned_rad(&self) -> f32 {
+        self.turned_rad
     }
 
     /// Whether the user has turned a full turn here, so the next leg can be given.

@@ -19,6 +19,12 @@ pub const REPLAN_MIN_INTERVAL_S: f64 = 0.2;
 pub const REPLAN_MAX_INTERVAL_S: f64 = 1.0;
 /// "Looking for a way" is not repeated more often than this while no route exists.
 const NO_ROUTE_REPEAT_S: f64 = 8.0;
+/// Never silent: a user who stands still (moved less than `STILL_MOVE_M`, turned less than
+/// `STILL_TURN_DEG`) this long after the last walking instruction hears the way again. A user
+/// waits for guidance; without it they wait forever.
+pub const REPROMPT_S: f64 = 6.0;
+const STILL_MOVE_M: f32 = 0.2;
+const STILL_TURN_DEG: f32 = 15.0;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct WalkSnapshot {
@@ -45,6 +51,8 @@ pub struct WalkStage {
     plan_failure: Option<PlanFailure>,
     told_no_route_s: Option<f64>,
     current: Option<(u32, u8)>,
+    /// Since when the user has stood still with nothing said, where, and facing which way.
+    still_since: Option<(f64, Vec2, Vec2)>,
 }
 
 impl WalkStage {
@@ -59,6 +67,7 @@ impl WalkStage {
             plan_failure: None,
             told_no_route_s: None,
             current: None,
+            still_since: None,
         }
     }
 
@@ -71,6 +80,7 @@ impl WalkStage {
         self.plan_failure = None;
         self.told_no_route_s = None;
         self.current = None;
+        self.still_since = None;
     }
 
     /// Steps for a distance at the user's learned step length.
@@ -154,7 +164,29 @@ impl WalkStage {
             }
         }
         say.append(&mut more);
+        if let Some(phrase) = self.reprompt(t_s, position_m, facing, !say.is_empty()) {
+            say.push(Say { phrase, class: SpeechClass::Progress });
+        }
         (say, req)
+    }
+
+    /// The way again, for a user who has stood still this long with nothing said.
+    fn reprompt(&mut self, t_s: f64, position_m: Vec2, facing: Vec2, said: bool) -> Option<Phrase> {
+        let moved = self.still_since.is_none_or(|(_, p, f)| {
+            p.distance(position_m) > STILL_MOVE_M || f.angle_to(facing).abs().to_degrees() > STILL_TURN_DEG
+        });
+        if said || moved {
+            self.still_since = Some((t_s, position_m, facing));
+            return None;
+        }
+        let (since_s, ..) = self.still_since?;
+        if t_s - since_s < REPROMPT_S {
+            return None;
+        }
+        self.still_since = Some((t_s, position_m, facing));
+        let phrase = self.guide.repeat_instruction()?;
+        self.current = self.guide.current();
+        Some(phrase)
     }
 
     fn due(&self, t_s: f64, revision: u64) -> bool {
@@ -212,4 +244,78 @@ fn labelled_bearings(frame: &CameraFrame, detections: Option<&Detections>) -> Ve
             (h.length() > 1e-3).then(|| (item.label.clone(), h.normalize()))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::input::{Intrinsics, Pose};
+    use crate::map::{CellClass, TraversabilityGrid};
+
+    /// 6 x 6 m of free floor, the cup at its north end.
+    fn mapper() -> Mapper {
+        let n = 120u32;
+        Mapper::with_grid(TraversabilityGrid::from_classes((0, 0), n, n, vec![CellClass::Free; (n * n) as usize]).unwrap_or_default())
+    }
+
+    fn cup() -> TargetBox {
+        TargetBox { label: "cup".into(), min_m: [3.0, 0.8, 0.5], max_m: [3.1, 0.9, 0.6] }
+    }
+
+    /// The camera at (x, 1.3, z), turned `yaw_deg` to the right of north (-z).
+    fn frame(t_s: f64, x: f32, z: f32, yaw_deg: f32) -> CameraFrame {
+        let q = glam::Quat::from_rotation_y(-yaw_deg.to_radians());
+        CameraFrame {
+            timestamp_s: t_s,
+            world_from_camera: Pose { position_m: [x, 1.3, z], orientation_xyzw: q.to_array() },
+            intrinsics: Intrinsics { fx: 1400.0, fy: 1400.0, cx: 960.0, cy: 720.0, width_px: 1920, height_px: 1440 },
+            tracking: TrackingState::Normal,
+            depth_size: None,
+            depth_m: Vec::new(),
+            confidence: Vec::new(),
+        }
+    }
+
+    /// Everything said from `t0_s` for `seconds` at 60 frames a second, the user at `pose(t)`.
+    fn said(stage: &mut WalkStage, mapper: &Mapper, t0_s: f64, seconds: f64, pose: impl Fn(f64) -> (f32, f32, f32)) -> Vec<(f64, Phrase)> {
+        let mut out = Vec::new();
+        let mut k = 0;
+        loop {
+            let t = t0_s + k as f64 / 60.0;
+            if t > t0_s + seconds {
+                return out;
+            }
+            let (x, z, yaw) = pose(t);
+            let (say, _) = stage.on_frame(t, &frame(t, x, z, yaw), mapper, &cup(), "cup", None);
+            for s in say {
+                stage.on_spoken(&s.phrase);
+                out.push((t, s.phrase));
+            }
+            k += 1;
+        }
+    }
+
+    #[test]
+    fn a_user_standing_still_hears_the_way_again() {
+        let (mut stage, mapper) = (WalkStage::new(1.7), mapper());
+        // Facing east, 4 m south of the cup: told to turn to 10 or 11 o'clock and walk; then
+        // they stand there, as a user who missed it would.
+        let out = said(&mut stage, &mapper, 0.0, 20.0, |_| (3.0, 4.6, 90.0));
+        let turns: Vec<f64> = out.iter().filter(|(_, p)| matches!(p, Phrase::TurnAndWalk { clock: 9, .. })).map(|(t, _)| *t).collect();
+        assert!(!turns.is_empty() && turns[0] < 0.1, "the first instruction at once: {out:?}");
+        assert_eq!(turns.len(), 4, "said again every {REPROMPT_S} s while they stand still: {out:?}");
+        for w in turns.windows(2) {
+            assert!((w[1] - w[0] - REPROMPT_S).abs() < 0.05, "{out:?}");
+        }
+    }
+
+    #[test]
+    fn a_user_who_walks_as_asked_is_not_prompted_again() {
+        let (mut stage, mapper) = (WalkStage::new(1.7), mapper());
+        // Facing the cup and walking to it at 0.3 m/s: the count goes down, never repeated.
+        let out = said(&mut stage, &mapper, 0.0, 9.0, |t| (3.05, 4.6 - 0.3 * t as f32, 0.0));
+        let ahead = out.iter().filter(|(_, p)| matches!(p, Phrase::WalkAhead { .. })).count();
+        assert_eq!(ahead, 1, "{out:?}");
+        assert!(!out.iter().any(|(_, p)| matches!(p, Phrase::TurnAndWalk { .. })), "{out:?}");
+    }
 }

@@ -258,6 +258,27 @@ impl WalkGuide {
         self.rebase();
     }
 
+    /// The instruction for where the user stands now, to be said again: the user has stopped
+    /// and heard nothing for a while (a turn asked for was made, but the walk it led to was
+    /// never said, or was missed). The turn and the steps, or the steps straight ahead.
+    pub fn repeat_instruction(&mut self) -> Option<Phrase> {
+        if self.arrived {
+            return None;
+        }
+        let l = self.latest.as_ref()?;
+        let (angle, to_go_m) = (l.angle_deg, (l.waypoint_m - l.body_m).length());
+        let clock = clock_hour(angle);
+        let steps = self.steps.steps_for(to_go_m);
+        self.last_count = Some(steps);
+        if is_ahead(angle, self.was_ahead) {
+            self.offered_clock = Some(12);
+            return Some(Phrase::WalkAhead { steps });
+        }
+        self.offered_clock = Some(clock);
+        self.turn_progress = Some((angle.signum(), angle.abs(), 0));
+        Some(Phrase::TurnAndWalk { clock, steps })
+    }
+
     pub fn update(&mut self, v: &View) -> (Vec<Say>, Requests) {
         let mut say = Vec::new();
         let mut req = Requests::default();

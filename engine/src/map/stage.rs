@@ -45,6 +45,12 @@ pub struct MapSummary {
 }
 
 impl Mapper {
+    /// A mapper that already holds `grid` (tests of the stages that read the map).
+    #[cfg(test)]
+    pub(crate) fn with_grid(grid: TraversabilityGrid) -> Mapper {
+        Mapper { grid, ..Mapper::default() }
+    }
+
     pub fn on_frame(&mut self, frame: &CameraFrame, user_height_m: f32) {
         if frame.tracking != TrackingState::Normal || frame.depth_size.is_none() {
             return;

@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 use super::guide::{body_frame, distance_to_box, offset_to_box, CueMaker, HandCue};
 use super::hand::{lift_hand, OneEuro};
 use super::tactile::TouchRoute;
-use crate::guide::clock::{facing, signed_angle_deg};
+use crate::guide::clock::{clock_hour, facing, signed_angle_deg};
 use crate::input::{CameraFrame, HandPose, TargetBox, TrackingState};
 use crate::phrase::{HeightZone, Phrase, Posture, Side};
 use crate::plan::route::{distance_to_box_m, reach_m};
@@ -34,6 +34,17 @@ pub const MIN_DWELL_S: f64 = 1.5;
 const ORIENT_DONE_DEG: f32 = 15.0;
 const ORIENT_START_DEG: f32 = 25.0;
 const ORIENT_REPEAT_S: f64 = 2.5;
+/// The facing changing by this much counts as turning; not changing for this long, as still.
+const ORIENT_TURNING_DEG: f32 = 3.0;
+const ORIENT_STILL_S: f64 = 0.8;
+/// Waiting for the user to stop turning ends after this long anyway (sway, a slow drift).
+const ORIENT_WAIT_MAX_S: f64 = 5.0;
+/// While the hand is guided, the body turned this far from the object is turned back first.
+const REORIENT_DEG: f32 = 50.0;
+/// The camera this close to the object (horizontally) is over it: no re-orientation.
+const ORIENT_OVER_M: f32 = 0.45;
+/// From this far off, the re-orientation is said as a clock hour.
+const ORIENT_CLOCK_DEG: f32 = 45.0;
 /// Hand cues at most this often after the last one was heard out (time to move the hand),
 /// and repeated after this long without change.
 const CUE_INTERVAL_S: f64 = 2.5;
@@ -41,6 +52,9 @@ const CUE_REPEAT_S: f64 = 4.0;
 /// No hand seen for this long: ask the user to hold it up in front.
 const HAND_LOST_S: f64 = 4.0;
 const SHOW_HAND_REPEAT_S: f64 = 6.0;
+/// A hand sent toward an object out of the camera's view, or last seen this close to it, is
+/// not asked back up.
+const HAND_NEAR_UNSEEN_M: f32 = 0.4;
 /// The hand got no closer (by `PROGRESS_M`) for this long: the search failed.
 pub const NO_PROGRESS_S: f64 = 20.0;
 const PROGRESS_M: f32 = 0.03;
@@ -87,6 +101,8 @@ pub struct ReachStage {
     object: String,
     zone: Option<HeightZone>,
     said_orient_s: Option<f64>,
+    /// When the facing last changed by `ORIENT_TURNING_DEG`, and the facing then.
+    facing_changed: Option<(f64, Vec2)>,
     told_context: bool,
     filter: Option<OneEuro>,
     last_hand_s: Option<f64>,
@@ -179,23 +195,55 @@ impl ReachStage {
         }
         let Some(fw) = facing(frame.world_from_camera.rotation()) else { return out };
         let c = target.centre_m();
-        let angle = signed_angle_deg(fw, Vec2::new(c.x - p.x, c.z - p.z));
+        let to_target = Vec2::new(c.x - p.x, c.z - p.z);
+        // A chest camera leaning over the object (a low one, reached for) may be level with it
+        // or past it: its bearing from there says nothing about how the body faces it.
+        let over_it = to_target.length() < ORIENT_OVER_M;
+        let angle = if over_it { 0.0 } else { signed_angle_deg(fw, to_target) };
+        if self.facing_changed.is_none_or(|(_, f)| f.angle_to(fw).abs().to_degrees() >= ORIENT_TURNING_DEG) {
+            self.facing_changed = Some((t_s, fw));
+        }
+        // Whether the user has stopped turning (the arrival, or the last turn asked for, said
+        // where to face: while they turn, nothing is judged), or has been turning too long.
+        let asked_s = self.said_orient_s.unwrap_or(self.entered_s);
+        let still = self.facing_changed.is_some_and(|(at, _)| t_s - at >= ORIENT_STILL_S) || t_s - asked_s >= ORIENT_WAIT_MAX_S;
+        // Turned well away while reaching (an overshot turn): face it again first.
+        if self.phase == Some(Phase::Guiding) && still && angle.abs() > REORIENT_DEG {
+            self.phase = Some(Phase::Orienting);
+            self.said_orient_s = None;
+        }
         if self.phase == Some(Phase::Orienting) {
+            if !still {
+                return out;
+            }
             if angle.abs() <= ORIENT_DONE_DEG || (angle.abs() < ORIENT_START_DEG && self.said_orient_s.is_none()) {
                 self.phase = Some(Phase::Guiding);
                 self.last_hand_s.get_or_insert(t_s);
-                out.extend(self.context());
+                if !self.told_context {
+                    out.extend(self.context());
+                }
             } else if self.said_orient_s.is_none_or(|s| t_s - s >= ORIENT_REPEAT_S) {
                 self.said_orient_s = Some(t_s);
-                let side = if angle > 0.0 { Side::Right } else { Side::Left };
-                out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::ReachTurn { side }));
+                // "A little" is a small turn; a larger one is said as a clock hour, so it is
+                // made in one go rather than a little at a time.
+                let phrase = if angle.abs() >= ORIENT_CLOCK_DEG {
+                    Phrase::TurnTo { clock: clock_hour(angle) }
+                } else {
+                    Phrase::ReachTurn { side: if angle > 0.0 { Side::Right } else { Side::Left } }
+                };
+                out.push(ReachEvent::Say(SpeechClass::Progress, phrase));
             }
             return out;
         }
         let since_hand = t_s - self.last_hand_s.unwrap_or(self.entered_s);
         if since_hand >= HAND_LOST_S && self.said_show_hand_s.is_none_or(|s| t_s - s >= SHOW_HAND_REPEAT_S) {
             self.said_show_hand_s = Some(t_s);
-            out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::ShowHand));
+            // Near an object the camera cannot see, the hand cannot be seen either: asking to
+            // hold it up in front would take it away from the object.
+            // Sent toward it by a cue, or last seen close to it.
+            let sent = self.last_cue.is_some() || self.filter.and_then(|f| f.value()).is_some_and(|h| distance_to_box(h, target) <= HAND_NEAR_UNSEEN_M);
+            let phrase = if sent && !in_view(frame, target) { Phrase::HandOutOfView } else { Phrase::ShowHand };
+            out.push(ReachEvent::Say(SpeechClass::Progress, phrase));
         }
         if t_s - self.best_at_s >= NO_PROGRESS_S {
             self.phase = None;
@@ -320,6 +368,13 @@ pub fn tactile_gist(description: &str) -> String {
     out
 }
 
+/// Whether the centre of the target box is in the camera's image.
+fn in_view(frame: &CameraFrame, target: &TargetBox) -> bool {
+    let camera = frame.world_from_camera.rotation().inverse() * (target.centre_m() - frame.world_from_camera.translation());
+    let k = frame.intrinsics;
+    k.project(camera).is_some_and(|px| px.x >= 0.0 && px.y >= 0.0 && px.x <= k.width_px as f32 && px.y <= k.height_px as f32)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -364,9 +419,14 @@ mod tests {
     fn entered() -> (ReachStage, Vec<ReachEvent>) {
         let mut s = ReachStage::default();
         let route = TouchRoute { anchors: vec!["the table edge".into(), "cup".into()], relation: String::new(), nearby: vec![], description: "Smooth.".into(), generic: true };
-        s.enter(0.0, "cup", &target(), Some(-1.2), 1.7, route);
-        let (f, _) = scene(0.1, None);
-        let ev = s.on_frame(0.1, &f, &target(), 1.7);
+        // Entered a second before the tests' clock starts, standing still facing the cup: the
+        // stage waits for the user to stand still before it judges the facing.
+        s.enter(-1.0, "cup", &target(), Some(-1.2), 1.7, route);
+        let mut ev = Vec::new();
+        for t in [-0.9, -0.5, -0.05] {
+            let (f, _) = scene(t, None);
+            ev.extend(s.on_frame(t, &f, &target(), 1.7));
+        }
         (s, ev)
     }
 
@@ -388,11 +448,42 @@ mod tests {
         let mut s = ReachStage::default();
         s.enter(0.0, "cup", &target(), None, 1.7, TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true });
         let (mut f, _) = scene(0.1, None);
-        // Camera turned 60 degrees left: the cup is to the right.
-        f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(60f32.to_radians()), Vec3::ZERO);
-        let p = said(&s.on_frame(0.1, &f, &target(), 1.7));
+        // Camera turned 35 degrees left: the cup is a little to the right. Nothing is said
+        // before the user has stood still a moment (they may still be turning as asked).
+        f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(35f32.to_radians()), Vec3::ZERO);
+        assert!(said(&s.on_frame(0.1, &f, &target(), 1.7)).is_empty());
+        let p = said(&s.on_frame(1.0, &f, &target(), 1.7));
         assert_eq!(p, vec![Phrase::ReachTurn { side: Side::Right }]);
         assert_eq!(s.phase, Some(Phase::Orienting));
+    }
+
+    #[test]
+    fn a_large_turn_is_a_clock_hour_not_repeated_while_it_is_made() {
+        let mut s = ReachStage::default();
+        s.enter(0.0, "cup", &target(), None, 1.7, TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true });
+        let at = |t: f64, left_deg: f32| {
+            let (mut f, _) = scene(t, None);
+            f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(left_deg.to_radians()), Vec3::ZERO);
+            f
+        };
+        // Turned 90 degrees left: "Turn to 3 o'clock", in one go.
+        assert!(said(&s.on_frame(0.1, &at(0.1, 90.0), &target(), 1.7)).is_empty());
+        assert_eq!(said(&s.on_frame(1.0, &at(1.0, 90.0), &target(), 1.7)), vec![Phrase::TurnTo { clock: 3 }]);
+        // Turning toward it (slowly, 20 degrees a second) for 3 s: not told again.
+        let mut t = 1.0;
+        while t < 4.0 {
+            t += 1.0 / 30.0;
+            let p = said(&s.on_frame(t, &at(t, 90.0 - 20.0 * (t - 1.0) as f32), &target(), 1.7));
+            assert!(p.is_empty(), "told again while turning at {t:.2}: {p:?}");
+        }
+        // Stopped at 30 degrees left, short of the 15 that count as facing it: told the rest,
+        // once, after standing still a moment.
+        let mut told = Vec::new();
+        while t < 6.9 {
+            t += 1.0 / 30.0;
+            told.extend(said(&s.on_frame(t, &at(t, 30.0), &target(), 1.7)));
+        }
+        assert_eq!(told, vec![Phrase::ReachTurn { side: Side::Right }]);
     }
 
     #[test]
@@ -448,18 +539,74 @@ mod tests {
             back |= ev.contains(&ReachEvent::BackToWalking);
         }
         assert!(asked);
-        assert!(back && t >= NO_PROGRESS_S, "gave up at {t}");
+        // (entered at -1 s)
+        assert!(back && t >= NO_PROGRESS_S - 1.0, "gave up at {t}");
         assert!(!s.active());
+    }
+
+    #[test]
+    fn a_body_turned_away_while_reaching_is_turned_back_without_the_context_again() {
+        let (mut s, ev) = entered();
+        assert!(said(&ev).iter().any(|p| matches!(p, Phrase::ReachContext { .. })));
+        let at = |t: f64, left_deg: f32| {
+            let (mut f, _) = scene(t, None);
+            f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(left_deg.to_radians()), Vec3::ZERO);
+            f
+        };
+        // Overshot a turn: now 90 degrees left of the cup, standing still.
+        let mut told = Vec::new();
+        for k in 0..30 {
+            let t = 0.1 * k as f64;
+            told.extend(said(&s.on_frame(t, &at(t, 90.0), &target(), 1.7)));
+        }
+        assert_eq!(told, vec![Phrase::TurnTo { clock: 3 }]);
+        assert_eq!(s.phase, Some(Phase::Orienting));
+        // Facing it again: guided on, the context not repeated.
+        let mut told = Vec::new();
+        for k in 30..45 {
+            let t = 0.1 * k as f64;
+            told.extend(said(&s.on_frame(t, &at(t, 0.0), &target(), 1.7)));
+        }
+        assert_eq!(s.phase, Some(Phase::Guiding));
+        assert!(!told.iter().any(|p| matches!(p, Phrase::ReachContext { .. })), "{told:?}");
+    }
+
+    #[test]
+    fn a_hand_sent_toward_an_object_out_of_view_is_not_asked_back_up() {
+        let (mut s, _) = entered();
+        let tb = target();
+        // A cue sends the hand toward the cup...
+        let mut t = 0.2;
+        let mut cued = false;
+        while t < 5.0 && !cued {
+            t += 0.1;
+            let (f, pose) = scene(t, Some(Vec3::new(-0.25, -0.12, -0.50)));
+            cued = said(&s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7)).iter().any(|p| matches!(p, Phrase::HandCue(_)));
+        }
+        assert!(cued);
+        // ...then the chest tilts up and away (as it does in a squat over a low object): the cup
+        // and the hand near it are out of the camera's view.
+        let mut told = Vec::new();
+        while t < 12.0 {
+            t += 0.1;
+            let (mut f, _) = scene(t, None);
+            f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_x(70f32.to_radians()), Vec3::ZERO);
+            assert!(!in_view(&f, &tb));
+            told.extend(said(&s.on_frame(t, &f, &tb, 1.7)));
+        }
+        assert!(told.contains(&Phrase::HandOutOfView), "{told:?}");
+        assert!(!told.contains(&Phrase::ShowHand), "{told:?}");
     }
 
     #[test]
     fn walking_away_leaves_the_stage_after_the_dwell() {
         let (mut s, _) = entered();
         let tb = target();
-        let (mut f, _) = scene(0.5, None);
+        // (entered at -1 s)
+        let (mut f, _) = scene(0.0, None);
         f.world_from_camera = Pose::from_rotation_translation(glam::Quat::IDENTITY, Vec3::new(0.0, 0.0, 1.5));
-        assert!(!s.on_frame(0.5, &f, &tb, 1.7).contains(&ReachEvent::BackToWalking), "within the dwell");
-        let ev = s.on_frame(2.0, &f, &tb, 1.7);
+        assert!(!s.on_frame(0.0, &f, &tb, 1.7).contains(&ReachEvent::BackToWalking), "within the dwell");
+        let ev = s.on_frame(1.0, &f, &tb, 1.7);
         assert!(ev.contains(&ReachEvent::BackToWalking));
         assert!(said(&ev).contains(&Phrase::MovedAway { object: "cup".into() }));
     }

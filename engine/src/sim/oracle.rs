@@ -166,7 +166,12 @@ impl LlmOracle {
     fn touch_route(&mut self, truth: Option<&Known>) -> String {
         let (anchors, material, tactile) = match truth {
             Some(k) => {
-                let surface = if k.support.is_empty() { "the surface".to_string() } else { format!("the {} edge", k.support) };
+                // As a vision model would say it: a floor has no edge to find.
+                let surface = match k.support.as_str() {
+                    "" => "the surface".to_string(),
+                    "floor" => "the floor in front of your feet".to_string(),
+                    s => format!("the {s} edge"),
+                };
                 (vec![surface, format!("the {}", k.label)], k.material.clone(), k.tactile.clone())
             }
             None => (vec!["the surface in front of you".to_string()], String::new(), String::new()),

@@ -205,6 +205,13 @@ impl<'r> Simulator<'r> {
         &self.truth
     }
 
+    /// When the detector reported the target, and its box (normalised), for traces.
+    pub fn target_detections(&self) -> impl Iterator<Item = (f64, [f32; 4])> + '_ {
+        self.detection_owners
+            .iter()
+            .flat_map(|(t, boxes)| boxes.iter().filter(|(_, owner)| *owner == Some(Owner::Target)).map(move |(b, _)| (*t, *b)))
+    }
+
     pub fn take_truth(&mut self) -> Vec<FrameTruth> {
         std::mem::take(&mut self.truth)
     }

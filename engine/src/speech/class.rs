@@ -96,6 +96,7 @@ impl SpeechClass {
             | Phrase::TouchRoute { .. }
             | Phrase::HandCue(_)
             | Phrase::ShowHand
+            | Phrase::HandOutOfView
             | Phrase::TutorialIntro { .. } => SpeechClass::Progress,
             Phrase::DistanceMetres { .. }
             | Phrase::NothingToRepeat

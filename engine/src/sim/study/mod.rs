@@ -140,7 +140,9 @@ pub fn run_trial(room: &Room, target_number: usize, seed: u64, condition: Condit
     // The same room, look-alikes and person in every condition.
     let room = with_similar_distractors(room, &target, true, settings.distractors_elsewhere, seed);
     let person = Person::draw(settings.swept, &mut Rng::fork(seed, "participant"));
-    let opts = SimOptions { seed, user_height_m: person.height_m, target_lock_at_s: None, max_duration_s: settings.cap_s, ..SimOptions::default() };
+    let mut opts = SimOptions { seed, user_height_m: person.height_m, target_lock_at_s: None, max_duration_s: settings.cap_s, ..SimOptions::default() };
+    opts.detector.min_box_side *= settings.swept.detector_size_scale;
+    opts.detector.full_box_side *= settings.swept.detector_size_scale;
     let body = BodyModel::new(person.height_m, &opts.camera, &mut Rng::fork(seed, "body"));
     let mover = Mover::new(&room, body.clone());
     let touch = Touchables::new(&room, &target);
@@ -198,6 +200,20 @@ pub fn run_trial(room: &Room, target_number: usize, seed: u64, condition: Condit
                             f.hand_miss
                         ));
                     }
+                }
+                let mut seen: Vec<(i64, u32, f32)> = Vec::new();
+                for (t, b) in sim.target_detections() {
+                    let (second, side) = (t.floor() as i64, ((b[2] - b[0]) * (b[3] - b[1])).max(0.0).sqrt());
+                    match seen.last_mut() {
+                        Some(last) if last.0 == second => {
+                            last.1 += 1;
+                            last.2 = last.2.max(side);
+                        }
+                        _ => seen.push((second, 1, side)),
+                    }
+                }
+                for (second, n, side) in seen {
+                    outcome.trace.push(format!("    {:7.3} truth: the detector reported the target {n} times this second (box side up to {:.1} %)", second as f64 + 0.999, side * 100.0));
                 }
                 // Stable, keyed by the line's time or its parent's.
                 let mut key = 0.0;

@@ -27,8 +27,14 @@ const HAND_SPEED_M_S: f32 = 0.3;
 /// A person leans this far to reach before shuffling closer, this far at most, and this fast.
 const COMFORT_LEAN_RAD: f32 = 0.2;
 const MAX_LEAN_RAD: f32 = 0.7;
-/// The most a person shuffles forward at once while reaching.
+/// The most a person shuffles forward toward one hand goal while reaching, and never while the
+/// goal is closer than this horizontally (that would step onto what they reach for).
 const SHUFFLE_M: f32 = 0.25;
+const SHUFFLE_MIN_AHEAD_M: f32 = 0.35;
+/// A goal still out of reach below the shoulders after leaning is reached by bending the knees
+/// further, at this rate, down to this fraction of stature (a deep squat).
+const KNEEL_RATE_M_S: f32 = 0.3;
+const DEEP_SQUAT_OF_STATURE: f32 = 0.38;
 const LEAN_RATE_RAD_S: f32 = 1.0;
 /// One pedometer step per this much turning on the spot.
 const TURN_STEP_RAD: f32 = std::f32::consts::FRAC_PI_4;
@@ -53,6 +59,8 @@ pub struct Mover {
     /// The right palm's goal and where it is now (room frame); `None`: the arm hangs.
     pub palm_goal_m: Option<Vec3>,
     pub palm_m: Option<Vec3>,
+    /// How far the person has shuffled toward the goal they shuffled for.
+    shuffled: Option<(Vec3, f32)>,
     activity: Activity,
     grid: ClearanceGrid,
     room_size_m: Vec2,
@@ -72,6 +80,7 @@ impl Mover {
             crouch_m: 0.0,
             lean_rad: 0.0,
             palm_goal_m: None,
+            shuffled: None,
             palm_m: None,
             activity: Activity::Standing,
             grid: ClearanceGrid::build(room, 0.05, 2.0),
@@ -181,13 +190,20 @@ impl Mover {
         if short_m > 0.01 {
             let (_, forward) = self.axes();
             let ahead = Vec2::new(forward.x, forward.z);
-            let step = (short_m + 0.02).min(SHUFFLE_M);
+            let done_m = self.shuffled.filter(|(g, _)| g.distance(goal) < 0.01).map_or(0.0, |(_, d)| d);
+            let goal_ahead_m = (Vec2::new(goal.x, goal.z) - self.pos_m).dot(ahead);
+            let step = (short_m + 0.02).min(SHUFFLE_M - done_m);
             let to = self.pos_m + ahead * step;
-            if self.grid.clearance_at(to) >= CONTACT_M + 0.04 {
+            if step > 0.005 && goal_ahead_m > SHUFFLE_MIN_AHEAD_M && self.grid.clearance_at(to) >= CONTACT_M + 0.04 {
                 self.pos_m = to;
                 self.gait += step / 0.3;
+                self.shuffled = Some((goal, done_m + step));
             } else {
                 lean = lean_for(self, MAX_LEAN_RAD);
+                let low = goal.y < self.body.right_shoulder(&self.state_with_lean(lean)).y - 0.7 * reach;
+                if low && self.body.right_shoulder(&self.state_with_lean(lean)).distance(goal) > reach {
+                    self.crouch_m = (self.crouch_m + KNEEL_RATE_M_S * dt_s).min(DEEP_SQUAT_OF_STATURE * self.body.height_m);
+                }
             }
         }
         // Lean eases toward what the goal needs (and back up when it needs less).
@@ -207,6 +223,7 @@ impl Mover {
     /// Put the arm down.
     pub fn lower_hand(&mut self) {
         self.palm_goal_m = None;
+        self.shuffled = None;
         self.palm_m = None;
         self.crouch_m = 0.0;
         self.lean_rad = 0.0;

@@ -21,11 +21,17 @@ pub struct Swept {
     pub scan_rate_deg_s: f32,
     /// Scales the veering magnitudes (initial heading error, bias, per-step noise).
     pub veer_scale: f32,
+    /// Scales the box sizes from which the simulated detector starts to find an object and
+    /// finds it reliably (`DetectorOptions::min_box_side`, `full_box_side`): below 1 a detector
+    /// that sees smaller, farther objects (more input pixels, tiling), above 1 a weaker one. No
+    /// source gives a YOLO-class detector's recall on a 7.5 cm bottle 5-12 m away, and it
+    /// decides how soon a search ends (Touvigation conditions only).
+    pub detector_size_scale: f32,
 }
 
 impl Default for Swept {
     fn default() -> Self {
-        Swept { clock_turn_sd_deg: 20.0, reaction_s: 1.0, reach_noise_m: 0.04, sweep_speed_m_s: 0.10, scan_rate_deg_s: 25.0, veer_scale: 1.0 }
+        Swept { clock_turn_sd_deg: 20.0, reaction_s: 1.0, reach_noise_m: 0.04, sweep_speed_m_s: 0.10, scan_rate_deg_s: 25.0, veer_scale: 1.0, detector_size_scale: 1.0 }
     }
 }
 
@@ -37,6 +43,25 @@ pub struct SweepPoint {
 }
 
 impl Swept {
+    /// Set one parameter by its name in the sensitivity table, within a sane range.
+    pub fn set(&mut self, name: &str, value: f32) -> Result<(), String> {
+        let (slot, range): (&mut f32, std::ops::RangeInclusive<f32>) = match name {
+            "clock_turn_sd_deg" => (&mut self.clock_turn_sd_deg, 0.0..=90.0),
+            "reaction_s" => (&mut self.reaction_s, 0.0..=10.0),
+            "reach_noise_m" => (&mut self.reach_noise_m, 0.0..=0.5),
+            "sweep_speed_m_s" => (&mut self.sweep_speed_m_s, 0.01..=1.0),
+            "scan_rate_deg_s" => (&mut self.scan_rate_deg_s, 1.0..=180.0),
+            "veer_scale" => (&mut self.veer_scale, 0.0..=10.0),
+            "detector_size_scale" => (&mut self.detector_size_scale, 0.05..=10.0),
+            _ => return Err(format!("no swept parameter named {name:?}")),
+        };
+        if !range.contains(&value) {
+            return Err(format!("{name} must be from {} to {}", range.start(), range.end()));
+        }
+        *slot = value;
+        Ok(())
+    }
+
     /// Every swept parameter at its low and high level, the others at their defaults.
     pub fn one_at_a_time() -> Vec<(SweepPoint, Swept)> {
         let d = Swept::default();
@@ -54,6 +79,7 @@ impl Swept {
         add("sweep_speed_m_s", [0.05, 0.20], |s, v| s.sweep_speed_m_s = v);
         add("scan_rate_deg_s", [15.0, 40.0], |s, v| s.scan_rate_deg_s = v);
         add("veer_scale", [0.5, 2.0], |s, v| s.veer_scale = v);
+        add("detector_size_scale", [0.5, 1.5], |s, v| s.detector_size_scale = v);
         out
     }
 }
@@ -180,12 +206,25 @@ mod tests {
     }
 
     #[test]
+    fn a_swept_parameter_is_set_by_name_within_its_range() {
+        let mut s = Swept::default();
+        assert_eq!(s.set("detector_size_scale", 0.5), Ok(()));
+        assert_eq!(s.detector_size_scale, 0.5);
+        assert!(s.set("detector_size_scale", f32::NAN).is_err());
+        assert!(s.set("reaction_s", -1.0).is_err());
+        assert!(s.set("walking_speed", 1.0).is_err());
+        for (p, _) in Swept::one_at_a_time() {
+            assert_eq!(Swept::default().set(p.parameter, p.value), Ok(()), "{p:?}");
+        }
+    }
+
+    #[test]
     fn the_sweep_varies_one_parameter_at_a_time() {
         let points = Swept::one_at_a_time();
-        assert_eq!(points.len(), 12);
+        assert_eq!(points.len(), 14);
         let d = Swept::default();
         for (p, s) in points {
-            let changed = [s.clock_turn_sd_deg != d.clock_turn_sd_deg, s.reaction_s != d.reaction_s, s.reach_noise_m != d.reach_noise_m, s.sweep_speed_m_s != d.sweep_speed_m_s, s.scan_rate_deg_s != d.scan_rate_deg_s, s.veer_scale != d.veer_scale];
+            let changed = [s.clock_turn_sd_deg != d.clock_turn_sd_deg, s.reaction_s != d.reaction_s, s.reach_noise_m != d.reach_noise_m, s.sweep_speed_m_s != d.sweep_speed_m_s, s.scan_rate_deg_s != d.scan_rate_deg_s, s.veer_scale != d.veer_scale, s.detector_size_scale != d.detector_size_scale];
             assert_eq!(changed.iter().filter(|c| **c).count(), 1, "{p:?}");
         }
     }
