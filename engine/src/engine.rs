@@ -7,6 +7,7 @@ use crate::command::{self, Command};
 use crate::frames::FrameStore;
 use crate::ground::{GroundEvent, GroundStage, Wanted};
 use crate::guide::clock::{clock_hour, facing, signed_angle_deg};
+use crate::guide::leg::{ExploreLeg, LegStep};
 use crate::guide::WalkStage;
 use crate::reach::tactile::{offline_route, parse_touch_route, Placement, TouchRoute, TOUCH_ROUTE_SCHEMA_NAME};
 use crate::reach::{ReachEvent, ReachStage};
@@ -28,46 +29,10 @@ pub const MAX_QUEUED_OUTPUTS: usize = 4096;
 pub const WARNING_REPEAT_INTERVAL_S: f64 = 5.0;
 /// While searching with nothing found, the user is reminded to keep scanning this often.
 pub const STILL_LOOKING_INTERVAL_S: f64 = 15.0;
-/// An exploration leg not walked in this long is over anyway (the user may not have heard it).
-const EXPLORE_LEG_TIMEOUT_S: f64 = 20.0;
-/// An exploration leg is done within this fraction of its length from its end (at least this).
-const EXPLORE_ARRIVED_FRACTION: f32 = 0.3;
-const EXPLORE_ARRIVED_MIN_M: f32 = 0.6;
-/// Off course: walked this far more than this many degrees away from the leg's end, or
-/// (before walking) facing that far away once the instruction was heard out and a moment passed.
-const EXPLORE_OFF_COURSE_M: f32 = 0.5;
-const EXPLORE_OFF_COURSE_DEG: f32 = 50.0;
-const EXPLORE_ACT_GRACE_S: f64 = 2.5;
-/// A user turning toward the leg's end is not corrected: only when their facing has not come
-/// this much closer to it for this long (a turn takes a few seconds, and a correction said
-/// mid-turn stops them to listen and starts the turn again).
-const EXPLORE_TURN_PROGRESS_DEG: f32 = 5.0;
-const EXPLORE_TURN_STALLED_S: f64 = 1.5;
 /// "Still looking" is not said while the user is turning as asked: this much turn since the
 /// last reminder counts as scanning.
 const SCANNING_PROGRESS_RAD: f32 = 0.35;
-/// Corrections on a leg are at least this far apart (each one restarts the leg's clock).
-const EXPLORE_CORRECTION_INTERVAL_S: f64 = 5.0;
 
-/// An exploration leg being walked: toward `end_m` (world x, z), said (or last corrected) at `said_s`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct ExploreLeg {
-    end_m: glam::Vec2,
-    length_m: f32,
-    /// Where the user was when it was said (or last corrected).
-    from_m: glam::Vec2,
-    said_s: f64,
-    /// The smallest angle (degrees) between the user's facing and the way to the end since the
-    /// leg was said, and when it last came `EXPLORE_TURN_PROGRESS_DEG` closer.
-    best_off_deg: f32,
-    improved_s: f64,
-}
-
-impl ExploreLeg {
-    fn new(end_m: glam::Vec2, length_m: f32, from_m: glam::Vec2, said_s: f64) -> ExploreLeg {
-        ExploreLeg { end_m, length_m, from_m, said_s, best_off_deg: f32::INFINITY, improved_s: said_s }
-    }
-}
 /// "What is around me" names at most this many things.
 pub const SURROUNDINGS_ITEMS: usize = 4;
 
@@ -408,31 +373,20 @@ impl Engine {
         // At the end of a leg (close to its end, or time for it passed): scan here. On the way,
         // a user who heads elsewhere (they were still turning while the leg was said, or veered)
         // is turned back toward its end.
-        if let Some(mut leg) = self.explore_leg {
-            let to_end = leg.end_m - body;
-            let arrived = to_end.length() <= (EXPLORE_ARRIVED_FRACTION * leg.length_m).max(EXPLORE_ARRIVED_MIN_M);
-            if arrived || t_s - leg.said_s >= EXPLORE_LEG_TIMEOUT_S {
-                self.explore_leg = None;
-                self.search_said_s = t_s;
-                self.say(t_s, Phrase::ScanAgain);
-                return;
+        if let Some(leg) = self.explore_leg.as_mut() {
+            let heard = t_s >= self.speech.speaking_until_s() + crate::guide::leg::ACT_GRACE_S;
+            match leg.on_pose(t_s, body, fw, heard) {
+                LegStep::Done => {
+                    self.explore_leg = None;
+                    self.search_said_s = t_s;
+                    self.say(t_s, Phrase::ScanAgain);
+                }
+                LegStep::Correct { clock, to_end_m } => {
+                    let steps = self.walk.steps_for(to_end_m);
+                    self.say(t_s, Phrase::Explore { clock, steps });
+                }
+                LegStep::OnCourse => {}
             }
-            let heard = t_s >= self.speech.speaking_until_s() + EXPLORE_ACT_GRACE_S;
-            let off_deg = signed_angle_deg(fw, to_end);
-            if off_deg.abs() < leg.best_off_deg - EXPLORE_TURN_PROGRESS_DEG {
-                leg.best_off_deg = off_deg.abs();
-                leg.improved_s = t_s;
-            }
-            let moved = body - leg.from_m;
-            let walking_off = moved.length() >= EXPLORE_OFF_COURSE_M && signed_angle_deg(moved, to_end).abs() > EXPLORE_OFF_COURSE_DEG;
-            let turning_toward = t_s - leg.improved_s < EXPLORE_TURN_STALLED_S;
-            let facing_off = off_deg.abs() > EXPLORE_OFF_COURSE_DEG && !turning_toward;
-            if heard && t_s - leg.said_s >= EXPLORE_CORRECTION_INTERVAL_S && (walking_off || facing_off && moved.length() < EXPLORE_OFF_COURSE_M) {
-                let clock = clock_hour(off_deg);
-                leg = ExploreLeg::new(leg.end_m, leg.length_m, body, t_s);
-                self.say(t_s, Phrase::Explore { clock, steps: self.walk.steps_for(to_end.length()) });
-            }
-            self.explore_leg = Some(leg);
             return;
         }
         // A leg's clock hour is relative to where the user faces as they hear it: while

@@ -10,16 +10,17 @@ use glam::Vec2;
 
 use crate::map::{CellClass, TraversabilityGrid, CELL_M};
 
-/// A full turn on the spot has been scanned. (A half turn after a leg was tried: it found the
-/// object sooner but from farther, and fewer walks to it ended in a touch; see docs/study.md.)
+/// A full turn on the spot where the search starts; a half turn at each spot a leg led to,
+/// since the way there was seen while walking it (docs/study.md has the side-by-side runs).
 pub const FULL_SCAN_RAD: f32 = std::f32::consts::TAU;
+pub const LATER_SCAN_RAD: f32 = std::f32::consts::PI;
 /// Moving this far from where the scan started starts a new scan.
 const MOVED_M: f32 = 0.8;
 /// Directions are tried every clock hour, each up to this far, in this increment.
-const LOOK_AHEAD_M: f32 = 5.0;
+const LOOK_AHEAD_M: f32 = 7.0;
 const RAY_STEP_M: f32 = 0.2;
 /// A leg is at most this long (then the user scans again), and at least this long to be worth it.
-const MAX_LEG_M: f32 = 4.0;
+const MAX_LEG_M: f32 = 6.0;
 const MIN_LEG_M: f32 = 1.0;
 /// Toward a glimpse, a leg may be this long, and ends this far from it (close enough to see it
 /// well, not so close it is below the camera's view).
@@ -95,7 +96,8 @@ impl Explorer {
 
     /// Whether the user has turned a full turn here, so the next leg can be given.
     pub fn scan_done(&self) -> bool {
-        self.scanned_rad >= FULL_SCAN_RAD
+        let needed = if self.visited_m.is_empty() { FULL_SCAN_RAD } else { LATER_SCAN_RAD };
+        self.scanned_rad >= needed
     }
 
     /// After a full scan: the leg to walk next, if the map shows room to walk. Toward the first
@@ -194,7 +196,8 @@ mod tests {
 
     /// A 6 m x 6 m room (origin at 0), walls all round, free inside; `blocked` takes metres.
     fn room_grid(blocked: impl Fn(f32, f32) -> bool) -> TraversabilityGrid {
-        let n = (6.0 / CELL_M).round() as u32;
+        // 9 x 9 m: room for a leg of the longest length from a corner.
+        let n = (9.0 / CELL_M).round() as u32;
         let classes = (0..n * n)
             .map(|k| {
                 let (i, j) = ((k % n) as i32, (k / n) as i32);
@@ -228,6 +231,27 @@ mod tests {
         let leg = e.next_leg(&grid, corner, 0.3, &[]).expect("a leg");
         assert!(leg.direction.x > -1e-3 && leg.direction.y > -1e-3, "from a corner, into the room: {leg:?}");
         assert!((leg.distance_m - MAX_LEG_M).abs() < 1e-3, "as far as a leg goes: {leg:?}");
+    }
+
+    #[test]
+    fn a_half_turn_suffices_where_a_leg_led() {
+        let grid = room_grid(|_, _| false);
+        let mut e = Explorer::default();
+        let start = Vec2::new(1.0, 1.0);
+        scan(&mut e, start);
+        let leg = e.next_leg(&grid, start, 0.3, &[]).expect("a leg");
+        let there = start + leg.direction * leg.distance_m;
+        e.on_pose(there, Vec2::X);
+        for k in 0..=12 {
+            let a = k as f32 * 0.9 * std::f32::consts::PI / 12.0;
+            e.on_pose(there, Vec2::new(a.cos(), a.sin()));
+        }
+        assert!(!e.scan_done(), "less than half a turn");
+        for k in 12..=14 {
+            let a = k as f32 * std::f32::consts::PI / 13.0;
+            e.on_pose(there, Vec2::new(a.cos(), a.sin()));
+        }
+        assert!(e.scan_done(), "half a turn");
     }
 
     #[test]

@@ -3,6 +3,7 @@
 
 pub mod clock;
 pub mod explore;
+pub mod leg;
 pub mod stage;
 pub mod steps;
 pub mod tutorial;

@@ -1,0 +1,151 @@
+//! An exploration leg being walked (see `explore.rs` for how one is chosen): when it is done, and
+//! when the user must be turned back toward its end. World (x, z) metres, facing as a unit
+//! horizontal vector, angles in degrees.
+//!
+//! A correction is what costs most on a leg: the user stops to listen, and the turn starts
+//! again. So a user still turning toward the end is left alone; only one who walks off, or who
+//! stands facing away after the instruction was heard out and the turn stopped, is corrected.
+
+use glam::Vec2;
+
+use super::clock::{clock_hour, signed_angle_deg};
+
+/// A leg not walked in this long is over anyway (the user may not have heard it).
+pub const LEG_TIMEOUT_S: f64 = 20.0;
+/// A leg is done within this fraction of its length from its end (at least this).
+const ARRIVED_FRACTION: f32 = 0.3;
+const ARRIVED_MIN_M: f32 = 0.6;
+/// Off course: walked this far more than this many degrees away from the leg's end, or
+/// (before walking) facing that far away once the instruction was heard out and a moment passed.
+const OFF_COURSE_M: f32 = 0.5;
+const OFF_COURSE_DEG: f32 = 50.0;
+/// "Heard out": this long after the engine's estimate of the end of its speech.
+pub const ACT_GRACE_S: f64 = 2.5;
+/// A user turning toward the leg's end is not corrected: only when their facing has not come
+/// this much closer to it for this long.
+const TURN_PROGRESS_DEG: f32 = 5.0;
+const TURN_STALLED_S: f64 = 1.5;
+/// Corrections on a leg are at least this far apart (each one restarts the leg's clock).
+const CORRECTION_INTERVAL_S: f64 = 5.0;
+
+/// A leg toward `end_m`, said (or last corrected) at `said_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExploreLeg {
+    end_m: Vec2,
+    length_m: f32,
+    /// Where the user was when it was said (or last corrected).
+    from_m: Vec2,
+    said_s: f64,
+    /// The smallest angle between the user's facing and the way to the end since the leg was
+    /// said, and when it last came `TURN_PROGRESS_DEG` closer.
+    best_off_deg: f32,
+    improved_s: f64,
+}
+
+/// What a pose on the leg means.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LegStep {
+    OnCourse,
+    /// At (or near) the end, or out of time: scan here.
+    Done,
+    /// Turn back toward the end: this clock hour from the present facing, this far to go.
+    Correct { clock: u8, to_end_m: f32 },
+}
+
+impl ExploreLeg {
+    pub fn new(end_m: Vec2, length_m: f32, from_m: Vec2, said_s: f64) -> ExploreLeg {
+        ExploreLeg { end_m, length_m, from_m, said_s, best_off_deg: f32::INFINITY, improved_s: said_s }
+    }
+
+    /// The body at `body_m` facing `facing` at `t_s`; `heard`: the last utterance has been heard
+    /// out. A correction restarts the leg from here.
+    pub fn on_pose(&mut self, t_s: f64, body_m: Vec2, facing: Vec2, heard: bool) -> LegStep {
+        let to_end = self.end_m - body_m;
+        let arrived = to_end.length() <= (ARRIVED_FRACTION * self.length_m).max(ARRIVED_MIN_M);
+        if arrived || t_s - self.said_s >= LEG_TIMEOUT_S {
+            return LegStep::Done;
+        }
+        let off_deg = signed_angle_deg(facing, to_end);
+        if off_deg.abs() < self.best_off_deg - TURN_PROGRESS_DEG {
+            self.best_off_deg = off_deg.abs();
+            self.improved_s = t_s;
+        }
+        let moved = body_m - self.from_m;
+        let walking_off = moved.length() >= OFF_COURSE_M && signed_angle_deg(moved, to_end).abs() > OFF_COURSE_DEG;
+        let turning_toward = t_s - self.improved_s < TURN_STALLED_S;
+        let facing_off = off_deg.abs() > OFF_COURSE_DEG && !turning_toward && moved.length() < OFF_COURSE_M;
+        if heard && t_s - self.said_s >= CORRECTION_INTERVAL_S && (walking_off || facing_off) {
+            *self = ExploreLeg::new(self.end_m, self.length_m, body_m, t_s);
+            return LegStep::Correct { clock: clock_hour(off_deg), to_end_m: to_end.length() };
+        }
+        LegStep::OnCourse
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Facing `deg` degrees clockwise from north (-z).
+    fn facing(deg: f32) -> Vec2 {
+        let r = deg.to_radians();
+        Vec2::new(r.sin(), -r.cos())
+    }
+
+    /// A 4 m leg due east from the origin, said at 0 s.
+    fn east_leg() -> ExploreLeg {
+        ExploreLeg::new(Vec2::new(4.0, 0.0), 4.0, Vec2::ZERO, 0.0)
+    }
+
+    #[test]
+    fn a_user_turning_slowly_toward_the_end_is_not_corrected() {
+        let mut leg = east_leg();
+        // Facing north, listening until it is heard out at 4 s, then turning right at 20
+        // degrees a second from 4.5 s (a slow turn: 4.5 s for the quarter turn).
+        let mut t = 0.0;
+        while t < 11.0 {
+            let deg = (20.0 * (t - 4.5) as f32).clamp(0.0, 90.0);
+            assert_eq!(leg.on_pose(t, Vec2::ZERO, facing(deg), t > 4.0), LegStep::OnCourse, "at {t:.2}");
+            t += 1.0 / 30.0;
+        }
+    }
+
+    #[test]
+    fn a_user_standing_faced_away_after_hearing_it_is_turned_back() {
+        let mut leg = east_leg();
+        let mut said = None;
+        let mut t = 0.0;
+        while t < 10.0 && said.is_none() {
+            if let LegStep::Correct { clock, to_end_m } = leg.on_pose(t, Vec2::ZERO, facing(0.0), t > 3.0) {
+                said = Some((t, clock, to_end_m));
+            }
+            t += 1.0 / 30.0;
+        }
+        let (at, clock, to_end_m) = said.expect("a correction");
+        assert!((CORRECTION_INTERVAL_S..CORRECTION_INTERVAL_S + 0.1).contains(&at), "{at}");
+        assert_eq!(clock, 3);
+        assert!((to_end_m - 4.0).abs() < 1e-3);
+        // The next one no sooner than the interval after it.
+        assert_eq!(leg.on_pose(at + 1.0, Vec2::ZERO, facing(0.0), true), LegStep::OnCourse);
+    }
+
+    #[test]
+    fn walking_off_is_corrected_and_walking_on_ends_the_leg() {
+        let mut leg = east_leg();
+        // Walked 1 m north instead.
+        assert_eq!(leg.on_pose(6.0, Vec2::new(0.0, -1.0), facing(0.0), true), LegStep::Correct { clock: 3, to_end_m: 17f32.sqrt() });
+        let mut leg = east_leg();
+        assert_eq!(leg.on_pose(6.0, Vec2::new(2.0, 0.0), facing(90.0), true), LegStep::OnCourse);
+        assert_eq!(leg.on_pose(9.0, Vec2::new(3.0, 0.1), facing(90.0), true), LegStep::Done);
+        let mut leg = east_leg();
+        assert_eq!(leg.on_pose(LEG_TIMEOUT_S, Vec2::ZERO, facing(90.0), true), LegStep::Done, "out of time");
+    }
+
+    #[test]
+    fn nothing_is_corrected_before_the_instruction_is_heard_out() {
+        let mut leg = east_leg();
+        for k in 0..300 {
+            assert_eq!(leg.on_pose(k as f64 * 0.05, Vec2::new(0.0, -1.0), facing(0.0), false), LegStep::OnCourse);
+        }
+    }
+}
