@@ -13,6 +13,9 @@ pub enum Command {
     DescribeTarget,
     /// Start the clock-direction tutorial.
     Tutorial,
+    /// "That's not it": what the engine locked (and the hand may be on) is not the object asked
+    /// for. It is ruled out and the search goes on.
+    NotIt,
     Unknown { text: String },
 }
 
@@ -37,6 +40,9 @@ pub fn parse(text: &str) -> Command {
         "what is around me" | "what's around me" | "describe" | "describe the room" | "周围有什么" | "我周围有什么" => {
             return Command::DescribeSurroundings
         }
+        "not it" | "that's not it" | "that is not it" | "this is not it" | "this isn't it" | "that isn't it" | "it's not this"
+        | "wrong one" | "wrong object" | "the wrong one" | "not this one" | "not that one" | "不是这个" | "不是它" | "不是这个东西"
+        | "这不是" | "找错了" | "不对" => return Command::NotIt,
         "describe it" | "describe the object" | "what does it feel like" | "what is it like" | "how does it feel" | "描述一下"
         | "它是什么样的" | "摸起来怎么样" => return Command::DescribeTarget,
         _ => {}
@@ -88,6 +94,10 @@ mod tests {
         assert_eq!(parse("停"), Command::Stop);
         assert_eq!(parse("repeat"), Command::Repeat);
         assert_eq!(parse("暂停"), Command::Pause);
+        assert_eq!(parse("That's not it."), Command::NotIt);
+        assert_eq!(parse("wrong one"), Command::NotIt);
+        assert_eq!(parse("不是这个"), Command::NotIt);
+        assert_eq!(parse("find the one that is not it"), Command::Find { object: "one that is not it".into() });
         assert_eq!(parse("what is around me"), Command::DescribeSurroundings);
         assert_eq!(parse("Start the tutorial."), Command::Tutorial);
         assert_eq!(parse("开始教程"), Command::Tutorial);

@@ -452,20 +452,26 @@ impl Engine {
                 GroundEvent::TargetGone => {
                     let object = self.wanted_words();
                     self.warn(t_s, "target_contradicted", "the depth camera sees through the locked target's box", None);
-                    self.release_target(t_s, ReleaseReason::Contradicted);
-                    self.walk.restart();
-                    self.told_checking = false;
-                    self.explorer.reset();
-                    self.explore_leg = None;
-                    self.search_said_s = t_s;
-                    if self.stage == Stage::Paused {
-                        self.stage_before_pause = Stage::Searching;
-                    } else {
-                        self.set_stage(t_s, Stage::Searching);
-                    }
+                    self.search_again(t_s, ReleaseReason::Contradicted);
                     self.say(t_s, Phrase::TargetGone { object });
                 }
             }
+        }
+    }
+
+    /// The locked target was not it (gone, or the user said so): it is ruled out (the ground
+    /// stage rejects the entity) and the search starts over from a scan where the user stands.
+    fn search_again(&mut self, t_s: f64, reason: ReleaseReason) {
+        self.release_target(t_s, reason);
+        self.walk.restart();
+        self.told_checking = false;
+        self.explorer.reset();
+        self.explore_leg = None;
+        self.search_said_s = t_s;
+        if self.stage == Stage::Paused {
+            self.stage_before_pause = Stage::Searching;
+        } else {
+            self.set_stage(t_s, Stage::Searching);
         }
     }
 
@@ -614,6 +620,16 @@ impl Engine {
                 }
             }
             Command::DescribeSurroundings => self.describe_surroundings(t_s),
+            Command::NotIt => {
+                if self.target.is_some() && self.requested_object.is_some() {
+                    let object = self.wanted_words();
+                    self.search_again(t_s, ReleaseReason::RejectedByUser);
+                    self.say_as(t_s, Phrase::UserRejected { object }, SpeechClass::Correction);
+                } else {
+                    // Nothing locked yet.
+                    self.say_as(t_s, Phrase::NothingFoundYet, SpeechClass::Correction);
+                }
+            }
             Command::DescribeTarget => match self.reach.describe().or_else(|| self.target_description()) {
                 Some(p) => self.say_as(t_s, p, SpeechClass::Correction),
                 None => self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction),

@@ -62,6 +62,8 @@ pub enum ReleaseReason {
     Contradicted,
     /// The user asked for something else, or stopped.
     Cancelled,
+    /// The user said it is not what they asked for ("that's not it").
+    RejectedByUser,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

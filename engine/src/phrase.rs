@@ -81,6 +81,10 @@ pub enum Phrase {
     CheckingUnavailable,
     /// The locked object is no longer where it was.
     TargetGone { object: String },
+    /// The user said the locked object is not the one: searching again.
+    UserRejected { object: String },
+    /// "That's not it" with nothing found yet.
+    NothingFoundYet,
     /// "What is around me": labels with their clock direction and steps, nearest first.
     Surroundings { items: Vec<(String, u8, u32)> },
     NothingAround,
@@ -209,6 +213,7 @@ impl Phrase {
         let walk = |clock: u8, steps: u32| Cue::Walk { clock: hour(clock), steps: said_steps(steps) };
         Some(match self {
             Phrase::NotIt { walking_on: true, .. } => return None,
+            Phrase::UserRejected { .. } => Cue::Scan { or_move: false },
             Phrase::LookingFor { .. } | Phrase::NotIt { .. } => Cue::Scan { or_move: false },
             Phrase::NoRouteYet => Cue::Scan { or_move: false },
             Phrase::StillLooking => Cue::Scan { or_move: true },
@@ -260,6 +265,7 @@ impl Phrase {
             Phrase::Paused => "Paused. Say resume to continue.".into(),
             Phrase::Resumed => "Resuming.".into(),
             Phrase::NothingToRepeat => "Nothing to repeat yet.".into(),
+            Phrase::NothingFoundYet => "I have not found anything yet.".into(),
             Phrase::NotUnderstood { heard } => format!("Sorry, I did not understand \"{heard}\"."),
             Phrase::InputRejected => "A sensor sent bad data. Guidance may be less reliable.".into(),
             Phrase::TurnTo { clock } => en_turn_sentence(*clock),
@@ -321,6 +327,7 @@ impl Phrase {
             }
             Phrase::CheckingUnavailable => "Object checking is not available. Identification is less certain.".into(),
             Phrase::TargetGone { object } => format!("The {} is no longer where it was. Searching again.", en_object(object)),
+            Phrase::UserRejected { object } => format!("All right, that is not the {}. Turn slowly to scan; I will keep looking.", en_object(object)),
             Phrase::Surroundings { items } if items.is_empty() => Phrase::NothingAround.english(),
             Phrase::Surroundings { items } => {
                 let parts: Vec<String> = items
@@ -399,6 +406,7 @@ impl Phrase {
             Phrase::Paused => "已暂停。说“继续”以恢复。".into(),
             Phrase::Resumed => "继续。".into(),
             Phrase::NothingToRepeat => "还没有可以重复的内容。".into(),
+            Phrase::NothingFoundYet => "我还没有找到任何东西。".into(),
             Phrase::NotUnderstood { heard } => format!("抱歉，我没听懂“{heard}”。"),
             Phrase::InputRejected => "传感器数据有误，引导可能不太可靠。".into(),
             Phrase::TurnTo { clock } if hour(*clock) == 12 => "正前方。".into(),
@@ -451,6 +459,7 @@ impl Phrase {
             }
             Phrase::CheckingUnavailable => "物体确认服务不可用，识别结果不太确定。".into(),
             Phrase::TargetGone { object } => format!("{}已经不在原来的位置了。重新寻找。", zh_object(object)),
+            Phrase::UserRejected { object } => format!("好的，那不是{}。请慢慢转身扫描，我继续找。", zh_object(object)),
             Phrase::Surroundings { items } if items.is_empty() => Phrase::NothingAround.mandarin(),
             Phrase::Surroundings { items } => {
                 let parts: Vec<String> =

@@ -297,6 +297,32 @@ fn commands_drive_the_stage_and_repeat_pause_stop_always_work() {
 }
 
 #[test]
+fn saying_that_is_not_it_rules_the_locked_object_out_and_searches_again() {
+    let mut e = running();
+    let cmd = |text: &str| Input::UserCommand(UserCommand { text: text.into(), source: CommandSource::Voice });
+    // Nothing found yet: said so, nothing changes.
+    e.handle_input(1.5, cmd("that's not it")).unwrap();
+    let mut out = drain(&mut e);
+    out.extend(run_frames(&mut e, 1.6, 2.0, TrackingState::Normal));
+    assert_eq!(texts(&out), vec!["I have not found anything yet."]);
+    e.handle_input(2.1, cmd("find the thermos cup")).unwrap();
+    drain(&mut e);
+    let cup = TargetBox { label: "thermos cup".into(), min_m: [0.5, -0.5, -2.0], max_m: [0.6, -0.3, -1.9] };
+    e.handle_input(2.2, Input::Target(cup)).unwrap();
+    drain(&mut e);
+    assert_eq!(e.snapshot().stage, Stage::Walking);
+    e.handle_input(2.3, cmd("That's not it.")).unwrap();
+    let mut out = drain(&mut e);
+    out.extend(run_frames(&mut e, 2.4, 4.0, TrackingState::Normal));
+    assert!(out.iter().any(|o| o.output == Output::TargetReleased { reason: touvigation::output::ReleaseReason::RejectedByUser }), "{out:?}");
+    assert!(out.iter().any(|o| o.output == Output::StageChanged { from: Stage::Walking, to: Stage::Searching }));
+    assert!(texts(&out).contains(&"All right, that is not the thermos cup. Turn slowly to scan; I will keep looking.".to_string()), "{:?}", texts(&out));
+    let snap = e.snapshot();
+    assert_eq!(snap.stage, Stage::Searching);
+    assert_eq!(snap.requested_object.as_deref(), Some("thermos cup"), "still looking for it");
+}
+
+#[test]
 fn mandarin_config_speaks_mandarin_and_settings_switch_language() {
     let mut e = Engine::new(Config { language: Language::Mandarin, ..Config::default() });
     e.handle_input(0.0, Input::Frame(frame(1.0, TrackingState::Normal))).unwrap();

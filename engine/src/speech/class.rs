@@ -64,6 +64,7 @@ impl SpeechClass {
             | Phrase::InputRejected
             | Phrase::Found { .. }
             | Phrase::TargetGone { .. }
+            | Phrase::UserRejected { .. }
             | Phrase::ReachRetry { .. }
             | Phrase::MovedAway { .. }
             // Tutorial prompts answer what the user just did (a turn, a step): said at once.
@@ -100,6 +101,7 @@ impl SpeechClass {
             | Phrase::TutorialIntro { .. } => SpeechClass::Progress,
             Phrase::DistanceMetres { .. }
             | Phrase::NothingToRepeat
+            | Phrase::NothingFoundYet
             | Phrase::NotUnderstood { .. }
             | Phrase::NotIt { .. }
             | Phrase::Surroundings { .. }

@@ -45,6 +45,8 @@ pub struct Inbox {
     pub collisions: u32,
     pub lock_s: Option<f64>,
     pub reach_s: Option<f64>,
+    /// What the person says to the engine, and when ("that's not it").
+    pub says: VecDeque<(f64, String)>,
     /// With tracing on: what the walker did and why, for `study --trace`.
     pub log: Option<Vec<String>>,
 }
@@ -215,7 +217,18 @@ impl GuidedWalker {
                 let mut inbox = self.inbox.borrow_mut();
                 match near.first() {
                     Some(Touch::Target) => inbox.ending = Some((t_s, Ending::Success)),
-                    Some(Touch::Other { .. }) => inbox.ending = Some((t_s, Ending::WrongTarget)),
+                    // A look-alike is taken for the thermos as often as in the baselines;
+                    // otherwise the person feels it is not, and says so.
+                    Some(Touch::Other { label, .. }) if label == super::super::distractors::DISTRACTOR_LABEL && self.rng.chance(super::baselines::TACTILE_CONFUSION) => {
+                        inbox.ending = Some((t_s, Ending::WrongTarget))
+                    }
+                    Some(Touch::Other { .. }) => {
+                        let reaction = self.person.swept.reaction_s as f64;
+                        inbox.says.push_back((t_s + reaction, "that's not it".to_string()));
+                        drop(inbox);
+                        self.mover.lower_hand();
+                        self.task = Task::Idle;
+                    }
                     None => {
                         drop(inbox);
                         self.task = Task::Sweep { centre: palm, t0_s: t_s };

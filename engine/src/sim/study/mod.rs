@@ -286,6 +286,22 @@ fn run_engine(
             }
         }
         drain(&mut engine, sim, &mut oracle, inbox, &mut voice, trace.as_deref_mut());
+        // What the person said by now (their voice goes in like any other input).
+        loop {
+            let said = {
+                let mut b = inbox.borrow_mut();
+                match b.says.front() {
+                    Some((at, _)) if *at <= t_s => b.says.pop_front(),
+                    _ => None,
+                }
+            };
+            let Some((_, text)) = said else { break };
+            if let Some(t) = trace.as_deref_mut() {
+                t.push(format!("  {t_s:7.3}   participant says {text:?}"));
+            }
+            let _ = engine.handle_input(t_s, Input::UserCommand(crate::input::UserCommand { text, source: crate::input::CommandSource::Voice }));
+            drain(&mut engine, sim, &mut oracle, inbox, &mut voice, trace.as_deref_mut());
+        }
         if let Some(end) = inbox.borrow().ending {
             return Some(end);
         }
