@@ -205,10 +205,11 @@ impl ReachStage {
         }
         // Whether the user has stopped turning (the arrival, or the last turn asked for, said
         // where to face: while they turn, nothing is judged), or has been turning too long.
+        let stopped = self.facing_changed.is_some_and(|(at, _)| t_s - at >= ORIENT_STILL_S);
         let asked_s = self.said_orient_s.unwrap_or(self.entered_s);
-        let still = self.facing_changed.is_some_and(|(at, _)| t_s - at >= ORIENT_STILL_S) || t_s - asked_s >= ORIENT_WAIT_MAX_S;
-        // Turned well away while reaching (an overshot turn): face it again first.
-        if self.phase == Some(Phase::Guiding) && still && angle.abs() > REORIENT_DEG {
+        let still = stopped || t_s - asked_s >= ORIENT_WAIT_MAX_S;
+        // Turned well away while reaching (an overshot turn), and stopped there: face it again first.
+        if self.phase == Some(Phase::Guiding) && stopped && angle.abs() > REORIENT_DEG {
             self.phase = Some(Phase::Orienting);
             self.said_orient_s = None;
         }
