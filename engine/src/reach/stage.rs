@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use super::guide::{body_frame, distance_to_box, offset_to_box, CueMaker, HandCue};
 use super::hand::{lift_hand, OneEuro};
 use super::tactile::TouchRoute;
+use crate::ground::associate::project_box;
 use crate::guide::clock::{clock_hour, facing, signed_angle_deg};
 use crate::input::{CameraFrame, HandPose, TargetBox, TrackingState};
 use crate::phrase::{HeightZone, Phrase, Posture, Side};
@@ -369,11 +370,13 @@ pub fn tactile_gist(description: &str) -> String {
     out
 }
 
-/// Whether the centre of the target box is in the camera's image.
+/// Whether the centre of the target box's image is in the camera's image.
 fn in_view(frame: &CameraFrame, target: &TargetBox) -> bool {
-    let camera = frame.world_from_camera.rotation().inverse() * (target.centre_m() - frame.world_from_camera.translation());
-    let k = frame.intrinsics;
-    k.project(camera).is_some_and(|px| px.x >= 0.0 && px.y >= 0.0 && px.x <= k.width_px as f32 && px.y <= k.height_px as f32)
+    let camera_from_world = frame.world_from_camera.to_affine().inverse();
+    project_box(&camera_from_world, frame, Vec3::from_array(target.min_m), Vec3::from_array(target.max_m)).is_some_and(|p| {
+        let (u, v) = (0.5 * (p.box_norm[0] + p.box_norm[2]), 0.5 * (p.box_norm[1] + p.box_norm[3]));
+        (0.0..=1.0).contains(&u) && (0.0..=1.0).contains(&v)
+    })
 }
 
 #[cfg(test)]
@@ -411,6 +414,13 @@ mod tests {
             }
         });
         (f, pose)
+    }
+
+    /// The scene at `t` with the camera turned `left_deg` to the left of the cup.
+    fn at(t: f64, left_deg: f32) -> CameraFrame {
+        let (mut f, _) = scene(t, None);
+        f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(left_deg.to_radians()), Vec3::ZERO);
+        f
     }
 
     fn said(events: &[ReachEvent]) -> Vec<Phrase> {
@@ -462,11 +472,6 @@ mod tests {
     fn a_large_turn_is_a_clock_hour_not_repeated_while_it_is_made() {
         let mut s = ReachStage::default();
         s.enter(0.0, "cup", &target(), None, 1.7, TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true });
-        let at = |t: f64, left_deg: f32| {
-            let (mut f, _) = scene(t, None);
-            f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(left_deg.to_radians()), Vec3::ZERO);
-            f
-        };
         // Turned 90 degrees left: "Turn to 3 o'clock", in one go.
         assert!(said(&s.on_frame(0.1, &at(0.1, 90.0), &target(), 1.7)).is_empty());
         assert_eq!(said(&s.on_frame(1.0, &at(1.0, 90.0), &target(), 1.7)), vec![Phrase::TurnTo { clock: 3 }]);
@@ -549,11 +554,6 @@ mod tests {
     fn a_body_turned_away_while_reaching_is_turned_back_without_the_context_again() {
         let (mut s, ev) = entered();
         assert!(said(&ev).iter().any(|p| matches!(p, Phrase::ReachContext { .. })));
-        let at = |t: f64, left_deg: f32| {
-            let (mut f, _) = scene(t, None);
-            f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(left_deg.to_radians()), Vec3::ZERO);
-            f
-        };
         // Overshot a turn: now 90 degrees left of the cup, standing still.
         let mut told = Vec::new();
         for k in 0..30 {
