@@ -60,6 +60,9 @@ pub struct Engine {
     /// Where the user scanned, and the exploration leg being walked (start, length, when said).
     explorer: crate::guide::explore::Explorer,
     explore_leg: Option<ExploreLeg>,
+    /// Plans the search tour's routes (apart from the walking stage's planner, whose route to
+    /// the target it must not disturb).
+    tour_planner: crate::plan::route::RoutePlanner,
     /// How far the user had turned on the spot at the last "still looking" check.
     scanned_at_reminder_rad: f32,
     /// "Checking" has been said for the current request.
@@ -118,6 +121,7 @@ impl Engine {
             search_said_s: 0.0,
             explorer: crate::guide::explore::Explorer::default(),
             explore_leg: None,
+            tour_planner: crate::plan::route::RoutePlanner::default(),
             scanned_at_reminder_rad: 0.0,
             told_checking: false,
             told_llm_unavailable: false,
@@ -342,6 +346,7 @@ impl Engine {
         self.frame_stall_deadline_s = Some(t_s + FRAME_STALL_TIMEOUT_S);
         self.on_tracking(t_s, frame.tracking);
         self.mapper.on_frame(&frame, self.config.user_height_m);
+        self.walk.on_camera(&frame);
         self.guide_walk(t_s, &frame);
         self.guide_reach(t_s, &frame);
         self.guide_tutorial(t_s, &frame);
@@ -379,11 +384,17 @@ impl Engine {
                 LegStep::Done => {
                     self.explore_leg = None;
                     self.search_said_s = t_s;
-                    self.say(t_s, Phrase::ScanAgain);
+                    // A tour goes on to its scan spot without a scan at each turn of its route.
+                    let height_m = self.config.user_height_m;
+                    match self.explorer.continue_tour(self.mapper.grid(), &mut self.tour_planner, body, height_m) {
+                        Some(next) => self.start_leg(t_s, body, fw, next),
+                        None => self.say(t_s, Phrase::ScanAgain),
+                    }
                 }
                 LegStep::Correct { clock, to_end_m } => {
                     let steps = self.walk.steps_for(to_end_m);
-                    self.say(t_s, Phrase::Explore { clock, steps });
+                    let then_scan = self.explorer.goal_m().is_none();
+                    self.say(t_s, Phrase::Explore { clock, steps, then_scan });
                 }
                 LegStep::OnCourse => {}
             }
@@ -393,15 +404,11 @@ impl Engine {
         // something else is being said they are still turning, so the leg waits for quiet.
         let quiet = t_s >= self.speech.speaking_until_s();
         if self.explorer.scan_done() && !self.ground.checking() && quiet {
-            let radius = crate::map::body_radius_m(self.config.user_height_m);
+            let height_m = self.config.user_height_m;
+            let radius = crate::map::body_radius_m(height_m);
             let leads: Vec<glam::Vec2> = self.ground.leads(body, 2.0).into_iter().map(|c| glam::Vec2::new(c.x, c.z)).collect();
-            if let Some(leg) = self.explorer.next_leg(self.mapper.grid(), body, radius, &leads) {
-                let clock = clock_hour(signed_angle_deg(fw, leg.direction));
-                let steps = self.walk.steps_for(leg.distance_m);
-                let end_m = body + leg.direction * leg.distance_m;
-                self.explore_leg = Some(ExploreLeg::new(end_m, leg.distance_m, body, t_s));
-                self.search_said_s = t_s;
-                self.say(t_s, Phrase::Explore { clock, steps });
+            if let Some(leg) = self.explorer.next_tour_leg(self.mapper.grid(), &mut self.tour_planner, body, radius, height_m, &leads) {
+                self.start_leg(t_s, body, fw, leg);
                 return;
             }
         }
@@ -417,6 +424,16 @@ impl Engine {
                 self.say(t_s, Phrase::StillLooking);
             }
         }
+    }
+
+    /// Say a search leg from where the body stands and follow it.
+    fn start_leg(&mut self, t_s: f64, body: glam::Vec2, facing: glam::Vec2, leg: crate::guide::explore::Leg) {
+        let clock = clock_hour(signed_angle_deg(facing, leg.direction));
+        let steps = self.walk.steps_for(leg.distance_m);
+        let end_m = body + leg.direction * leg.distance_m;
+        self.explore_leg = Some(ExploreLeg::new(end_m, leg.distance_m, body, t_s));
+        self.search_said_s = t_s;
+        self.say(t_s, Phrase::Explore { clock, steps, then_scan: leg.then_scan });
     }
 
     fn on_ground_events(&mut self, t_s: f64, events: Vec<GroundEvent>) {

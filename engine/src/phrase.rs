@@ -66,8 +66,9 @@ pub enum Phrase {
     // Grounding (torso envelope).
     /// Still searching: a reminder to keep scanning.
     StillLooking,
-    /// Nothing found from here after a full turn: walk this way to look further.
-    Explore { clock: u8, steps: u32 },
+    /// Nothing found from here after a full turn: walk this way to look further; `then_scan`:
+    /// scan at the end (otherwise another leg of the way follows).
+    Explore { clock: u8, steps: u32, then_scan: bool },
     /// At the end of an exploration leg: scan again.
     ScanAgain,
     /// A candidate is being checked with the LLM.
@@ -218,7 +219,7 @@ impl Phrase {
             Phrase::NoRouteYet => Cue::Scan { or_move: false },
             Phrase::StillLooking => Cue::Scan { or_move: true },
             Phrase::ScanAgain => Cue::Scan { or_move: false },
-            Phrase::Explore { clock, steps } => walk(*clock, *steps),
+            Phrase::Explore { clock, steps, .. } => walk(*clock, *steps),
             Phrase::TurnTo { clock } | Phrase::WrongWay { clock } | Phrase::PassedTurn { clock } => Cue::Turn { clock: hour(*clock) },
             Phrase::TurnAndWalk { clock, steps } | Phrase::OffRoute { clock, steps } | Phrase::Unreachable { clock, steps, .. } => walk(*clock, *steps),
             Phrase::WalkAhead { steps } | Phrase::StepsLeft { steps } => walk(12, *steps),
@@ -304,7 +305,8 @@ impl Phrase {
                 None => format!("About {}.", en_steps(*steps)),
             },
             Phrase::StillLooking => "Still looking. Keep turning slowly, or take a few steps into the room.".into(),
-            Phrase::Explore { clock, steps } => format!("{} Then scan again.", en_turn_and_walk(*clock, *steps)),
+            Phrase::Explore { clock, steps, then_scan: true } => format!("{} Then scan again.", en_turn_and_walk(*clock, *steps)),
+            Phrase::Explore { clock, steps, then_scan: false } => en_turn_and_walk(*clock, *steps),
             Phrase::ScanAgain => "Stop here and turn slowly to scan.".into(),
             Phrase::Checking { object } => format!("I may see the {}. Checking.", en_object(object)),
             Phrase::NotIt { object, label, walking_on } => {
@@ -437,7 +439,8 @@ impl Phrase {
                 None => format!("大约{}。", zh_steps(*steps)),
             },
             Phrase::StillLooking => "还在寻找。请继续慢慢转身，或者往房间里走几步。".into(),
-            Phrase::Explore { clock, steps } => format!("{}，然后再扫描。", zh_turn_and_walk(*clock, *steps)),
+            Phrase::Explore { clock, steps, then_scan: true } => format!("{}，然后再扫描。", zh_turn_and_walk(*clock, *steps)),
+            Phrase::Explore { clock, steps, then_scan: false } => format!("{}。", zh_turn_and_walk(*clock, *steps)),
             Phrase::ScanAgain => "请停在这里，慢慢转身扫描。".into(),
             Phrase::Checking { object } => format!("可能看到了{}，正在确认。", zh_object(object)),
             Phrase::NotIt { object, label, walking_on } => {
@@ -954,8 +957,10 @@ mod tests {
         assert_eq!(en(Phrase::UnmappedAhead), "The way ahead isn't mapped yet. Walk slowly.");
         assert_eq!(zh(Phrase::NoRouteYet), "正在寻找路线。请慢慢转身。");
         assert_eq!(zh(Phrase::UnmappedAhead), "前方还没有扫描到，请慢慢走。");
-        assert_eq!(en(Phrase::Explore { clock: 2, steps: 4 }), "Turn to 2 o'clock. Walk 4 steps. Then scan again.");
-        assert_eq!(zh(Phrase::Explore { clock: 12, steps: 3 }), "向前直走3步，然后再扫描。");
+        assert_eq!(en(Phrase::Explore { clock: 2, steps: 4, then_scan: true }), "Turn to 2 o'clock. Walk 4 steps. Then scan again.");
+        assert_eq!(zh(Phrase::Explore { clock: 12, steps: 3, then_scan: true }), "向前直走3步，然后再扫描。");
+        assert_eq!(en(Phrase::Explore { clock: 3, steps: 5, then_scan: false }), "Turn to 3 o'clock. Walk 5 steps.");
+        assert_eq!(zh(Phrase::Explore { clock: 3, steps: 5, then_scan: false }), "转到3点钟方向，走5步。");
         assert_eq!(en(Phrase::ScanAgain), "Stop here and turn slowly to scan.");
         // On an exploration leg a rejected candidate does not stop the walk.
         let not_it = |walking_on| Phrase::NotIt { object: "thermos cup".into(), label: "paper cup".into(), walking_on };
@@ -990,7 +995,8 @@ mod tests {
             Phrase::WrongWay { clock: 2 },
             Phrase::PassedTurn { clock: 2 },
             Phrase::OffRoute { clock: 2, steps: 4 },
-            Phrase::Explore { clock: 2, steps: 4 },
+            Phrase::Explore { clock: 2, steps: 4, then_scan: true },
+            Phrase::Explore { clock: 2, steps: 4, then_scan: false },
             Phrase::ScanAgain,
             Phrase::Arrived { object: "cup".into(), clock: 2 },
             Phrase::Unreachable { object: "cup".into(), clock: 2, steps: 4 },

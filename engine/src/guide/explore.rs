@@ -1,14 +1,17 @@
 //! Search guidance when scanning on the spot finds nothing. A small object is too small for the
 //! detector from across a room, and a blind user cannot tell where the room is open or where
-//! they have already been; the engine can. After a full turn on the spot without a candidate,
-//! it picks the clock direction whose leg ends where the most furniture and walls (anything the
-//! object could stand on or against) come within a small object's detection range for the
-//! first time, from its own map; then ground away from where the user already scanned. It says
-//! how many steps to walk before scanning again.
+//! they have already been; the engine can. After a turn on the spot without a candidate it
+//! sends the user on: toward a glimpse of what may be the object if there is one; otherwise on
+//! a route to the scan spot that brings the most furniture and walls (anything the object could
+//! stand on or against) within a small object's detection range for the first time, from its
+//! own map (`tour.rs`), one straight leg at a time and a scan only at the spot; straight rays
+//! where no route is found. It says how many steps to walk.
 
 use glam::Vec2;
 
+use super::tour;
 use crate::map::{CellClass, TraversabilityGrid, CELL_M};
+use crate::plan::route::RoutePlanner;
 
 /// A full turn on the spot where the search starts; a half turn at each spot a leg led to,
 /// since the way there was seen while walking it (docs/study.md has the side-by-side runs).
@@ -22,6 +25,8 @@ const RAY_STEP_M: f32 = 0.2;
 /// A leg is at most this long (then the user scans again), and at least this long to be worth it.
 const MAX_LEG_M: f32 = 6.0;
 const MIN_LEG_M: f32 = 1.0;
+/// A turn of a tour's route may come sooner (a step around a chair), but not this soon.
+const MIN_TOUR_LEG_M: f32 = 0.3;
 /// Toward a glimpse, a leg may be this long, and ends this far from it (close enough to see it
 /// well, not so close it is below the camera's view).
 const MAX_LEAD_LEG_M: f32 = 5.0;
@@ -29,8 +34,8 @@ const LEAD_STANDOFF_M: f32 = 1.5;
 /// The leg stops short of what blocks it by this much.
 const STOP_SHORT_M: f32 = 0.6;
 /// How much new ground counts against leg length, and how far it counts.
-const NOVELTY_WEIGHT: f32 = 3.0;
-const NOVELTY_CAP_M: f32 = 6.0;
+pub(crate) const NOVELTY_WEIGHT: f32 = 3.0;
+pub(crate) const NOVELTY_CAP_M: f32 = 6.0;
 /// Scan spots remembered (the oldest are forgotten).
 const MAX_VISITED: usize = 32;
 /// A small object (a cup, 7 x 25 cm) is about 50 px across at this range on a 1920 px wide
@@ -40,7 +45,7 @@ pub const SEEN_CLOSE_M: f32 = 3.5;
 /// many metres of new ground: a small table top (0.7 m2) outweighs a leg to empty floor 4 m
 /// further on, since furniture is where the object is. (Walls, one cell thick on the map, add
 /// about 2 per metre.)
-const COVERAGE_WEIGHT: f32 = 20.0;
+pub(crate) const COVERAGE_WEIGHT: f32 = 20.0;
 /// Coverage is counted on every other grid cell (10 cm): enough for square metres.
 const COVERAGE_STRIDE: u32 = 2;
 
@@ -53,13 +58,17 @@ pub struct Explorer {
     /// Every turn since the search (re)started, on the spot or walking: never reset by a move.
     turned_rad: f32,
     visited_m: Vec<Vec2>,
+    /// The scan spot a tour is walking to (`tour.rs`).
+    goal_m: Option<Vec2>,
 }
 
-/// One leg: a direction (world, unit) and a distance.
+/// One leg: a direction (world, unit) and a distance; `then_scan`: the user scans at its end
+/// (otherwise another leg of the same tour follows).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Leg {
     pub direction: Vec2,
     pub distance_m: f32,
+    pub then_scan: bool,
 }
 
 impl Explorer {
@@ -102,25 +111,85 @@ impl Explorer {
 
     /// After a full scan: the leg to walk next, if the map shows room to walk. Toward the first
     /// of `leads` (glimpses of what may be the object, world x, z) the map lets the user walk
-    /// to; otherwise toward open, new ground. The scan spot is remembered and the turn count
-    /// starts over.
+    /// to; otherwise toward open, new ground along a straight ray. The scan spot is remembered
+    /// and the turn count starts over. (The engine tours with `next_tour_leg`; this is its
+    /// fallback where the planner finds no way.)
     pub fn next_leg(&mut self, grid: &TraversabilityGrid, position_m: Vec2, body_radius_m: f32, leads: &[Vec2]) -> Option<Leg> {
-        if !self.scan_done() {
+        if !self.finish_scan(position_m) {
             return None;
+        }
+        self.lead_leg(grid, position_m, body_radius_m, leads).or_else(|| self.ray_leg(grid, position_m, body_radius_m))
+    }
+
+    /// After a full scan: toward a glimpse as `next_leg` does; otherwise the first leg of a
+    /// route to the scan spot worth most per metre (`tour.rs`), which the following legs
+    /// continue (`continue_tour`); straight rays only where no route is found.
+    pub fn next_tour_leg(
+        &mut self,
+        grid: &TraversabilityGrid,
+        planner: &mut RoutePlanner,
+        position_m: Vec2,
+        body_radius_m: f32,
+        user_height_m: f32,
+        leads: &[Vec2],
+    ) -> Option<Leg> {
+        if !self.finish_scan(position_m) {
+            return None;
+        }
+        self.goal_m = None;
+        if let Some(leg) = self.lead_leg(grid, position_m, body_radius_m, leads) {
+            return Some(leg);
+        }
+        if let Some(t) = tour::plan(planner, grid, position_m, &self.visited_m, body_radius_m, user_height_m) {
+            if let Some(leg) = leg_along(&t.waypoints_m) {
+                self.goal_m = (!leg.then_scan).then_some(t.spot.at_m);
+                return Some(leg);
+            }
+        }
+        self.ray_leg(grid, position_m, body_radius_m)
+    }
+
+    /// A leg of a tour ended short of its spot (at a turn of the route, or where the user
+    /// stopped): the next leg there, replanned from here, with no scan in between. `None` once
+    /// the spot is reached or no longer has a way to it: then the user scans where they are.
+    pub fn continue_tour(&mut self, grid: &TraversabilityGrid, planner: &mut RoutePlanner, position_m: Vec2, user_height_m: f32) -> Option<Leg> {
+        let goal = self.goal_m.take()?;
+        if position_m.distance(goal) <= tour::SPOT_REACHED_M {
+            return None;
+        }
+        let leg = leg_along(&tour::route_to(planner, grid, position_m, goal, user_height_m)?)?;
+        self.goal_m = (!leg.then_scan).then_some(goal);
+        Some(leg)
+    }
+
+    /// The scan spot being walked to, if a tour leg is under way.
+    pub fn goal_m(&self) -> Option<Vec2> {
+        self.goal_m
+    }
+
+    /// Whether a scan is done; if so, remember where and start the turn count over.
+    fn finish_scan(&mut self, position_m: Vec2) -> bool {
+        if !self.scan_done() {
+            return false;
         }
         self.scanned_rad = 0.0;
         if self.visited_m.len() >= MAX_VISITED {
             self.visited_m.remove(0);
         }
         self.visited_m.push(position_m);
-        for lead in leads {
+        true
+    }
+
+    fn lead_leg(&self, grid: &TraversabilityGrid, position_m: Vec2, body_radius_m: f32, leads: &[Vec2]) -> Option<Leg> {
+        leads.iter().find_map(|lead| {
             let to = *lead - position_m;
-            let Some(dir) = to.try_normalize() else { continue };
+            let dir = to.try_normalize()?;
             let distance_m = (to.length() - LEAD_STANDOFF_M).min(walkable_m(grid, position_m, dir, body_radius_m) - STOP_SHORT_M).min(MAX_LEAD_LEG_M);
-            if distance_m >= MIN_LEG_M {
-                return Some(Leg { direction: dir, distance_m });
-            }
-        }
+            (distance_m >= MIN_LEG_M).then_some(Leg { direction: dir, distance_m, then_scan: true })
+        })
+    }
+
+    fn ray_leg(&self, grid: &TraversabilityGrid, position_m: Vec2, body_radius_m: f32) -> Option<Leg> {
         let mut best: Option<(f32, Leg)> = None;
         for k in 0..12 {
             let a = k as f32 * std::f32::consts::PI / 6.0;
@@ -137,16 +206,29 @@ impl Explorer {
             let coverage = unseen_obstacle_m2(grid, end, &self.visited_m);
             let score = distance_m + NOVELTY_WEIGHT * novelty + COVERAGE_WEIGHT * coverage;
             if best.is_none_or(|(s, _)| score > s) {
-                best = Some((score, Leg { direction: dir, distance_m }));
+                best = Some((score, Leg { direction: dir, distance_m, then_scan: true }));
             }
         }
         best.map(|(_, leg)| leg)
     }
 }
 
+/// The first leg along a route's waypoints (the user first): its first segment, at most
+/// `MAX_LEG_M`; it ends with a scan only where it ends the route.
+fn leg_along(waypoints_m: &[Vec2]) -> Option<Leg> {
+    let [from, to, ..] = waypoints_m else { return None };
+    let segment = *to - *from;
+    let length_m = segment.length();
+    let direction = segment.try_normalize()?;
+    if length_m < MIN_TOUR_LEG_M {
+        return None;
+    }
+    Some(Leg { direction, distance_m: length_m.min(MAX_LEG_M), then_scan: waypoints_m.len() == 2 && length_m <= MAX_LEG_M })
+}
+
 /// Square metres of obstacle (furniture, walls: where an object stands) within `SEEN_CLOSE_M`
 /// of `at` that no scan spot in `visited` had that close.
-fn unseen_obstacle_m2(grid: &TraversabilityGrid, at: Vec2, visited: &[Vec2]) -> f32 {
+pub(crate) fn unseen_obstacle_m2(grid: &TraversabilityGrid, at: Vec2, visited: &[Vec2]) -> f32 {
     let (ox, oz) = grid.origin_m();
     let r_cells = (SEEN_CLOSE_M / CELL_M).ceil() as i64;
     let (ci, cj) = (((at.x - ox) / CELL_M).floor() as i64, ((at.y - oz) / CELL_M).floor() as i64);
@@ -302,6 +384,37 @@ mod tests {
             })
             .collect();
         TraversabilityGrid::from_classes((0, 0), w, h, classes).expect("grid")
+    }
+
+    #[test]
+    fn a_tour_walks_around_furniture_leg_by_leg_and_scans_only_at_its_spot() {
+        // 8 x 10 m; a table block across the middle with a gap at its east end, seen close from
+        // the south; a shelf on the north wall not yet. The tour goes around the block's end.
+        let block = |x: f32, z: f32| (0.0..6.5).contains(&x) && (4.0..5.0).contains(&z);
+        let shelf = |x: f32, z: f32| (2.0..4.0).contains(&x) && (0.0..0.6).contains(&z);
+        let grid = sized_grid(8.0, 10.0, |x, z| block(x, z) || shelf(x, z));
+        let mut planner = RoutePlanner::default();
+        let mut e = Explorer::default();
+        for at in [Vec2::new(1.5, 6.5), Vec2::new(4.5, 6.5)] {
+            scan(&mut e, at);
+            let _ = e.next_leg(&grid, at, 0.3, &[]);
+        }
+        let mut at = Vec2::new(2.0, 8.5);
+        scan(&mut e, at);
+        let first = e.next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[]).expect("a leg");
+        let goal = e.goal_m().expect("a spot to walk to");
+        assert!(goal.y < 4.0 && !first.then_scan, "a spot north of the block, reached leg by leg: {first:?} to {goal}");
+        // Walk each leg as said; the next comes without a scan until the last, which ends in one.
+        let mut legs = vec![first];
+        at += first.direction * first.distance_m;
+        while let Some(next) = e.continue_tour(&grid, &mut planner, at, 1.70) {
+            legs.push(next);
+            at += next.direction * next.distance_m;
+            assert!(legs.len() < 6, "{legs:?}");
+        }
+        assert!(legs.len() >= 2 && legs.last().is_some_and(|l| l.then_scan), "{legs:?}");
+        assert!(at.distance(goal) <= tour::SPOT_REACHED_M, "ended at {at}, spot {goal}");
+        assert!(e.goal_m().is_none() && e.continue_tour(&grid, &mut planner, at, 1.70).is_none(), "the tour is over");
     }
 
     #[test]

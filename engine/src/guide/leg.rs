@@ -27,6 +27,15 @@ const TURN_PROGRESS_DEG: f32 = 5.0;
 const TURN_STALLED_S: f64 = 1.5;
 /// Corrections on a leg are at least this far apart (each one restarts the leg's clock).
 const CORRECTION_INTERVAL_S: f64 = 5.0;
+/// A user who walked at least this fraction of the leg (and `STOPPED_AFTER_MIN_M`) toward its
+/// end and then stood still this long has walked the steps they were told: they scan where they
+/// are. (Waiting for the leg's timeout left them standing for up to 10 s; their steps, not the
+/// map, decide where a leg ends, and the next scan sees as well from 1 m short.)
+const STOPPED_AFTER_FRACTION: f32 = 0.4;
+const STOPPED_AFTER_MIN_M: f32 = 0.8;
+const STOPPED_S: f64 = 1.5;
+/// Less movement than this is standing (chest sway, turning on the spot).
+const STILL_M: f32 = 0.15;
 
 /// A leg toward `end_m`, said (or last corrected) at `said_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,6 +49,9 @@ pub struct ExploreLeg {
     /// said, and when it last came `TURN_PROGRESS_DEG` closer.
     best_off_deg: f32,
     improved_s: f64,
+    /// Where the user last moved `STILL_M` from, and when.
+    moved_at_m: Vec2,
+    moved_s: f64,
 }
 
 /// What a pose on the leg means.
@@ -54,7 +66,7 @@ pub enum LegStep {
 
 impl ExploreLeg {
     pub fn new(end_m: Vec2, length_m: f32, from_m: Vec2, said_s: f64) -> ExploreLeg {
-        ExploreLeg { end_m, length_m, from_m, said_s, best_off_deg: f32::INFINITY, improved_s: said_s }
+        ExploreLeg { end_m, length_m, from_m, said_s, best_off_deg: f32::INFINITY, improved_s: said_s, moved_at_m: from_m, moved_s: said_s }
     }
 
     /// The body at `body_m` facing `facing` at `t_s`; `heard`: the last utterance has been heard
@@ -62,7 +74,13 @@ impl ExploreLeg {
     pub fn on_pose(&mut self, t_s: f64, body_m: Vec2, facing: Vec2, heard: bool) -> LegStep {
         let to_end = self.end_m - body_m;
         let arrived = to_end.length() <= (ARRIVED_FRACTION * self.length_m).max(ARRIVED_MIN_M);
-        if arrived || t_s - self.said_s >= LEG_TIMEOUT_S {
+        if body_m.distance(self.moved_at_m) >= STILL_M {
+            self.moved_at_m = body_m;
+            self.moved_s = t_s;
+        }
+        let walked_m = (body_m - self.from_m).dot((self.end_m - self.from_m).normalize_or_zero());
+        let stopped = walked_m >= (STOPPED_AFTER_FRACTION * self.length_m).max(STOPPED_AFTER_MIN_M) && t_s - self.moved_s >= STOPPED_S;
+        if arrived || stopped || t_s - self.said_s >= LEG_TIMEOUT_S {
             return LegStep::Done;
         }
         let off_deg = signed_angle_deg(facing, to_end);
@@ -139,6 +157,25 @@ mod tests {
         assert_eq!(leg.on_pose(9.0, Vec2::new(3.0, 0.1), facing(90.0), true), LegStep::Done);
         let mut leg = east_leg();
         assert_eq!(leg.on_pose(LEG_TIMEOUT_S, Vec2::ZERO, facing(90.0), true), LegStep::Done, "out of time");
+    }
+
+    #[test]
+    fn a_user_who_walked_their_steps_and_stopped_short_scans_there() {
+        // Walked 2 of the 4 m (short steps) in 5 s, then stands.
+        let mut leg = east_leg();
+        let mut t = 0.0;
+        while t < 5.0 {
+            let x = (t as f32 - 1.0).clamp(0.0, 4.0) * 0.5;
+            assert_eq!(leg.on_pose(t, Vec2::new(x, 0.0), facing(90.0), t > 1.0), LegStep::OnCourse, "walking at {t:.2}");
+            t += 1.0 / 30.0;
+        }
+        let at = Vec2::new(2.0, 0.0);
+        assert_eq!(leg.on_pose(t + STOPPED_S - 0.2, at, facing(90.0), true), LegStep::OnCourse, "a pause is not yet a stop");
+        assert_eq!(leg.on_pose(t + STOPPED_S + 0.1, at, facing(90.0), true), LegStep::Done);
+        // Standing still before walking a step, or after a step only, is not the end of a leg.
+        let mut leg = east_leg();
+        assert_eq!(leg.on_pose(4.0, Vec2::new(0.5, 0.0), facing(90.0), true), LegStep::OnCourse);
+        assert_eq!(leg.on_pose(8.0, Vec2::new(0.5, 0.0), facing(90.0), true), LegStep::OnCourse);
     }
 
     #[test]

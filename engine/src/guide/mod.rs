@@ -6,6 +6,7 @@ pub mod explore;
 pub mod leg;
 pub mod stage;
 pub mod steps;
+pub mod tour;
 pub mod tutorial;
 pub mod walk;
 

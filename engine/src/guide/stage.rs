@@ -1,6 +1,6 @@
 //! The walking stage as the engine runs it: keeps the route planned (on target lock, as the map
-//! changes, and at once when the user leaves it), feeds the step-length learner, and asks the
-//! walking guide what to say on every tracked frame.
+//! changes, and at once when the user leaves it), feeds the step-length learner (on every frame,
+//! in every stage), and asks the walking guide what to say on every tracked frame.
 
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
@@ -97,6 +97,18 @@ impl WalkStage {
         self.guide.steps.on_steps(cumulative);
     }
 
+    /// Every camera frame, whatever the stage: the step length is the user's, and it is learned
+    /// wherever they walk. Searching is most of the walking before a lock, and its legs are
+    /// said in steps too (a slow, cautious walker's steps are far shorter than the height prior).
+    pub fn on_camera(&mut self, frame: &CameraFrame) {
+        if frame.tracking != TrackingState::Normal {
+            self.guide.steps.on_tracking_gap();
+            return;
+        }
+        let p = frame.world_from_camera.position_m;
+        self.guide.steps.on_position(Vec2::new(p[0], p[2]));
+    }
+
     pub fn arrived(&self) -> bool {
         self.guide.arrived()
     }
@@ -116,13 +128,12 @@ impl WalkStage {
         object: &str,
         detections: Option<&Detections>,
     ) -> (Vec<Say>, Requests) {
+        // (The step-length learner has this frame already: see `on_camera`.)
         if frame.tracking != TrackingState::Normal {
-            self.guide.steps.on_tracking_gap();
             return (Vec::new(), Requests::default());
         }
         let p = frame.world_from_camera.position_m;
         let position_m = Vec2::new(p[0], p[2]);
-        self.guide.steps.on_position(position_m);
         let Some(facing) = facing(frame.world_from_camera.rotation()) else { return (Vec::new(), Requests::default()) };
 
         let mut say = Vec::new();
@@ -293,6 +304,35 @@ mod tests {
             }
             k += 1;
         }
+    }
+
+    #[test]
+    fn the_step_length_is_learned_from_any_walking_not_only_a_route() {
+        // Searching: no route, no target, only camera frames and the pedometer. A cautious
+        // walker with 0.45 m steps (the prior for 1.70 m is 0.71 m) walks 9 steps north.
+        let mut stage = WalkStage::new(1.70);
+        let prior_m = stage.step_length_m();
+        for k in 0..=270 {
+            let t = k as f64 / 60.0;
+            let z = 5.5 - 0.45 * (t as f32 / 0.5);
+            stage.on_camera(&frame(t, 3.0, z, 0.0));
+            if k % 30 == 0 {
+                stage.on_steps(k / 30);
+            }
+        }
+        // Three 3-step stretches, each averaged in with the prior as one observation.
+        let learned_m = stage.step_length_m();
+        let expected_m = (prior_m + 3.0 * 0.45) / 4.0;
+        assert!(prior_m > 0.65 && (learned_m - expected_m).abs() < 0.01, "prior {prior_m}, learned {learned_m}");
+        assert_eq!(stage.snapshot().step_samples, 3);
+        assert_eq!(stage.steps_for(3.6), 7);
+        // Tracking lost: the frame is not walking, and the next positions start a new stretch.
+        let mut lost = frame(10.0, 3.0, 0.0, 0.0);
+        lost.tracking = TrackingState::Limited;
+        stage.on_camera(&lost);
+        stage.on_camera(&frame(10.1, 3.0, -3.0, 0.0));
+        stage.on_steps(12);
+        assert_eq!(stage.snapshot().step_samples, 3, "3 m in no time across a tracking gap is no sample");
     }
 
     #[test]

@@ -71,6 +71,11 @@ const TURN_PROGRESS_DEG: f32 = 3.0;
 /// ...at least once in this many frames (1.5 s at 60 Hz; the reaction to an instruction is
 /// covered by its speech, during which the direction is held anyway).
 const TURN_STALLED_FRAMES: u32 = 90;
+/// People turning to a clock hour turn past it by 17 degrees on average (SD 4; Ahmetovic et al.
+/// 2018): a user who turned onto the way as asked and stopped up to this far past it walks on.
+/// With the 20 degree exit of the ahead sector, "Turn to 1 o'clock" and "Turn to 11 o'clock"
+/// alternated for 20 s in the closed-loop study, every turn overshooting the last.
+const TURNED_IN_AHEAD_DEG: f32 = 30.0;
 /// Body positions kept for the speed estimate (frames).
 const MOTION_WINDOW: usize = 12;
 const MAX_DESCRIBED_OBSTACLES: usize = 64;
@@ -143,6 +148,10 @@ pub struct WalkGuide {
     /// While a turn asked for is being made: its side, the smallest |angle| to the waypoint so
     /// far, and frames since it last shrank.
     turn_progress: Option<(f32, f32, u32)>,
+    /// The waypoint the user turned toward as asked: while it is the one walked to, the ahead
+    /// sector is `TURNED_IN_AHEAD_DEG` wide (until a corner or a correction), so the
+    /// over-rotation that ends a turn is walked, not corrected.
+    turned_in: Option<Vec2>,
     reference: Option<Reference>,
     /// The leg the user was last sent along (from, toward).
     leg: Option<(Vec2, Vec2)>,
@@ -177,6 +186,7 @@ impl WalkGuide {
             was_ahead: false,
             offered_clock: None,
             turn_progress: None,
+            turned_in: None,
             reference: None,
             leg: None,
             latest: None,
@@ -266,17 +276,23 @@ impl WalkGuide {
             return None;
         }
         let l = self.latest.as_ref()?;
-        let (angle, to_go_m) = (l.angle_deg, (l.waypoint_m - l.body_m).length());
+        let (angle, to_go_m, waypoint_m) = (l.angle_deg, (l.waypoint_m - l.body_m).length(), l.waypoint_m);
         let clock = clock_hour(angle);
         let steps = self.steps.steps_for(to_go_m);
         self.last_count = Some(steps);
-        if is_ahead(angle, self.was_ahead) {
+        if self.ahead(angle, waypoint_m) {
             self.offered_clock = Some(12);
             return Some(Phrase::WalkAhead { steps });
         }
         self.offered_clock = Some(clock);
         self.turn_progress = Some((angle.signum(), angle.abs(), 0));
         Some(Phrase::TurnAndWalk { clock, steps })
+    }
+
+    /// Whether the way to `waypoint_m`, `angle_deg` off the facing, counts as straight ahead.
+    fn ahead(&self, angle_deg: f32, waypoint_m: Vec2) -> bool {
+        let turned_in = self.turned_in.is_some_and(|w| w.distance(waypoint_m) < 0.3);
+        is_ahead(angle_deg, self.was_ahead) || self.was_ahead && turned_in && angle_deg.abs() < TURNED_IN_AHEAD_DEG
     }
 
     pub fn update(&mut self, v: &View) -> (Vec<Say>, Requests) {
@@ -322,6 +338,7 @@ impl WalkGuide {
                 self.last_corner = Some((b, (b - a).normalize_or_zero()));
             }
             self.target_waypoint += 1;
+            self.turned_in = None;
             self.told_next_turn = false;
             self.last_count = None;
             self.overshoot_told_at = None;
@@ -382,6 +399,7 @@ impl WalkGuide {
             self.offered_clock = Some(clock);
             self.turn_progress = Some((angle.signum(), angle.abs(), 0));
             self.was_ahead = false;
+            self.turned_in = None;
             return (say, req);
         }
 
@@ -391,6 +409,7 @@ impl WalkGuide {
             self.offered_clock = Some(clock);
             self.turn_progress = Some((angle.signum(), angle.abs(), 0));
             self.was_ahead = false;
+            self.turned_in = None;
             return (say, req);
         }
 
@@ -404,13 +423,14 @@ impl WalkGuide {
             self.offered_clock = Some(clock);
             self.turn_progress = Some((angle.signum(), angle.abs(), 0));
             self.was_ahead = false;
+            self.turned_in = None;
             return (say, req);
         }
 
         // 5. A turn is needed. While the user turns toward it as asked (same side, the angle
         // shrinking), the clock hour passes 2, 1, ... on its own: a new instruction then would
         // only stop them mid-turn, so the one given stands until they overshoot or stop turning.
-        if !is_ahead(angle, self.was_ahead) {
+        if !self.ahead(angle, to) {
             let turning_as_asked = match self.turn_progress.as_mut() {
                 Some((side, best, frames)) if angle.signum() == *side => {
                     if angle.abs() < *best - TURN_PROGRESS_DEG {
@@ -428,9 +448,14 @@ impl WalkGuide {
                 self.offered_clock = Some(clock);
                 self.turn_progress = Some((angle.signum(), angle.abs(), 0));
                 self.last_count = Some(steps);
+                self.turned_in = None;
             }
             self.was_ahead = false;
             return (say, req);
+        }
+        // Arrived in the ahead sector by turning as asked (not by walking into it).
+        if self.turn_progress.is_some() {
+            self.turned_in = Some(to);
         }
         self.turn_progress = None;
 
@@ -644,6 +669,43 @@ mod tests {
             z -= 0.5 / 60.0;
         }
         said
+    }
+
+    /// Everything said to a user standing at (3, 5) whose facing (degrees clockwise from north,
+    /// the way to go) is `yaw(t)`, for `seconds` at 60 frames a second.
+    fn standing(guide: &mut WalkGuide, seconds: f32, yaw: impl Fn(f32) -> f32) -> Vec<Phrase> {
+        let route = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 1.2]], length_m: 3.8, reaches_target: true, end_to_target_m: 0.6 };
+        let (t, g) = (target(), grid(false, &[]));
+        let mut said = Vec::new();
+        for k in 0..(seconds * 60.0) as u32 {
+            let r = yaw(k as f32 / 60.0).to_radians();
+            let facing = Vec2::new(r.sin(), -r.cos());
+            let position_m = Vec2::new(3.0, 5.0) + facing * CHEST_FORWARD_M;
+            let v = View { position_m, facing, route: &route, route_serial: 1, target: &t, object: "cup", grid: &g, user_height_m: 1.7, labelled_bearings: &[] };
+            for item in guide.update(&v).0 {
+                guide.on_spoken(&item.phrase);
+                said.push(item.phrase);
+            }
+        }
+        said
+    }
+
+    #[test]
+    fn a_turn_that_ends_past_the_way_by_the_usual_over_rotation_is_walked() {
+        // Facing east: "Turn to 9 o'clock". Heard out after 2 s, the user turns left at 60
+        // degrees a second and stops 22 degrees past north (17 is the mean over-rotation).
+        let mut guide = WalkGuide::new(1.7);
+        let said = standing(&mut guide, 8.0, |t| (90.0 - 60.0 * (t - 2.0).max(0.0)).max(-22.0));
+        assert!(matches!(said.first(), Some(Phrase::TurnAndWalk { clock: 9, .. })), "{said:?}");
+        assert!(!said.iter().skip(1).any(|p| matches!(p, Phrase::TurnAndWalk { .. })), "no turn back for an overshoot: {said:?}");
+        // Not turned in as asked: already facing 25 degrees off, the user is told to turn.
+        let mut guide = WalkGuide::new(1.7);
+        let said = standing(&mut guide, 2.0, |_| -25.0);
+        assert!(matches!(said.first(), Some(Phrase::TurnAndWalk { clock: 1, .. })), "{said:?}");
+        // Far past (40 degrees): corrected.
+        let mut guide = WalkGuide::new(1.7);
+        let said = standing(&mut guide, 8.0, |t| (90.0 - 60.0 * (t - 2.0).max(0.0)).max(-40.0));
+        assert!(said.iter().skip(1).any(|p| matches!(p, Phrase::TurnAndWalk { clock: 1, .. } | Phrase::WrongWay { .. })), "{said:?}");
     }
 
     #[test]
