@@ -370,7 +370,7 @@ impl Phrase {
             Phrase::Tactile { description, generic: false } => description.trim().to_string(),
             Phrase::HandCue(c) => en_hand_cue(c),
             Phrase::ShowHand => "I can't see your hand. Hold it out in front of you, below the phone.".into(),
-            Phrase::HandOutOfView => "Your hand is out of my view there. Keep it low and feel around slowly.".into(),
+            Phrase::HandOutOfView => "Your hand is out of my view there. Keep it at that height and feel around slowly.".into(),
             Phrase::ReachRetry { object } => {
                 format!("I can't guide your hand to the {} from here. Step back; I will guide you in again.", en_object(object))
             }
