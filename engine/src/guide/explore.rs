@@ -273,7 +273,7 @@ fn walkable_m(grid: &TraversabilityGrid, from: Vec2, dir: Vec2, body_radius_m: f
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// A 6 m x 6 m room (origin at 0), walls all round, free inside; `blocked` takes metres.
@@ -370,7 +370,7 @@ mod tests {
     }
 
     /// A `w` x `h` m room (origin at 0), walls all round, free inside; `blocked` takes metres.
-    fn sized_grid(w_m: f32, h_m: f32, blocked: impl Fn(f32, f32) -> bool) -> TraversabilityGrid {
+    pub(crate) fn sized_grid(w_m: f32, h_m: f32, blocked: impl Fn(f32, f32) -> bool) -> TraversabilityGrid {
         let (w, h) = ((w_m / CELL_M).round() as u32, (h_m / CELL_M).round() as u32);
         let classes = (0..w * h)
             .map(|k| {

@@ -118,23 +118,7 @@ pub fn route_to(planner: &mut RoutePlanner, grid: &TraversabilityGrid, from_m: V
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A `w` x `h` m room (origin at 0), walls all round, free inside; `blocked` takes metres.
-    fn grid(w_m: f32, h_m: f32, blocked: impl Fn(f32, f32) -> bool) -> TraversabilityGrid {
-        let (w, h) = ((w_m / CELL_M).round() as u32, (h_m / CELL_M).round() as u32);
-        let classes = (0..w * h)
-            .map(|k| {
-                let (i, j) = (k % w, k / w);
-                let (x, z) = ((i as f32 + 0.5) * CELL_M, (j as f32 + 0.5) * CELL_M);
-                if i == 0 || j == 0 || i == w - 1 || j == h - 1 || blocked(x, z) {
-                    CellClass::Obstacle
-                } else {
-                    CellClass::Free
-                }
-            })
-            .collect();
-        TraversabilityGrid::from_classes((0, 0), w, h, classes).expect("grid")
-    }
+    use crate::guide::explore::tests::sized_grid as grid;
 
     #[test]
     fn the_tour_goes_around_furniture_to_the_unseen_side_of_the_room() {
