@@ -122,8 +122,8 @@ impl Explorer {
     }
 
     /// After a full scan: toward a glimpse as `next_leg` does; otherwise the first leg of a
-    /// route to the scan spot worth most per metre (`tour.rs`), which the following legs
-    /// continue (`continue_tour`); straight rays only where no route is found.
+    /// route to the scan spot worth most (`tour::plan`), which the following legs continue
+    /// (`continue_tour`); straight rays only where no route is found.
     pub fn next_tour_leg(
         &mut self,
         grid: &TraversabilityGrid,
