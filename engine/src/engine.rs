@@ -346,7 +346,11 @@ impl Engine {
         self.frame_stall_deadline_s = Some(t_s + FRAME_STALL_TIMEOUT_S);
         self.on_tracking(t_s, frame.tracking);
         self.mapper.on_frame(&frame, self.config.user_height_m);
-        self.walk.on_camera(&frame);
+        // The step length is learned wherever the engine has the user walk: on search legs as
+        // on the way to the target (not before anything is asked, nor from a reach's shuffles).
+        if matches!(self.stage, Stage::Searching | Stage::Walking) {
+            self.walk.on_camera(&frame);
+        }
         self.guide_walk(t_s, &frame);
         self.guide_reach(t_s, &frame);
         self.guide_tutorial(t_s, &frame);

@@ -1,6 +1,6 @@
 //! The walking stage as the engine runs it: keeps the route planned (on target lock, as the map
-//! changes, and at once when the user leaves it), feeds the step-length learner (on every frame,
-//! in every stage), and asks the walking guide what to say on every tracked frame.
+//! changes, and at once when the user leaves it), feeds the step-length learner (while
+//! searching too), and asks the walking guide what to say on every tracked frame.
 
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
@@ -97,9 +97,9 @@ impl WalkStage {
         self.guide.steps.on_steps(cumulative);
     }
 
-    /// Every camera frame, whatever the stage: the step length is the user's, and it is learned
-    /// wherever they walk. Searching is most of the walking before a lock, and its legs are
-    /// said in steps too (a slow, cautious walker's steps are far shorter than the height prior).
+    /// Camera frames while searching and walking (the engine decides): the step length is the
+    /// user's, and searching is most of the walking before a lock, with its legs said in steps
+    /// too (a slow, cautious walker's steps are far shorter than the height prior).
     pub fn on_camera(&mut self, frame: &CameraFrame) {
         if frame.tracking != TrackingState::Normal {
             self.guide.steps.on_tracking_gap();

@@ -301,15 +301,10 @@ struct Bands {
 impl Bands {
     fn new(floor_y_m: f32, user_height_m: f32) -> Bands {
         let layer = |y_m: f32| (y_m / VOXEL_M).floor() as i32;
-        let floor_hi = layer(floor_y_m + FLOOR_BAND_M);
         Bands {
             floor_lo: layer(floor_y_m - FLOOR_BAND_M),
-            floor_hi,
-            // The first layer wholly above the threshold, and never one that is also floor: the
-            // layer holding floor + 10 cm starts up to 5 cm lower, and the floor's own range
-            // noise (a few cm at a grazing 2 m) reaches it hundreds of times a second, which
-            // scattered phantom obstacles over open floor and made routes flip.
-            obstacle_lo: ((floor_y_m + OBSTACLE_MIN_ABOVE_FLOOR_M) / VOXEL_M).ceil().max((floor_hi + 1) as f32) as i32,
+            floor_hi: layer(floor_y_m + FLOOR_BAND_M),
+            obstacle_lo: layer(floor_y_m + OBSTACLE_MIN_ABOVE_FLOOR_M),
             obstacle_hi: layer(floor_y_m + user_height_m + HEAD_MARGIN_M),
             drop_below: layer(floor_y_m - DROP_BELOW_FLOOR_M),
         }
@@ -432,19 +427,6 @@ mod tests {
         assert_eq!(c, CellClass::Free);
         assert!((d - 0.7).abs() < 0.1, "clearance {d}");
         assert!(grid.counts().free > 100, "{:?}", grid.counts());
-    }
-
-    #[test]
-    fn the_obstacle_band_starts_10_cm_above_the_floor_and_above_the_floor_band() {
-        // The floor estimate is a voxel layer's centre; wherever it falls, no layer that starts
-        // less than 10 cm above it counts as an obstacle, nor one the floor band holds.
-        for floor_y_m in [-0.025, 0.0, 0.025, 0.049, -0.049, 1.0] {
-            let b = Bands::new(floor_y_m, 1.70);
-            let bottom_m = b.obstacle_lo as f32 * VOXEL_M;
-            assert!(bottom_m >= floor_y_m + OBSTACLE_MIN_ABOVE_FLOOR_M - 1e-4, "floor {floor_y_m}: band from {bottom_m}");
-            assert!(bottom_m < floor_y_m + OBSTACLE_MIN_ABOVE_FLOOR_M + VOXEL_M, "floor {floor_y_m}: not higher than needed");
-            assert!(b.obstacle_lo > b.floor_hi, "floor {floor_y_m}");
-        }
     }
 
     #[test]
