@@ -1,9 +1,10 @@
 //! The search tour: where to scan next, and the way there on the route planner. Straight legs
-//! chosen one clock hour at a time stop at the first piece of furniture, bounce around the
-//! first spot in a furnished room and lead a veering walker into table edges; a room is
-//! searched faster by walking a clear route to the spot that brings the most furniture not yet
-//! seen close within the detector's range, plus the walk there (the camera sees ahead on the way).
-//! World (x, z) metres throughout.
+//! chosen one clock hour at a time stop at the first piece of furniture and lead a veering
+//! walker into table edges; the tour walks a clear route (the planner keeps it off the
+//! furniture) to the spot that brings the most furniture not yet seen close within the
+//! detector's range, plus the walk there (the camera sees ahead on the way). In the simulated
+//! study it collides half as often as straight legs but locks a little less often
+//! (docs/study.md). World (x, z) metres throughout.
 
 use glam::Vec2;
 
