@@ -272,11 +272,12 @@ fn run_engine(
     let _ = engine.handle_input(0.0, llm);
     let mut voice = Voice { speaking_until_s: 0.0, reaction_s: person.swept.reaction_s as f64, rate: config.speech_rate };
     // Traced: the walking route's turns whenever they move (10 cm), to tell a route that flips
-    // from a user who strays.
+    // from a user who strays. (The walk stage's own snapshot: the engine's whole one samples
+    // the depth points, too much for every input.)
     let mut traced_turns: Vec<[i32; 2]> = Vec::new();
     while let Some((t_s, input)) = sim.next() {
         if let Some(t) = trace.as_deref_mut() {
-            if let Some(route) = engine.snapshot().walk.route {
+            if let Some(route) = engine.walk().snapshot().route {
                 let turns: Vec<[i32; 2]> = route.waypoints_m.iter().skip(1).map(|p| [(p[0] * 10.0).round() as i32, (p[1] * 10.0).round() as i32]).collect();
                 if turns != traced_turns {
                     let shown: Vec<String> = route.waypoints_m.iter().skip(1).map(|p| format!("({:.1}, {:.1})", p[0], p[1])).collect();
