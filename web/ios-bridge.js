@@ -157,13 +157,27 @@ function littleEndian(bytes, offset, n, Type) {
   return out;
 }
 
+/** The bytes of an ArrayBuffer or of any view of one (its own range, not its elements), or null. */
+function bytesOf(buffer) {
+  if (ArrayBuffer.isView(buffer)) return buffer instanceof Uint8Array ? buffer : new Uint8Array(buffer.buffer, buffer.byteOffset, buffer.byteLength);
+  if (buffer instanceof ArrayBuffer || Object.prototype.toString.call(buffer) === '[object ArrayBuffer]') return new Uint8Array(buffer);
+  return null;
+}
+
+function isDepthSize(d) {
+  return isObject(d) && typeof d.format === 'string' && Object.hasOwn(DEPTH_BYTES_PER_PIXEL, d.format) && Number.isInteger(d.width_px) && Number.isInteger(d.height_px) && d.width_px > 0 && d.height_px > 0 && d.width_px * d.height_px <= MAX_DEPTH_PIXELS;
+}
+
 /**
  * A depth payload (docs/bridge.md "Payload layout") to typed arrays:
  * `{ format, values: Float32Array (metres) | Uint16Array (mm), confidence: Uint8Array | null }`,
- * or `{ error }` when its size does not fit `depth` (`{format, width_px, height_px, confidence}`).
+ * or `{ error }` when its size does not fit `depth` (`{format, width_px, height_px, confidence}`),
+ * when `buffer` is not bytes (an ArrayBuffer or a view of one) or `depth` is not such a size.
  */
 export function decodeDepthPayload(buffer, depth) {
-  const bytes = buffer instanceof Uint8Array ? buffer : new Uint8Array(buffer);
+  const bytes = bytesOf(buffer);
+  if (!bytes) return { error: 'depth payload is not bytes (an ArrayBuffer or a typed array)' };
+  if (!isDepthSize(depth)) return { error: 'depth payload has no valid size: format, width_px and height_px must be a depth format and whole numbers' };
   const pixels = depth.width_px * depth.height_px;
   const depthBytes = pixels * DEPTH_BYTES_PER_PIXEL[depth.format];
   const expected = depthBytes + (depth.confidence ? pixels : 0);

@@ -259,7 +259,7 @@ export class LlmClient {
         const status = `HTTP ${res.status}${res.statusText ? ` ${res.statusText}` : ''}${code ? ` (${code})` : ''}`;
         return { retry: res.status === 429 || res.status >= 500, input: llmError(id, 'http', this.#safe(status)) };
       }
-      return { retry: false, input: interpretCompletion(id, text) };
+      return { retry: false, input: this.#scrub(interpretCompletion(id, text)) };
     } catch (e) {
       if (timedOut) return { retry: true, input: llmError(id, 'timeout', `no reply within ${timeout_s} s`) };
       return { retry: true, input: llmError(id, 'network', this.#safe(`the request failed: ${errorDetail(e)}`)) };
@@ -283,6 +283,17 @@ export class LlmClient {
 
   #safe(text) {
     return redact(text, [this.#apiKey]);
+  }
+
+  /**
+   * The key out of what a 2xx answer hands the engine (and so the recording): a server that
+   * echoes it in a refusal or in the reply itself must not get it written down. A reply's
+   * content is JSON for the engine, so only the key itself is replaced there.
+   */
+  #scrub(input) {
+    if (!this.#apiKey) return input;
+    if (input.type === 'llm_reply') return { ...input, text: input.text.split(this.#apiKey).join('[redacted]') };
+    return { ...input, message: this.#safe(input.message) };
   }
 }
 

@@ -22,6 +22,14 @@ use crate::Config;
 
 /// If frames were flowing and none arrives for this long, the camera has stalled.
 pub const FRAME_STALL_TIMEOUT_S: f64 = 1.0;
+/// Frames without depth for this long, after depth had come, and the user is told obstacles are
+/// not seen. Depth comes at 10-60 Hz on phones (2 Hz in the dev-profile tests); a throttled
+/// LiDAR skips a few frames, not seconds.
+pub const DEPTH_LOST_AFTER_S: f64 = 2.0;
+/// ...or this many of its usual periods, when depth comes more sparsely (smoothed over the last
+/// few gaps with this weight for the newest).
+pub const DEPTH_LOST_PERIODS: f64 = 4.0;
+const DEPTH_PERIOD_SMOOTHING: f64 = 0.2;
 /// Outputs waiting to be drained are capped so a host that never polls cannot grow memory;
 /// the oldest are dropped first and counted.
 pub const MAX_QUEUED_OUTPUTS: usize = 4096;
@@ -92,6 +100,13 @@ pub struct Engine {
     last_spoken_warning: Option<(String, f64)>,
     frame_stall_deadline_s: Option<f64>,
     camera_stalled: bool,
+    /// Session time of the last frame with depth, and whether its loss has been said.
+    last_depth_s: Option<f64>,
+    /// The usual time between depth frames (smoothed).
+    depth_period_s: Option<f64>,
+    depth_lost: bool,
+    /// Time of the latest output, which no later output precedes.
+    last_emitted_s: f64,
     /// Tracking has been normal at least once: before that, reaching normal is start-up, not a recovery.
     tracking_was_normal: bool,
     inputs_accepted: u64,
@@ -141,6 +156,10 @@ impl Engine {
             last_spoken_warning: None,
             frame_stall_deadline_s: None,
             camera_stalled: false,
+            last_depth_s: None,
+            depth_period_s: None,
+            depth_lost: false,
+            last_emitted_s: f64::NEG_INFINITY,
             tracking_was_normal: false,
             inputs_accepted: 0,
             inputs_rejected: 0,
@@ -345,6 +364,7 @@ impl Engine {
         }
         self.frame_stall_deadline_s = Some(t_s + FRAME_STALL_TIMEOUT_S);
         self.on_tracking(t_s, frame.tracking);
+        self.watch_depth(t_s, &frame);
         self.mapper.on_frame(&frame, self.config.user_height_m);
         // The step length is learned wherever the engine has the user walk: on search legs as
         // on the way to the target (not before anything is asked, nor from a reach's shuffles).
@@ -357,6 +377,33 @@ impl Engine {
         self.check_lock(t_s, &frame);
         self.remind_search(t_s, &frame);
         self.frames.push(t_s, frame);
+    }
+
+    /// Depth had been coming and frames now come without it (the LiDAR covered or throttled):
+    /// the map sees no new obstacles, which a person walking on it must know. A device that never
+    /// sent depth is not warned; frames that stop altogether are the camera stall's.
+    fn watch_depth(&mut self, t_s: f64, frame: &CameraFrame) {
+        if frame.depth_size.is_some() {
+            if let Some(last_s) = self.last_depth_s {
+                let gap_s = t_s - last_s;
+                self.depth_period_s = Some(self.depth_period_s.map_or(gap_s, |p| p + DEPTH_PERIOD_SMOOTHING * (gap_s - p)));
+            }
+            self.last_depth_s = Some(t_s);
+            if std::mem::take(&mut self.depth_lost) {
+                self.say(t_s, Phrase::DepthResumed);
+            }
+            return;
+        }
+        // Not before the usual rate is known (two depth frames), and never for a gap the usual
+        // rate explains (a recording made with sparse depth).
+        let (Some(last_s), Some(period_s)) = (self.last_depth_s, self.depth_period_s) else { return };
+        let lost_after_s = DEPTH_LOST_AFTER_S.max(DEPTH_LOST_PERIODS * period_s);
+        let moving = matches!(self.stage, Stage::Searching | Stage::Walking | Stage::Reaching);
+        if !self.depth_lost && moving && t_s - last_s > lost_after_s {
+            self.depth_lost = true;
+            self.warn(t_s, "depth_lost", &format!("no depth for over {lost_after_s:.1} s"), Some("frame"));
+            self.say(t_s, Phrase::DepthLost);
+        }
     }
 
     /// While locked, a depth frame may show the object is gone.
@@ -723,8 +770,9 @@ impl Engine {
             self.last_spoken_warning = Some((key, t_out));
             self.say(t_out, Phrase::InputRejected);
         }
-        // Rejections return early from `handle_input`, so their notice is flushed here.
-        self.flush_speech(self.now_s);
+        // Rejections return early from `handle_input`, so their notice is flushed here, at the
+        // time the warning carries.
+        self.flush_speech(t_out);
     }
 
     fn warn(&mut self, t_s: f64, code: &str, message: &str, input: Option<&str>) {
@@ -929,6 +977,10 @@ impl Engine {
     }
 
     fn emit(&mut self, t_s: f64, output: Output) {
+        // Outputs come in time order, always: a rejected input's warning is stamped with its
+        // arrival time, which may be after the last accepted input's.
+        let t_s = if t_s.is_finite() { t_s.max(self.last_emitted_s) } else { self.last_emitted_s.max(self.now_s) };
+        self.last_emitted_s = t_s;
         if self.outputs.len() >= MAX_QUEUED_OUTPUTS {
             self.outputs.pop_front();
             self.outputs_dropped += 1;
@@ -937,7 +989,6 @@ impl Engine {
     }
 }
 
-/// Whether a spoken object name and a target label name the same thing ("cup" and "thermos cup").
 /// How far the floor straight ahead is known and free to walk (0 when the map has not seen it).
 /// Cells closer to an obstacle than the body's radius count as not free.
 fn free_floor_ahead_m(grid: &crate::map::TraversabilityGrid, from_m: glam::Vec2, facing: glam::Vec2, user_height_m: f32) -> f32 {

@@ -5,7 +5,7 @@
 
 use glam::Vec3;
 
-use super::associate::{box_corners, project_box};
+use super::associate::project_box;
 use crate::input::CameraFrame;
 
 /// The box must be within this range to be judged (nearer, LiDAR fails; farther, it is a few pixels).
@@ -25,8 +25,9 @@ const HIT_MARGIN_M: f32 = 0.10;
 const MIN_SAMPLES: usize = 8;
 /// A frame contradicts the lock when this share of samples sees through it...
 const THROUGH_FRACTION: f32 = 0.7;
-/// ...and supports it when this share hits it.
-const HIT_FRACTION: f32 = 0.2;
+/// ...and supports it when this share hits it (of rays through the box, grown for drift: a
+/// 7.5 cm thermos fills about a quarter of its grown box's width).
+const HIT_FRACTION: f32 = 0.1;
 /// Contradicting frames needed, over at least this long, with no supporting frame between.
 pub const CONTRADICTIONS_NEEDED: u32 = 6;
 pub const CONTRADICTION_SPAN_S: f64 = 1.0;
@@ -55,17 +56,13 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
     if !p.fully_in_view || p.range_m < MIN_RANGE_M || p.range_m > MAX_RANGE_M {
         return Evidence::None;
     }
-    // Near and far extent of the box along the camera's view axis (-z).
-    let (mut near, mut far) = (f32::INFINITY, 0.0f32);
-    for c in box_corners(lifted_min, max_m) {
-        let z = -camera_from_world.transform_point3(c).z;
-        near = near.min(z);
-        far = far.max(z);
-    }
     let u0 = (p.box_norm[0] * w as f32).ceil() as usize;
     let u1 = ((p.box_norm[2] * w as f32).floor() as usize).min(w);
     let v0 = (p.box_norm[1] * h as f32).ceil() as usize;
     let v1 = ((p.box_norm[3] * h as f32).floor() as usize).min(h);
+    let k = frame.intrinsics.scaled_to(w as u32, h as u32);
+    let world_from_camera = frame.world_from_camera.to_affine();
+    let origin_m = world_from_camera.translation.into();
     let (mut through, mut hit, mut valid) = (0usize, 0usize, 0usize);
     for v in v0..v1 {
         for u in u0..u1 {
@@ -74,12 +71,25 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
             if !(d > 0.0 && d.is_finite()) || frame.confidence.get(i).is_some_and(|&c| c < 1) {
                 continue;
             }
-            valid += 1;
-            if d > far + THROUGH_MARGIN_M {
+            // The pixel's ray in the world, scaled so that its parameter is depth. Only rays
+            // that cross the box say anything about it: the projected box's rectangle also
+            // holds pixels beside the box, which at close range are most of it and see the
+            // room behind; counted as seeing through, they dropped a lock on an object that was
+            // there.
+            let ray = world_from_camera.transform_vector3(k.unproject(u as f32 + 0.5, v as f32 + 0.5, 1.0));
+            let Some((enter, exit)) = ray_box_depths(origin_m, ray, lifted_min, max_m) else { continue };
+            if d > exit + THROUGH_MARGIN_M {
+                valid += 1;
                 through += 1;
-            } else if d >= near - HIT_MARGIN_M {
+            } else if d < enter - HIT_MARGIN_M {
+                valid += 1; // an occluder (a hand, a person): proves nothing, weakens both
+            } else if d <= exit + HIT_MARGIN_M && (origin_m + ray * d).y >= lifted_min.y {
+                valid += 1;
                 hit += 1;
             }
+            // Just beyond the box, or below its lifted bottom: the surface the object stood on
+            // (a table top under it), neither the object nor proof of its absence; counted as
+            // the object it kept a lock on a table the object had been taken from.
         }
     }
     if valid < MIN_SAMPLES {
@@ -93,6 +103,24 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
     } else {
         Evidence::None
     }
+}
+
+/// Where a ray `origin + t * dir` enters and leaves the axis-aligned box, `None` when it misses
+/// it or the box is behind.
+fn ray_box_depths(origin: Vec3, dir: Vec3, min_m: Vec3, max_m: Vec3) -> Option<(f32, f32)> {
+    let (mut enter, mut exit) = (0.0f32, f32::INFINITY);
+    for k in 0..3 {
+        if dir[k].abs() < 1e-9 {
+            if origin[k] < min_m[k] || origin[k] > max_m[k] {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((min_m[k] - origin[k]) / dir[k], (max_m[k] - origin[k]) / dir[k]);
+        enter = enter.max(a.min(b));
+        exit = exit.min(a.max(b));
+    }
+    (exit >= enter && exit > 0.0).then_some((enter, exit))
 }
 
 /// Accumulates evidence against the lock.

@@ -6,7 +6,7 @@ use glam::Vec2;
 use serde::{Deserialize, Serialize};
 
 use super::clock::facing;
-use super::walk::{Requests, Say, View, WalkGuide};
+use super::walk::{LabelledBearing, Requests, Say, View, WalkGuide};
 use crate::input::{CameraFrame, Detections, TargetBox, TrackingState};
 use crate::map::Mapper;
 use crate::phrase::Phrase;
@@ -149,6 +149,7 @@ impl WalkStage {
         };
         let bearings = labelled_bearings(frame, detections);
         let view = View {
+            t_s,
             position_m,
             facing,
             route: &route,
@@ -241,18 +242,26 @@ impl WalkStage {
 }
 
 /// Each detection's label with its horizontal world bearing from the camera (box centre ray).
-fn labelled_bearings(frame: &CameraFrame, detections: Option<&Detections>) -> Vec<(String, Vec2)> {
+fn labelled_bearings(frame: &CameraFrame, detections: Option<&Detections>) -> Vec<LabelledBearing> {
     let Some(d) = detections else { return Vec::new() };
     let k = frame.intrinsics;
     let rot = frame.world_from_camera.rotation();
+    let bearing = |u: f32, v: f32| {
+        let ray = rot * k.unproject(u * k.width_px as f32, v * k.height_px as f32, 1.0);
+        let h = Vec2::new(ray.x, ray.z);
+        (h.length() > 1e-3).then(|| h.normalize())
+    };
     d.items
         .iter()
         .filter_map(|item| {
             let b = item.box_norm;
-            let (u, v) = ((b[0] + b[2]) * 0.5 * k.width_px as f32, (b[1] + b[3]) * 0.5 * k.height_px as f32);
-            let ray = rot * k.unproject(u, v, 1.0);
-            let h = Vec2::new(ray.x, ray.z);
-            (h.length() > 1e-3).then(|| (item.label.clone(), h.normalize()))
+            let v = (b[1] + b[3]) * 0.5;
+            let centre = bearing((b[0] + b[2]) * 0.5, v)?;
+            let half_width_deg = match (bearing(b[0], v), bearing(b[2], v)) {
+                (Some(l), Some(r)) => 0.5 * l.angle_to(r).abs().to_degrees(),
+                _ => 0.0,
+            };
+            Some(LabelledBearing { label: item.label.clone(), bearing: centre, half_width_deg })
         })
         .collect()
 }

@@ -50,9 +50,10 @@ pub const WRONG_ANGLE_DEG: f32 = 50.0;
 /// Turning on the spot this much further away than the best alignment reached: the wrong way
 /// (chest sway is about 3 degrees).
 pub const WRONG_TURN_DEG: f32 = 8.0;
-/// After a wrong-way correction, the next one waits this many frames (3 s at 60 Hz): the user
-/// needs time to hear it and turn back. (Leaving the route and passing a turn are not held.)
-const TURN_CORRECTION_COOLDOWN_FRAMES: u32 = 180;
+/// After a wrong-way correction, the next one waits this long: the user needs time to hear it
+/// and turn back. (Leaving the route and passing a turn are not held.) Times, not frame counts:
+/// a phone saving battery sends 10 frames a second, not 60.
+const TURN_CORRECTION_COOLDOWN_S: f64 = 3.0;
 /// Only when a real turn is asked for (below this the user is about aligned).
 const TURN_NEEDED_DEG: f32 = 20.0;
 /// Arrival: within reach plus this margin (the hand stage re-checks with the hand).
@@ -68,16 +69,30 @@ pub const UNMAPPED_LOOKAHEAD_M: f32 = 1.5;
 pub const SPOKEN_COUNTS: [u32; 6] = [10, 5, 4, 3, 2, 1];
 /// A turn counts as progressing while the angle to the waypoint shrinks by this much...
 const TURN_PROGRESS_DEG: f32 = 3.0;
-/// ...at least once in this many frames (1.5 s at 60 Hz; the reaction to an instruction is
-/// covered by its speech, during which the direction is held anyway).
-const TURN_STALLED_FRAMES: u32 = 90;
+/// ...at least once in this long (the reaction to an instruction is covered by its speech,
+/// during which the direction is held anyway).
+const TURN_STALLED_S: f64 = 1.5;
 /// People turning to a clock hour turn past it by 17 degrees on average (SD 4; Ahmetovic et al.
 /// 2018): a user who turned onto the way as asked and stopped up to this far past it walks on.
 /// With the 20 degree exit of the ahead sector, "Turn to 1 o'clock" and "Turn to 11 o'clock"
 /// alternated for 20 s in the closed-loop study, every turn overshooting the last.
 const TURNED_IN_AHEAD_DEG: f32 = 30.0;
-/// Body positions kept for the speed estimate (frames).
-const MOTION_WINDOW: usize = 12;
+/// Body positions kept for the speed estimate: this much time (12 frames at 60 Hz).
+const MOTION_WINDOW_S: f64 = 11.0 / 60.0;
+/// Frame times are compared with this slack (they are sums of float frame periods).
+const TIME_EPS_S: f64 = 1e-6;
+/// A new route that leaves the leg being walked by more than this is said as a new direction.
+const REROUTE_DEG: f32 = 30.0;
+/// When the route changed because something moved into the leg being walked, this far ahead or
+/// nearer (a long cane reaches 0.9 m; a step more to hear "Stop" and react), "Stop" comes first...
+pub const STOP_AHEAD_M: f32 = 1.2;
+/// ...when they are walking the leg at least this fast...
+pub const STOP_MIN_SPEED_M_S: f32 = 0.25;
+/// ...and it is not this close to the target (the object, and the table it stands on). The
+/// corridor is the torso's half width: an obstacle beside the shoulder is brushed past, and is
+/// described instead ("Chair ahead, keep left").
+const TARGET_SUPPORT_M: f32 = 1.0;
+const STOP_CORRIDOR_M: f32 = 0.15;
 const MAX_DESCRIBED_OBSTACLES: usize = 64;
 
 /// One thing to say, with how it ranks.
@@ -120,8 +135,19 @@ struct Latest {
     remaining_m: f32,
 }
 
+/// A detection's label, the world bearing of its box centre from the camera (unit x, z) and
+/// half its box's width as an angle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LabelledBearing {
+    pub label: String,
+    pub bearing: Vec2,
+    pub half_width_deg: f32,
+}
+
 /// What the guide sees on one frame.
 pub struct View<'a> {
+    /// Session time of the frame.
+    pub t_s: f64,
     pub position_m: Vec2,
     pub facing: Vec2,
     pub route: &'a Route,
@@ -132,7 +158,7 @@ pub struct View<'a> {
     pub grid: &'a TraversabilityGrid,
     pub user_height_m: f32,
     /// Labels of detections and their world bearing (unit x, z from the camera), newest frame.
-    pub labelled_bearings: &'a [(String, Vec2)],
+    pub labelled_bearings: &'a [LabelledBearing],
 }
 
 #[derive(Debug, Clone)]
@@ -146,8 +172,8 @@ pub struct WalkGuide {
     was_ahead: bool,
     offered_clock: Option<u8>,
     /// While a turn asked for is being made: its side, the smallest |angle| to the waypoint so
-    /// far, and frames since it last shrank.
-    turn_progress: Option<(f32, f32, u32)>,
+    /// far, and when it last shrank.
+    turn_progress: Option<(f32, f32, f64)>,
     /// The waypoint the user turned toward as asked: while it is the one walked to, the ahead
     /// sector is `TURNED_IN_AHEAD_DEG` wide (until a corner or a correction), so the
     /// over-rotation that ends a turn is walked, not corrected.
@@ -164,11 +190,16 @@ pub struct WalkGuide {
     rebase_at_corner: Option<(Vec2, f32)>,
     /// When the last turned-the-wrong-way correction was given (body positions are not
     /// enough: turning on the spot goes nowhere), to not repeat it for every few degrees.
-    frames_since_wrong_way: u32,
+    wrong_way_at_s: Option<f64>,
     corrected_at_m: Option<Vec2>,
     described_obstacles: Vec<Vec2>,
     told_unmapped_for: Option<usize>,
-    body_history_m: VecDeque<Vec2>,
+    /// Obstacles the user was stopped for (they are walked around on the new route).
+    stopped_for: Vec<Vec2>,
+    /// Recent body positions with their times, for speeds.
+    body_history_m: VecDeque<(f64, Vec2)>,
+    /// The latest frame's time.
+    now_s: f64,
     arrived: bool,
 }
 
@@ -195,11 +226,13 @@ impl WalkGuide {
             told_unreachable: false,
             overshoot_told_at: None,
             rebase_at_corner: None,
-            frames_since_wrong_way: u32::MAX,
+            wrong_way_at_s: None,
+            stopped_for: Vec::new(),
+            now_s: 0.0,
             corrected_at_m: None,
             described_obstacles: Vec::new(),
             told_unmapped_for: None,
-            body_history_m: VecDeque::with_capacity(MOTION_WINDOW + 1),
+            body_history_m: VecDeque::new(),
             arrived: false,
         }
     }
@@ -285,7 +318,7 @@ impl WalkGuide {
             return Some(Phrase::WalkAhead { steps });
         }
         self.offered_clock = Some(clock);
-        self.turn_progress = Some((angle.signum(), angle.abs(), 0));
+        self.turn_progress = Some((angle.signum(), angle.abs(), self.now_s));
         Some(Phrase::TurnAndWalk { clock, steps })
     }
 
@@ -299,15 +332,16 @@ impl WalkGuide {
         let mut say = Vec::new();
         let mut req = Requests::default();
         let body = WalkGuide::body_m(v.position_m, v.facing);
-        if self.body_history_m.len() >= MOTION_WINDOW {
+        self.now_s = v.t_s;
+        self.body_history_m.push_back((v.t_s, body));
+        while self.body_history_m.front().is_some_and(|(t, _)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S) {
             self.body_history_m.pop_front();
         }
-        self.body_history_m.push_back(body);
-        self.frames_since_wrong_way = self.frames_since_wrong_way.saturating_add(1);
         if self.arrived {
             return (say, req);
         }
-        if v.route_serial != self.route_serial {
+        let route_changed = v.route_serial != self.route_serial;
+        if route_changed {
             self.route_serial = v.route_serial;
             self.target_waypoint = 1;
             // Whether a turn was passed is judged on the route that had it, not on a new one
@@ -350,6 +384,12 @@ impl WalkGuide {
         let (Some(&from), Some(&to)) = (pts.get(self.target_waypoint - 1), pts.get(self.target_waypoint)) else {
             return (say, req);
         };
+        if route_changed {
+            if let Some(s) = self.rerouted(v, body, to) {
+                say.push(s);
+                return (say, req);
+            }
+        }
         let to_go = to - body;
         let angle = signed_angle_deg(v.facing, to_go);
         let clock = clock_hour(angle);
@@ -397,7 +437,7 @@ impl WalkGuide {
             req.replan = true;
             say.push(Say { phrase: Phrase::OffRoute { clock, steps }, class: SpeechClass::Correction });
             self.offered_clock = Some(clock);
-            self.turn_progress = Some((angle.signum(), angle.abs(), 0));
+            self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
             self.was_ahead = false;
             self.turned_in = None;
             return (say, req);
@@ -407,7 +447,7 @@ impl WalkGuide {
         if let Some(phrase) = self.past_the_turn(v, body, clock, angle) {
             say.push(Say { phrase, class: SpeechClass::Correction });
             self.offered_clock = Some(clock);
-            self.turn_progress = Some((angle.signum(), angle.abs(), 0));
+            self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
             self.was_ahead = false;
             self.turned_in = None;
             return (say, req);
@@ -421,7 +461,7 @@ impl WalkGuide {
             say.push(Say { phrase, class: SpeechClass::Correction });
             self.rebase();
             self.offered_clock = Some(clock);
-            self.turn_progress = Some((angle.signum(), angle.abs(), 0));
+            self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
             self.was_ahead = false;
             self.turned_in = None;
             return (say, req);
@@ -432,21 +472,19 @@ impl WalkGuide {
         // only stop them mid-turn, so the one given stands until they overshoot or stop turning.
         if !self.ahead(angle, to) {
             let turning_as_asked = match self.turn_progress.as_mut() {
-                Some((side, best, frames)) if angle.signum() == *side => {
+                Some((side, best, since_s)) if angle.signum() == *side => {
                     if angle.abs() < *best - TURN_PROGRESS_DEG {
                         *best = angle.abs();
-                        *frames = 0;
-                    } else {
-                        *frames += 1;
+                        *since_s = v.t_s;
                     }
-                    *frames < TURN_STALLED_FRAMES
+                    v.t_s - *since_s < TURN_STALLED_S - TIME_EPS_S
                 }
                 _ => false,
             };
             if self.offered_clock != Some(clock) && !turning_as_asked {
                 say.push(Say { phrase: Phrase::TurnAndWalk { clock, steps }, class: SpeechClass::Progress });
                 self.offered_clock = Some(clock);
-                self.turn_progress = Some((angle.signum(), angle.abs(), 0));
+                self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
                 self.last_count = Some(steps);
                 self.turned_in = None;
             }
@@ -515,18 +553,65 @@ impl WalkGuide {
 
     /// Body speed over the motion window (m/s at 60 Hz frames).
     fn body_speed_m_s(&self) -> f32 {
+        self.body_velocity_m_s().length()
+    }
+
+    /// Body velocity over the motion window (zero until two frames apart in time).
+    fn body_velocity_m_s(&self) -> Vec2 {
         match (self.body_history_m.front(), self.body_history_m.back()) {
-            (Some(a), Some(b)) if self.body_history_m.len() > 1 => a.distance(*b) / ((self.body_history_m.len() - 1) as f32 / 60.0),
-            _ => 0.0,
+            (Some((ta, a)), Some((tb, b))) if tb - ta > TIME_EPS_S => (*b - *a) / (tb - ta) as f32,
+            _ => Vec2::ZERO,
         }
     }
 
     /// Body speed along `dir` over the motion window (m/s at 60 Hz frames).
     fn speed_along(&self, dir: Vec2) -> f32 {
-        match (self.body_history_m.front(), self.body_history_m.back()) {
-            (Some(a), Some(b)) if self.body_history_m.len() > 1 => (*b - *a).dot(dir) / ((self.body_history_m.len() - 1) as f32 / 60.0),
-            _ => 0.0,
+        self.body_velocity_m_s().dot(dir)
+    }
+
+    /// The route changed under a user walking the leg they were told (something moved into
+    /// it, or was just seen): the old leg is no longer theirs to be judged against, and the new
+    /// way is said as a direction, not as a correction ("Wrong way" for walking what they were
+    /// told). When the old leg runs into the obstacle within `STOP_AHEAD_M`: "Stop. Person
+    /// ahead." first.
+    fn rerouted(&mut self, v: &View, body: Vec2, new_to: Vec2) -> Option<Say> {
+        let (leg_from, leg_to) = self.leg?;
+        let leg = (leg_to - leg_from).normalize_or_zero();
+        let now = (new_to - body).normalize_or_zero();
+        if leg == Vec2::ZERO || now == Vec2::ZERO || signed_angle_deg(leg, now).abs() < REROUTE_DEG {
+            return None;
         }
+        self.leg = None;
+        self.reference = None;
+        self.rebase_at_corner = None;
+        self.offered_clock = None;
+        self.turn_progress = None;
+        self.turned_in = None;
+        self.was_ahead = false;
+        self.last_count = None;
+        self.corrected_at_m = None;
+        let walking_it = self.speed_along(leg) >= STOP_MIN_SPEED_M_S && distance_to_line_m(body, leg_from, leg_to) < OFF_ROUTE_M;
+        if !walking_it {
+            return None;
+        }
+        let look_m = STOP_AHEAD_M.min(body.distance(leg_to));
+        let normal = Vec2::new(-leg.y, leg.x);
+        let (p, _) = first_obstacle_beside(v.grid, body, leg, normal, look_m, STOP_CORRIDOR_M)?;
+        // The target and what it stands on are walked up to: arrival says "Stop" there.
+        if distance_to_box_m(p, v.target) < TARGET_SUPPORT_M {
+            return None;
+        }
+        if self.stopped_for.iter().any(|q| q.distance(p) < 0.5) {
+            return None;
+        }
+        if self.stopped_for.len() >= MAX_DESCRIBED_OBSTACLES {
+            self.stopped_for.remove(0);
+        }
+        self.stopped_for.push(p);
+        // Described now: not again as "ahead, keep left" while walking around it.
+        self.described_obstacles.push(p);
+        let label = label_towards(v, (p - v.position_m).normalize_or_zero());
+        Some(Say { phrase: Phrase::StopObstacle { label }, class: SpeechClass::Safety })
     }
 
     /// Carried on past the corner just reached, along the old direction.
@@ -549,15 +634,15 @@ impl WalkGuide {
     fn wrong_way(&mut self, body: Vec2, angle_deg: f32, to_go: Vec2, clock: u8) -> Option<(Phrase, f32)> {
         let r = self.reference?;
         let walked = body - r.at_m;
-        let cooled_down = self.frames_since_wrong_way >= TURN_CORRECTION_COOLDOWN_FRAMES;
+        let cooled_down = self.wrong_way_at_s.is_none_or(|t| self.now_s - t >= TURN_CORRECTION_COOLDOWN_S - TIME_EPS_S);
         if walked.length() >= WRONG_WALK_M && signed_angle_deg(walked, to_go).abs() > WRONG_ANGLE_DEG && cooled_down {
-            self.frames_since_wrong_way = 0;
+            self.wrong_way_at_s = Some(self.now_s);
             return Some((Phrase::WrongWay { clock }, r.remaining_m));
         }
         let turned_away = angle_deg.abs() > r.best_abs_angle_deg + WRONG_TURN_DEG;
         if walked.length() < WRONG_WALK_M && r.best_abs_angle_deg > TURN_NEEDED_DEG && turned_away && cooled_down {
             // Turning on the spot changes no route length: always a correction.
-            self.frames_since_wrong_way = 0;
+            self.wrong_way_at_s = Some(self.now_s);
             return Some((Phrase::WrongWay { clock }, f32::NEG_INFINITY));
         }
         None
@@ -600,13 +685,17 @@ fn distance_to_line_m(p: Vec2, a: Vec2, b: Vec2) -> f32 {
     p.distance(a + ab * t)
 }
 
-/// The label of a detection (other than the target) pointing along `bearing`, within 10 degrees.
+/// The label of the detection (other than the target) whose box holds `bearing`, or whose
+/// centre is within 10 degrees of it; of several, the one it is most central in (a person
+/// standing in front of a chair is the person).
 fn label_towards(v: &View, bearing: Vec2) -> Option<String> {
     v.labelled_bearings
         .iter()
-        .filter(|(l, _)| l != v.object)
-        .find(|(_, b)| signed_angle_deg(*b, bearing).abs() < 10.0)
-        .map(|(l, _)| l.clone())
+        .filter(|l| l.label != v.object)
+        .map(|l| (l, signed_angle_deg(l.bearing, bearing).abs() / l.half_width_deg.max(10.0)))
+        .filter(|(_, off)| *off < 1.0)
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(l, _)| l.label.clone())
 }
 
 /// The nearest obstacle cell in a corridor ahead: (its position, its signed lateral offset).
@@ -660,7 +749,7 @@ mod tests {
         while z > until_z {
             // The camera is 12 cm ahead of the body.
             let position_m = Vec2::new(3.0, z - CHEST_FORWARD_M);
-            let v = View { position_m, facing, route: &route, route_serial: 1, target: &t, object: "cup", grid, user_height_m: 1.7, labelled_bearings: &[] };
+            let v = View { t_s: (5.0 - z) as f64 / 0.5, position_m, facing, route: &route, route_serial: 1, target: &t, object: "cup", grid, user_height_m: 1.7, labelled_bearings: &[] };
             let (mut s, _) = guide.update(&v);
             for item in &s {
                 guide.on_spoken(&item.phrase);
@@ -681,7 +770,7 @@ mod tests {
             let r = yaw(k as f32 / 60.0).to_radians();
             let facing = Vec2::new(r.sin(), -r.cos());
             let position_m = Vec2::new(3.0, 5.0) + facing * CHEST_FORWARD_M;
-            let v = View { position_m, facing, route: &route, route_serial: 1, target: &t, object: "cup", grid: &g, user_height_m: 1.7, labelled_bearings: &[] };
+            let v = View { t_s: k as f64 / 60.0, position_m, facing, route: &route, route_serial: 1, target: &t, object: "cup", grid: &g, user_height_m: 1.7, labelled_bearings: &[] };
             for item in guide.update(&v).0 {
                 guide.on_spoken(&item.phrase);
                 said.push(item.phrase);

@@ -30,6 +30,7 @@ pub mod body;
 pub mod depth;
 pub mod detect;
 pub mod distractors;
+pub mod faults;
 pub mod geometry;
 pub mod ground_eval;
 pub mod hand;
@@ -55,7 +56,7 @@ pub use options::{SimOptions, WorldFrame};
 pub use room::{Room, RoomError, RoomFile, Target};
 pub use route::{Route, RouteError};
 pub use options::{Overshoot, WrongTurn};
-pub use run::{FrameTruth, SimCounts, Simulator, TargetLock};
+pub use run::{FrameTruth, SceneChange, SimCounts, Simulator, TargetLock};
 pub use scene::Scene;
 pub use walk::{Deviation, DeviationKind, ScriptedWalk};
 

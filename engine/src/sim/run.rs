@@ -12,7 +12,8 @@ use super::depth::DepthCamera;
 use super::detect::{CameraView, DetectorModel};
 use super::hand::{arm_primitives, detect_hand};
 use super::options::{SimOptions, WorldFrame};
-use super::room::{Room, Target};
+use super::geometry::Shape;
+use super::room::{ObjectKind, Part, Room, RoomObject, Target};
 use super::scene::{Owner, Scene};
 use super::tracking::TrackingModel;
 use crate::input::{
@@ -26,6 +27,18 @@ const TICK_EPS_S: f64 = 1e-9;
 type DetectorTruth = Vec<([f32; 4], Option<Owner>)>;
 /// Detector runs whose truth is kept (an hour at 10 Hz): a bound for endless sessions.
 const MAX_DETECTION_LOG: usize = 36_000;
+
+/// A change to the room during a session, applied at the first frame at or after its time:
+/// what the fault-injection scenarios use to move the target while it is out of view or to put
+/// a person or a chair into the route. The depth camera and the detector see it from then on.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SceneChange {
+    /// Someone moved the target object: its bottom centre is now here (room frame).
+    MoveTarget { to_room_m: Vec3 },
+    /// An upright box obstacle (a person stepping in, a chair pushed out), placed or, when one
+    /// with this label is already there, moved. `class` is what the detector calls it.
+    PlaceObstacle { label: String, class: Option<String>, center_room_m: Vec3, half_extents_m: Vec3 },
+}
 
 /// Ground truth for one simulated frame (emitted or dropped).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -124,6 +137,11 @@ pub struct Simulator<'r> {
     counts: SimCounts,
     lock_pending: Option<PendingLock>,
     lock_sent: Option<TargetLock>,
+    /// The room as it is now (scene changes edit it) and where the target stands.
+    room: Room,
+    target: Target,
+    /// Scene changes still to come, in time order.
+    changes: VecDeque<(f64, SceneChange)>,
 }
 
 impl<'r> Simulator<'r> {
@@ -167,6 +185,9 @@ impl<'r> Simulator<'r> {
             counts: SimCounts::default(),
             lock_pending: None,
             lock_sent: None,
+            room: room.clone(),
+            target: target.clone(),
+            changes: VecDeque::new(),
         };
         if let Some(at) = opts.command_at_s.filter(|at| *at <= end_s) {
             let text = if opts.command_text.trim().is_empty() {
@@ -184,6 +205,53 @@ impl<'r> Simulator<'r> {
             PendingLock { t_s, label: o.label.clone(), centre_room_m, half_m: half_m + Vec3::splat(LOCK_MARGIN_M) }
         });
         sim
+    }
+
+    /// Change the room at session time `at_s` (see [`SceneChange`]).
+    pub fn schedule(&mut self, at_s: f64, change: SceneChange) {
+        let i = self.changes.partition_point(|(t, _)| *t <= at_s);
+        self.changes.insert(i, (at_s, change));
+    }
+
+    /// Where the target stands now (room frame, bottom centre).
+    pub fn target_position_m(&self) -> Vec3 {
+        self.target.position_m
+    }
+
+    fn apply_changes(&mut self, t_s: f64) {
+        let mut changed = false;
+        while self.changes.front().is_some_and(|(at, _)| *at <= t_s + TICK_EPS_S) {
+            let Some((_, change)) = self.changes.pop_front() else { break };
+            changed = true;
+            match change {
+                SceneChange::MoveTarget { to_room_m } => self.target.position_m = to_room_m,
+                SceneChange::PlaceObstacle { label, class, center_room_m, half_extents_m } => {
+                    let shape = Shape::Box { center_m: center_room_m, half_extents_m, yaw_rad: 0.0 };
+                    let part = Part { name: None, shape, material: "fabric".into(), reflectivity: 0.5 };
+                    match self.room.objects.iter_mut().find(|o| o.label == label) {
+                        Some(o) => o.parts = vec![part],
+                        None => self.room.objects.push(RoomObject {
+                            id: format!("placed-{}", self.room.objects.len()),
+                            kind: ObjectKind::Furniture,
+                            label,
+                            class,
+                            material: "fabric".into(),
+                            color: "grey".into(),
+                            surface: String::new(),
+                            tactile: String::new(),
+                            obstacle: true,
+                            group: None,
+                            confusable_classes: Vec::new(),
+                            parts: vec![part],
+                        }),
+                    }
+                }
+            }
+        }
+        if changed {
+            self.scene = Scene::new(&self.room, Some(&self.target));
+            self.detector = DetectorModel::new(&self.room, Some(&self.target)).with_confusion_seed(self.opts.seed);
+        }
     }
 
     /// The target lock, once it is queued (from the first frame on).
@@ -257,6 +325,7 @@ impl<'r> Simulator<'r> {
             self.finished = true;
             return;
         }
+        self.apply_changes(t);
         let state = self.walker.body_at(t);
         let (rotation, position) = self.body.camera_pose(&state, t);
         let reported = self.tracking.report(t, rotation, position, state.position_m);

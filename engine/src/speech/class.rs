@@ -61,6 +61,7 @@ impl SpeechClass {
             | Phrase::Arrived { .. }
             | Phrase::UnmappedAhead
             | Phrase::TrackingLimited
+            | Phrase::DepthLost
             | Phrase::InputRejected
             | Phrase::Found { .. }
             | Phrase::TargetGone { .. }
@@ -87,6 +88,7 @@ impl SpeechClass {
             | Phrase::Resumed
             | Phrase::TrackingRestored
             | Phrase::CameraResumed
+            | Phrase::DepthResumed
             | Phrase::StillLooking
             | Phrase::Explore { .. }
             | Phrase::ScanAgain
