@@ -32,6 +32,9 @@ enum Command {
     GroundingEval(crate::grounding_eval::GroundingEvalArgs),
     /// The paper's user study in simulation: every room, target position and condition.
     Study(crate::study::StudyArgs),
+    /// Seeded fuzzing of the session reader and the engine's inputs (a million cases each by
+    /// default), with memory measured; non-zero exit on any broken property.
+    Fuzz(crate::fuzz::FuzzArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -45,6 +48,7 @@ pub fn main() -> ExitCode {
         Command::GroundingEval(a) => crate::grounding_eval::run(a),
         Command::Study(a) => crate::study::run(a),
         Command::Map(a) => map::run(a),
+        Command::Fuzz(a) => crate::fuzz::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -105,6 +105,8 @@ pub struct Engine {
     /// The usual time between depth frames (smoothed).
     depth_period_s: Option<f64>,
     depth_lost: bool,
+    /// The map filled up (and the user was told obstacles in new space are not seen).
+    told_map_full: bool,
     /// Time of the latest output, which no later output precedes.
     last_emitted_s: f64,
     /// Tracking has been normal at least once: before that, reaching normal is start-up, not a recovery.
@@ -159,6 +161,7 @@ impl Engine {
             last_depth_s: None,
             depth_period_s: None,
             depth_lost: false,
+            told_map_full: false,
             last_emitted_s: f64::NEG_INFINITY,
             tracking_was_normal: false,
             inputs_accepted: 0,
@@ -366,6 +369,11 @@ impl Engine {
         self.on_tracking(t_s, frame.tracking);
         self.watch_depth(t_s, &frame);
         self.mapper.on_frame(&frame, self.config.user_height_m);
+        if !self.told_map_full && self.mapper.voxels().is_full() {
+            self.told_map_full = true;
+            self.warn(t_s, "map_full", "the map holds as much as it can; new space is not mapped", Some("frame"));
+            self.say(t_s, Phrase::DepthLost);
+        }
         // The step length is learned wherever the engine has the user walk: on search legs as
         // on the way to the target (not before anything is asked, nor from a reach's shuffles).
         if matches!(self.stage, Stage::Searching | Stage::Walking) {

@@ -179,6 +179,9 @@ impl FrameStore {
     }
 
     fn insert_sample(&mut self, p_world: Vec3) {
+        if !p_world.is_finite() {
+            return;
+        }
         let cell = (p_world / SAMPLE_CELL_M).floor();
         let key = (cell.x as i32, cell.y as i32, cell.z as i32);
         if self.sample_cells.insert(key, p_world.to_array()).is_some() {

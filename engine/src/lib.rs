@@ -8,6 +8,7 @@ pub mod command;
 pub mod config;
 pub mod engine;
 pub mod frames;
+pub mod fuzz;
 pub mod ground;
 pub mod guide;
 pub mod import;

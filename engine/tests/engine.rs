@@ -354,7 +354,7 @@ fn config_out_of_range_is_clamped_not_fatal() {
 }
 
 /// Seeded random input sequences, valid and invalid mixed: the engine never panics and its
-/// snapshot stays finite and bounded. (The long fuzz run lives in a later issue.)
+/// snapshot stays finite and bounded. (The long runs are `touvigation fuzz`: engine/tests/fuzz.rs.)
 #[test]
 fn random_input_sequences_never_panic() {
     let mut rng = touvigation::rng::Rng::new(42);

@@ -807,3 +807,75 @@ mod tests {
         assert!(!said.iter().any(|s| s.phrase == Phrase::UnmappedAhead), "{said:?}");
     }
 }
+
+#[cfg(test)]
+mod reroute_tests {
+    use super::*;
+
+    /// Walk north along x = 3 from z = 5 at 0.5 m/s; at 2 s the route turns east (serial 2),
+    /// with `blocked` obstacle cells appearing then. Everything said from then on.
+    fn rerouted_walk(blocked: &[(f32, f32, f32, f32)]) -> Vec<Phrase> {
+        let target = TargetBox { label: "cup".into(), min_m: [5.0, 0.8, 1.0], max_m: [5.1, 0.9, 1.1] };
+        let north = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 1.0], [5.0, 1.0]], length_m: 6.0, reaches_target: true, end_to_target_m: 0.5 };
+        let mut guide = WalkGuide::new(1.7);
+        let (clear, after) = (tests_grid(&[]), tests_grid(blocked));
+        let mut said = Vec::new();
+        for k in 0..180 {
+            let t_s = k as f64 / 60.0;
+            let z = 5.0 - 0.5 * t_s as f32;
+            let changed = t_s >= 2.0;
+            let east = Route { waypoints_m: vec![[3.0, z], [5.0, z], [5.0, 1.0]], length_m: 6.0, reaches_target: true, end_to_target_m: 0.5 };
+            let v = View {
+                t_s,
+                position_m: Vec2::new(3.0, z - CHEST_FORWARD_M),
+                facing: Vec2::new(0.0, -1.0),
+                route: if changed { &east } else { &north },
+                route_serial: if changed { 2 } else { 1 },
+                target: &target,
+                object: "cup",
+                grid: if changed { &after } else { &clear },
+                user_height_m: 1.7,
+                labelled_bearings: &[],
+            };
+            for s in guide.update(&v).0 {
+                guide.on_spoken(&s.phrase);
+                if changed {
+                    said.push(s.phrase);
+                }
+            }
+        }
+        said
+    }
+
+    fn tests_grid(blocked: &[(f32, f32, f32, f32)]) -> TraversabilityGrid {
+        let n = 120u32;
+        let mut classes = vec![CellClass::Free; (n * n) as usize];
+        for j in 0..n {
+            for i in 0..n {
+                let (x, z) = ((i as f32 + 0.5) * CELL_M, (j as f32 + 0.5) * CELL_M);
+                if blocked.iter().any(|&(x0, z0, x1, z1)| x >= x0 && x <= x1 && z >= z0 && z <= z1) {
+                    classes[(j * n + i) as usize] = CellClass::Obstacle;
+                }
+            }
+        }
+        TraversabilityGrid::from_classes((0, 0), n, n, classes).unwrap_or_default()
+    }
+
+    #[test]
+    fn a_route_that_changes_under_the_user_is_a_new_direction_not_a_correction() {
+        let said = rerouted_walk(&[]);
+        // First the new way. (This user walks on north for a second after hearing it, and is
+        // then rightly told "Wrong way".)
+        assert!(matches!(said.first(), Some(Phrase::TurnAndWalk { clock: 3, .. })), "{said:?}");
+        assert!(!said.iter().any(|p| matches!(p, Phrase::OffRoute { .. } | Phrase::StopObstacle { .. })), "{said:?}");
+    }
+
+    #[test]
+    fn something_moving_into_the_leg_being_walked_stops_the_user_first() {
+        // A person 1 m ahead on the old leg (the user is at z = 4 at 2 s).
+        let said = rerouted_walk(&[(2.8, 2.9, 3.2, 3.1)]);
+        assert!(matches!(said.first(), Some(Phrase::StopObstacle { .. })), "{said:?}");
+        assert!(said.iter().any(|p| matches!(p, Phrase::TurnAndWalk { .. })), "then the new way: {said:?}");
+        assert_eq!(said.iter().filter(|p| matches!(p, Phrase::StopObstacle { .. })).count(), 1, "{said:?}");
+    }
+}

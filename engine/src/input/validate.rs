@@ -10,6 +10,9 @@ pub const MAX_DEPTH_PIXELS: usize = 1024 * 1024;
 pub const MAX_POSITION_M: f32 = 10_000.0;
 /// Quaternions whose norm is further than this from 1 are rejected rather than renormalised.
 pub const QUATERNION_NORM_TOLERANCE: f32 = 0.05;
+/// Focal lengths accepted, in pixels.
+pub const MIN_FOCAL_PX: f32 = 1.0;
+pub const MAX_FOCAL_PX: f32 = 100_000.0;
 /// Bounds on strings and lists so a hostile or broken host cannot grow the engine without limit.
 pub const MAX_TEXT_BYTES: usize = 64 * 1024;
 pub const MAX_DETECTIONS: usize = 256;
@@ -175,8 +178,10 @@ fn validate_intrinsics(k: &Intrinsics) -> Result<(), InputError> {
     if k.width_px == 0 || k.height_px == 0 || k.width_px > 16_384 || k.height_px > 16_384 {
         return Err(out_of_range("intrinsics.size", format!("{}x{} px", k.width_px, k.height_px)));
     }
-    if k.fx <= 0.0 || k.fy <= 0.0 {
-        return Err(out_of_range("intrinsics.focal", format!("fx {} fy {} must be positive", k.fx, k.fy)));
+    // A focal length under a pixel (or above 100,000) is no camera: unprojecting with it puts
+    // depth points at infinity (the fuzzer found 1e-30 passing as "positive").
+    if !(MIN_FOCAL_PX..=MAX_FOCAL_PX).contains(&k.fx) || !(MIN_FOCAL_PX..=MAX_FOCAL_PX).contains(&k.fy) {
+        return Err(out_of_range("intrinsics.focal", format!("fx {} fy {} must be {MIN_FOCAL_PX} to {MAX_FOCAL_PX} px", k.fx, k.fy)));
     }
     if k.cx < 0.0 || k.cy < 0.0 || k.cx > k.width_px as f32 || k.cy > k.height_px as f32 {
         return Err(out_of_range("intrinsics.principal_point", format!("({}, {}) is outside the image", k.cx, k.cy)));

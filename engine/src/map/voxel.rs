@@ -148,6 +148,10 @@ pub fn voxel_centre_m(v: IVec3) -> Vec3 {
 /// Voxels whose world coordinates stay inside this range are mapped; anything beyond (a pose
 /// kilometres away, a corrupt translation that passed validation) is ignored.
 const MAX_COORD_VOXELS: i32 = 1 << 19;
+/// At most this many blocks (2.5 KiB each: 160 MiB, the volume of a dozen rooms of 10 x 10 x
+/// 3 m) are kept, so poses that wander (a broken host, a session of hours) cannot grow memory
+/// without bound. Once full, space not yet mapped stays unknown and the engine says so.
+pub const MAX_BLOCKS: usize = 65_536;
 
 #[derive(Default)]
 pub struct VoxelMap {
@@ -178,6 +182,11 @@ impl VoxelMap {
 
     pub fn block_count(&self) -> usize {
         self.blocks.len()
+    }
+
+    /// No block can be added: new space is no longer mapped.
+    pub fn is_full(&self) -> bool {
+        self.blocks.len() >= MAX_BLOCKS
     }
 
     pub fn occupancy(&self, v: IVec3) -> Occupancy {
@@ -337,14 +346,15 @@ impl VoxelMap {
         cleared
     }
 
-    fn block_index(&mut self, b: IVec3) -> usize {
+    fn block_index(&mut self, b: IVec3) -> Option<usize> {
         if let Some((key, i)) = self.last_block {
             if key == b {
-                return i as usize;
+                return Some(i as usize);
             }
         }
         let i = match self.index.get(&b) {
             Some(&i) => i,
+            None if self.is_full() => return None,
             None => {
                 let i = self.blocks.len() as u32;
                 self.blocks.push(Block::new());
@@ -358,13 +368,13 @@ impl VoxelMap {
             }
         };
         self.last_block = Some((b, i));
-        i as usize
+        Some(i as usize)
     }
 
     /// One voxel update, at most once per voxel per frame. Returns whether it was applied.
     fn update(&mut self, v: IVec3, delta: i8) -> bool {
         let (b, i) = split(v);
-        let bi = self.block_index(b);
+        let Some(bi) = self.block_index(b) else { return false };
         let frame = self.frame;
         let Some(block) = self.blocks.get_mut(bi) else { return false };
         if block.stamp[i] == frame {

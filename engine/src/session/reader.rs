@@ -84,10 +84,7 @@ pub fn read_session(bytes: &[u8]) -> Result<Session, SessionError> {
             break;
         }
         let body = &rest[RECORD_PREFIX_LEN..RECORD_PREFIX_LEN + len as usize];
-        match mcap::read::parse_record(op, body) {
-            Ok(record) => state.record(offset as u64, record)?,
-            Err(e) => state.skip(offset as u64, format!("unparseable record (opcode {op:#04x}): {e}")),
-        }
+        state.parse(offset as u64, op, body)?;
         offset += RECORD_PREFIX_LEN + len as usize;
     }
     if truncated.is_none() && !state.ended {
@@ -97,7 +94,95 @@ pub fn read_session(bytes: &[u8]) -> Result<Session, SessionError> {
     Ok(Session { meta, inputs: state.inputs, truncated, skipped: state.skipped })
 }
 
+/// MCAP opcodes the reader uses; every other record (schemas, indexes, statistics, summary
+/// offsets, attachments) is passed over unparsed.
+const OP_HEADER: u8 = 0x01;
+const OP_FOOTER: u8 = 0x02;
+const OP_CHANNEL: u8 = 0x04;
+const OP_MESSAGE: u8 = 0x05;
+const OP_CHUNK: u8 = 0x06;
+const OP_METADATA: u8 = 0x0c;
+const OP_DATA_END: u8 = 0x0f;
+
+/// A length-prefixed field of an MCAP record body.
+#[derive(Clone, Copy)]
+enum Field {
+    Fixed(usize),
+    /// u32 length, then that many bytes (strings, schema data).
+    Prefixed32,
+    /// u64 length, then that many bytes (a chunk's records).
+    Prefixed64,
+    /// u32 byte length, then string-to-string pairs filling it.
+    StringMap,
+}
+
+/// Whether every length prefix of a record body stays inside it. The `mcap` parser trusts
+/// them: a channel whose topic claimed 4 GiB made it allocate 4 GiB before failing (found by
+/// `touvigation fuzz`), so nothing reaches it unchecked.
+fn fields_fit(op: u8, body: &[u8]) -> bool {
+    use Field::*;
+    let layout: &[Field] = match op {
+        OP_HEADER => &[Prefixed32, Prefixed32],
+        OP_CHANNEL => &[Fixed(4), Prefixed32, Prefixed32, StringMap],
+        OP_METADATA => &[Prefixed32, StringMap],
+        OP_CHUNK => &[Fixed(28), Prefixed32, Prefixed64],
+        _ => &[],
+    };
+    let mut at = 0usize;
+    let take = |at: &mut usize, n: u64| -> Option<()> {
+        let end = (*at as u64).checked_add(n).filter(|e| *e <= body.len() as u64)?;
+        *at = end as usize;
+        Some(())
+    };
+    let le = |at: usize, n: usize| -> Option<u64> {
+        let b = body.get(at..at + n)?;
+        Some(b.iter().rev().fold(0u64, |v, &x| (v << 8) | x as u64))
+    };
+    for f in layout {
+        let ok = match *f {
+            Fixed(n) => take(&mut at, n as u64),
+            Prefixed32 => le(at, 4).and_then(|n| take(&mut at, 4).and_then(|_| take(&mut at, n))),
+            Prefixed64 => le(at, 8).and_then(|n| take(&mut at, 8).and_then(|_| take(&mut at, n))),
+            StringMap => le(at, 4).and_then(|n| {
+                take(&mut at, 4)?;
+                let end = (at as u64).checked_add(n).filter(|e| *e <= body.len() as u64)? as usize;
+                while at < end {
+                    for _ in 0..2 {
+                        let len = le(at, 4)?;
+                        take(&mut at, 4)?;
+                        if at as u64 + len > end as u64 {
+                            return None;
+                        }
+                        take(&mut at, len)?;
+                    }
+                }
+                Some(())
+            }),
+        };
+        if ok.is_none() {
+            return false;
+        }
+    }
+    true
+}
+
 impl State {
+    /// One record body: the ones a session needs are checked and parsed, the rest passed over.
+    fn parse(&mut self, offset: u64, op: u8, body: &[u8]) -> Result<(), SessionError> {
+        if !matches!(op, OP_HEADER | OP_FOOTER | OP_CHANNEL | OP_MESSAGE | OP_CHUNK | OP_METADATA | OP_DATA_END) {
+            return Ok(());
+        }
+        if !fields_fit(op, body) {
+            self.skip(offset, format!("record (opcode {op:#04x}) has a length field past its end"));
+            return Ok(());
+        }
+        match mcap::read::parse_record(op, body) {
+            Ok(record) => self.record(offset, record)?,
+            Err(e) => self.skip(offset, format!("unparseable record (opcode {op:#04x}): {e}")),
+        }
+        Ok(())
+    }
+
     fn skip(&mut self, offset: u64, reason: String) {
         self.skipped.push(SkippedRecord { offset, reason });
     }
@@ -123,15 +208,17 @@ impl State {
 
     /// Records inside an uncompressed chunk (files rewritten by other MCAP tools).
     fn chunk(&mut self, offset: u64, data: &Cow<'_, [u8]>) -> Result<(), SessionError> {
-        let mut inner = mcap::read::LinearReader::sans_magic(data);
-        for record in inner.by_ref() {
-            match record {
-                Ok(r) => self.record(offset, r)?,
-                Err(e) => {
-                    self.skip(offset, format!("bad record inside chunk: {e}"));
-                    break;
-                }
-            }
+        // The same walk as the file's, with the same checks (a chunk is records back to back).
+        let mut at = 0usize;
+        while at < data.len() {
+            let rest = &data[at..];
+            let len = rest.get(1..RECORD_PREFIX_LEN).map(|b| b.iter().rev().fold(0u64, |v, &x| (v << 8) | x as u64));
+            let Some(len) = len.filter(|n| *n <= (rest.len() - RECORD_PREFIX_LEN) as u64) else {
+                self.skip(offset, "bad record inside chunk: cut off".into());
+                break;
+            };
+            self.parse(offset, rest[0], &rest[RECORD_PREFIX_LEN..RECORD_PREFIX_LEN + len as usize])?;
+            at += RECORD_PREFIX_LEN + len as usize;
         }
         Ok(())
     }
