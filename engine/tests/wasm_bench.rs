@@ -4,8 +4,17 @@
 //!     --chromedriver /usr/bin/chromedriver engine --features bench-wasm --test wasm_bench -- --nocapture
 //! Times come from `performance.now()`, whose resolution the browser coarsens (printed first);
 //! where one operation is shorter than that, a batch is timed and the mean per operation given.
-//! Figures are the native benches' (benches/ingest.rs, benches/plan.rs) counterparts.
+//! Figures are the native benches' (benches/ingest.rs, benches/plan.rs, benches/frame.rs)
+//! counterparts. `bench_4` .. `bench_6` (the motor loop per frame, the engine's start, the soak)
+//! share benches/shared/ with benches/frame.rs, whose counting allocator is this module's global
+//! allocator too. Compile-time environment (read with `option_env!`, so changing it rebuilds):
+//! `TOUVIGATION_SOAK_MIN` (simulated minutes of the soak, default 30, 0 skips it) and
+//! `TOUVIGATION_FRAME_WALKS` (walks in the per-frame session, default 2). A long soak needs the
+//! runner's page timeout raised: `WASM_BINDGEN_TEST_TIMEOUT=3600` (scripts/bench.sh sets it).
 #![cfg(all(target_arch = "wasm32", feature = "bench-wasm"))]
+
+#[path = "../benches/shared/mod.rs"]
+mod shared;
 
 use touvigation::input::Input;
 use touvigation::map::{FloorEstimate, TraversabilityGrid, VoxelMap, CELL_FREE, CELL_UNKNOWN};
@@ -357,4 +366,179 @@ fn bench_3_l2_plan() {
         a + p,
         pf / a
     );
+}
+
+/// A compile-time number from the environment (`option_env!`), or `default`.
+fn env_number(value: Option<&str>, default: f64) -> f64 {
+    value.and_then(|v| v.trim().parse().ok()).unwrap_or(default)
+}
+
+/// The seed of the per-frame session's walks (as benches/frame.rs).
+const FRAME_SEED: u64 = 7;
+
+#[wasm_bindgen_test]
+fn bench_4_motor_loop_per_frame() {
+    let clock = Clock::new();
+    let resolution_us = clock_line(&clock);
+    let now_us = || clock.ms() * 1e3;
+    let log = |line: &str| console_log!("{line}");
+    let walks = env_number(option_env!("TOUVIGATION_FRAME_WALKS"), 2.0).max(1.0) as usize;
+    let rooms = shared::walks::rooms();
+    let session = shared::walks::Walks::new(&rooms, FRAME_SEED, f64::INFINITY, walks);
+    let t0 = now_us();
+    let times = shared::stages::run(&now_us, session);
+    console_log!(
+        "wasm motor loop: {walks} simulated walk(s) (seed {FRAME_SEED}), {} frames, {:.1} s of wall time (simulation included); timer resolution {resolution_us:.0} us: medians under it read as 0 or one step, means are the better figure there",
+        times.tick.len(),
+        (now_us() - t0) / 1e6
+    );
+    shared::stages::report(&log, "wasm", &times);
+}
+
+/// `WebAssembly.Memory` byte length: the module's whole linear memory, which never shrinks.
+fn memory_bytes() -> Option<u64> {
+    let memory: js_sys::WebAssembly::Memory = wasm_bindgen::memory().unchecked_into();
+    let buffer: js_sys::ArrayBuffer = memory.buffer().unchecked_into();
+    Some(buffer.byte_length() as u64)
+}
+
+#[wasm_bindgen_test]
+fn bench_5_engine_start() {
+    const BATCH: usize = 2000;
+    let clock = Clock::new();
+    let mut new_us = Vec::new();
+    let mut wasm_new_us = Vec::new();
+    for _ in 0..REPEATS {
+        let t = clock.ms();
+        for _ in 0..BATCH {
+            std::hint::black_box(touvigation::Engine::new(touvigation::Config::default()));
+        }
+        new_us.push((clock.ms() - t) * 1e3 / BATCH as f64);
+        let t = clock.ms();
+        for _ in 0..BATCH {
+            let _ = std::hint::black_box(touvigation::wasm::WasmEngine::new(wasm_bindgen::JsValue::UNDEFINED));
+        }
+        wasm_new_us.push((clock.ms() - t) * 1e3 / BATCH as f64);
+    }
+    console_log!(
+        "wasm start: Engine::new {:.3} us, WasmEngine::new (config undefined) {:.3} us (mean of {BATCH}, median of {REPEATS} batches); size_of::<Engine>() {} B; WebAssembly.Memory now {} B",
+        median(new_us),
+        median(wasm_new_us),
+        std::mem::size_of::<touvigation::Engine>(),
+        memory_bytes().unwrap_or(0)
+    );
+}
+
+#[wasm_bindgen::prelude::wasm_bindgen(inline_js = r#"
+// The same bytes with a custom section appended: V8 reuses a module compiled from identical
+// bytes, so each compile gets bytes of its own to be a cold one.
+function with_custom_section(bytes, name) {
+    const leb = n => { const out = []; do { let b = n & 0x7f; n >>>= 7; if (n) b |= 0x80; out.push(b); } while (n); return out; };
+    const label = new TextEncoder().encode(name);
+    const body = [...leb(label.length), ...label];
+    const section = new Uint8Array([0, ...leb(body.length), ...body]);
+    const out = new Uint8Array(bytes.byteLength + section.length);
+    out.set(new Uint8Array(bytes), 0);
+    out.set(section, bytes.byteLength);
+    return out;
+}
+
+export async function module_start_times(repeats) {
+    const url = './wasm-bindgen-test_bg.wasm';
+    const t0 = performance.now();
+    const bytes = await (await fetch(url)).arrayBuffer();
+    const fetched_ms = performance.now() - t0;
+    const compile = [];
+    let module;
+    for (let i = 0; i < repeats; i++) {
+        const distinct = with_custom_section(bytes, `touvigation-bench-${i}`);
+        const a = performance.now();
+        module = await WebAssembly.compile(distinct);
+        compile.push(performance.now() - a);
+    }
+    const imports = {};
+    for (const imp of WebAssembly.Module.imports(module)) {
+        if (imp.kind !== 'function') {
+            return `wasm module start: ${bytes.byteLength} B, compile median ${compile.sort((x, y) => x - y)[repeats >> 1].toFixed(1)} ms; not instantiated (${imp.module}.${imp.name} is a ${imp.kind})`;
+        }
+        (imports[imp.module] ??= {})[imp.name] = () => undefined;
+    }
+    const instantiate = [];
+    for (let i = 0; i < repeats; i++) {
+        const a = performance.now();
+        await WebAssembly.instantiate(module, imports);
+        instantiate.push(performance.now() - a);
+    }
+    const median = v => v.slice().sort((x, y) => x - y)[v.length >> 1];
+    return `wasm module start (this bench's own module, ${bytes.byteLength} B, fetched in ${fetched_ms.toFixed(1)} ms): WebAssembly.compile median ${median(compile).toFixed(1)} ms (cold: distinct bytes each time; min ${Math.min(...compile).toFixed(1)}, max ${Math.max(...compile).toFixed(1)}), WebAssembly.instantiate median ${median(instantiate).toFixed(2)} ms (${repeats} times, stand-in imports)`;
+}
+"#)]
+extern "C" {
+    fn module_start_times(repeats: u32) -> js_sys::Promise;
+}
+
+/// A settled promise's value and the task waiting for it.
+type Settled = std::rc::Rc<std::cell::RefCell<(Option<wasm_bindgen::JsValue>, Option<std::task::Waker>)>>;
+type OnSettle = wasm_bindgen::closure::Closure<dyn FnMut(wasm_bindgen::JsValue)>;
+
+/// A promise's value, fulfilled or rejected (this crate does not depend on wasm-bindgen-futures).
+struct Awaited {
+    promise: js_sys::Promise,
+    state: Settled,
+    hooked: Option<[OnSettle; 2]>,
+}
+
+impl Awaited {
+    fn new(promise: js_sys::Promise) -> Awaited {
+        Awaited { promise, state: Default::default(), hooked: None }
+    }
+}
+
+fn on_settle(state: Settled) -> OnSettle {
+    wasm_bindgen::closure::Closure::new(move |value: wasm_bindgen::JsValue| {
+        let waker = {
+            let mut s = state.borrow_mut();
+            s.0 = Some(value);
+            s.1.take()
+        };
+        if let Some(w) = waker {
+            w.wake();
+        }
+    })
+}
+
+impl std::future::Future for Awaited {
+    type Output = wasm_bindgen::JsValue;
+
+    fn poll(mut self: std::pin::Pin<&mut Self>, cx: &mut std::task::Context<'_>) -> std::task::Poll<wasm_bindgen::JsValue> {
+        if let Some(value) = self.state.borrow_mut().0.take() {
+            return std::task::Poll::Ready(value);
+        }
+        self.state.borrow_mut().1 = Some(cx.waker().clone());
+        if self.hooked.is_none() {
+            let hooked = [on_settle(self.state.clone()), on_settle(self.state.clone())];
+            let _ = self.promise.then2(&hooked[0], &hooked[1]);
+            self.hooked = Some(hooked);
+        }
+        std::task::Poll::Pending
+    }
+}
+
+#[wasm_bindgen_test]
+async fn bench_5b_module_start() {
+    let line = Awaited::new(module_start_times(5)).await;
+    console_log!("{}", line.as_string().unwrap_or_else(|| format!("{line:?}")));
+}
+
+#[wasm_bindgen_test]
+fn bench_6_soak() {
+    let minutes = env_number(option_env!("TOUVIGATION_SOAK_MIN"), 30.0);
+    if minutes <= 0.0 {
+        console_log!("wasm soak skipped (TOUVIGATION_SOAK_MIN=0)");
+        return;
+    }
+    let clock = Clock::new();
+    let now_us = || clock.ms() * 1e3;
+    let log = |line: &str| console_log!("{line}");
+    shared::soak::run(&now_us, &log, "wasm", minutes, &memory_bytes, "WebAssembly.Memory");
 }

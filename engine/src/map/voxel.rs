@@ -157,7 +157,10 @@ pub const MAX_BLOCKS: usize = 65_536;
 pub struct VoxelMap {
     index: HashMap<IVec3, u32, FxBuild>,
     keys: Vec<IVec3>,
-    blocks: Vec<Block>,
+    /// Boxed one by one: a `Vec<Block>` doubled its 2.5 KiB-a-block buffer as the map grew
+    /// (20 MiB to 40 MiB at 8,192 blocks in the 30-minute soak), and wasm memory, which never
+    /// shrinks, held old and new at once. Growing now moves pointers.
+    blocks: Vec<Box<Block>>,
     /// Block columns (x, z) with a voxel that changed class since the last `take_changed_columns`.
     changed_columns: BTreeSet<(i32, i32)>,
     /// Block rows (y) present per block column, for the grid's column scans.
@@ -357,7 +360,7 @@ impl VoxelMap {
             None if self.is_full() => return None,
             None => {
                 let i = self.blocks.len() as u32;
-                self.blocks.push(Block::new());
+                self.blocks.push(Box::new(Block::new()));
                 self.keys.push(b);
                 self.index.insert(b, i);
                 let rows = self.column_rows.entry((b.x, b.z)).or_default();

@@ -88,7 +88,7 @@ struct Injector {
     /// The last pose tracked normally: what ARKit keeps reporting while tracking is lost.
     last_good_pose: Option<crate::input::Pose>,
     /// A frame held back to be delivered after the next one.
-    held: Option<(f64, CameraFrame)>,
+    held: Option<CameraFrame>,
     /// Per thinning fault, the period of the last frame kept.
     kept_period: Vec<Option<i64>>,
     /// Frame timestamps dropped by thinning whose detections or hand poses may still come.
@@ -166,11 +166,11 @@ impl Injector {
             self.last_good_pose = Some(frame.world_from_camera);
         }
         if hold {
-            self.held = Some((t_s, frame));
+            self.held = Some(frame);
             return;
         }
         self.deliver(t_s, Input::Frame(frame), out);
-        if let Some((_, late)) = self.held.take() {
+        if let Some(late) = self.held.take() {
             self.deliver(t_s, Input::Frame(late), out);
         }
     }
