@@ -24,7 +24,8 @@
 
 use glam::Vec2;
 use touvigation::guide::facing;
-use touvigation::guide::walk::{LabelledBearing, View, WalkGuide};
+use touvigation::guide::stage::labelled_bearings;
+use touvigation::guide::walk::{View, WalkGuide};
 use touvigation::input::{CameraFrame, Detections, Input, TargetBox};
 use touvigation::map::{FloorEstimate, TraversabilityGrid, VoxelMap};
 use touvigation::plan::route::RoutePlanner;
@@ -292,31 +293,6 @@ impl Default for Stages {
     fn default() -> Self {
         Stages::new()
     }
-}
-
-/// Each detection's label with its horizontal world bearing (as the walking stage computes them).
-fn labelled_bearings(frame: &CameraFrame, detections: Option<&Detections>) -> Vec<LabelledBearing> {
-    let Some(d) = detections else { return Vec::new() };
-    let k = frame.intrinsics;
-    let rot = frame.world_from_camera.rotation();
-    let bearing = |u: f32, v: f32| {
-        let ray = rot * k.unproject(u * k.width_px as f32, v * k.height_px as f32, 1.0);
-        let h = Vec2::new(ray.x, ray.z);
-        (h.length() > 1e-3).then(|| h.normalize())
-    };
-    d.items
-        .iter()
-        .filter_map(|item| {
-            let b = item.box_norm;
-            let v = (b[1] + b[3]) * 0.5;
-            let centre = bearing((b[0] + b[2]) * 0.5, v)?;
-            let half_width_deg = match (bearing(b[0], v), bearing(b[2], v)) {
-                (Some(l), Some(r)) => 0.5 * l.angle_to(r).abs().to_degrees(),
-                _ => 0.0,
-            };
-            Some(LabelledBearing { label: item.label.clone(), bearing: centre, half_width_deg })
-        })
-        .collect()
 }
 
 /// Run `inputs` through the motor loop and the stages; returns every sample.

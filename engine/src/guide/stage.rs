@@ -242,7 +242,9 @@ impl WalkStage {
 }
 
 /// Each detection's label with its horizontal world bearing from the camera (box centre ray).
-fn labelled_bearings(frame: &CameraFrame, detections: Option<&Detections>) -> Vec<LabelledBearing> {
+/// Each detection's label with its box's horizontal world bearing and half width (for naming
+/// obstacles; benches time the walking guide with the same).
+pub fn labelled_bearings(frame: &CameraFrame, detections: Option<&Detections>) -> Vec<LabelledBearing> {
     let Some(d) = detections else { return Vec::new() };
     let k = frame.intrinsics;
     let rot = frame.world_from_camera.rotation();

@@ -722,7 +722,7 @@ mod tests {
     use super::*;
 
     /// A 6 x 6 m grid of free floor (or unknown), with obstacle cells in `blocked` (world x, z boxes).
-    fn grid(unknown: bool, blocked: &[(f32, f32, f32, f32)]) -> TraversabilityGrid {
+    pub(super) fn grid(unknown: bool, blocked: &[(f32, f32, f32, f32)]) -> TraversabilityGrid {
         let n = 120u32;
         let mut classes = vec![if unknown { CellClass::Unknown } else { CellClass::Free }; (n * n) as usize];
         for j in 0..n {
@@ -818,7 +818,7 @@ mod reroute_tests {
         let target = TargetBox { label: "cup".into(), min_m: [5.0, 0.8, 1.0], max_m: [5.1, 0.9, 1.1] };
         let north = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 1.0], [5.0, 1.0]], length_m: 6.0, reaches_target: true, end_to_target_m: 0.5 };
         let mut guide = WalkGuide::new(1.7);
-        let (clear, after) = (tests_grid(&[]), tests_grid(blocked));
+        let (clear, after) = (super::tests::grid(false, &[]), super::tests::grid(false, blocked));
         let mut said = Vec::new();
         for k in 0..180 {
             let t_s = k as f64 / 60.0;
@@ -845,20 +845,6 @@ mod reroute_tests {
             }
         }
         said
-    }
-
-    fn tests_grid(blocked: &[(f32, f32, f32, f32)]) -> TraversabilityGrid {
-        let n = 120u32;
-        let mut classes = vec![CellClass::Free; (n * n) as usize];
-        for j in 0..n {
-            for i in 0..n {
-                let (x, z) = ((i as f32 + 0.5) * CELL_M, (j as f32 + 0.5) * CELL_M);
-                if blocked.iter().any(|&(x0, z0, x1, z1)| x >= x0 && x <= x1 && z >= z0 && z <= z1) {
-                    classes[(j * n + i) as usize] = CellClass::Obstacle;
-                }
-            }
-        }
-        TraversabilityGrid::from_classes((0, 0), n, n, classes).unwrap_or_default()
     }
 
     #[test]
