@@ -392,7 +392,9 @@ impl Engine {
     /// sent depth is not warned; frames that stop altogether are the camera stall's.
     fn watch_depth(&mut self, t_s: f64, frame: &CameraFrame) {
         if frame.depth_size.is_some() {
-            if let Some(last_s) = self.last_depth_s {
+            // A gap already said to be a loss is not the usual rate: learned, it would stretch
+            // the next loss's threshold to its length.
+            if let Some(last_s) = self.last_depth_s.filter(|_| !self.depth_lost) {
                 let gap_s = t_s - last_s;
                 self.depth_period_s = Some(self.depth_period_s.map_or(gap_s, |p| p + DEPTH_PERIOD_SMOOTHING * (gap_s - p)));
             }

@@ -288,3 +288,15 @@ fn without_a_fault_the_same_walk_is_calm_and_arrives() {
     assert_eq!(run.outputs.iter().filter(|e| matches!(e.output, Output::Warning(_))).count(), 0);
     finish("no-fault", &run);
 }
+
+#[test]
+fn a_second_depth_dropout_is_said_as_promptly_as_the_first() {
+    // The first gap must not be learned as the usual depth rate (it would stretch the next
+    // loss's threshold to 4 x 8 s).
+    let faults = vec![SensorFault::DepthDropout { from_s: 12.0, to_s: 20.0 }, SensorFault::DepthDropout { from_s: 26.0, to_s: 32.0 }];
+    let run = run(&room("L1"), &scenario(faults)).unwrap();
+    let second = first_said(&run, 26.0, "can't see obstacles").expect("the second dropout is said");
+    assert!(second - 26.0 <= touvigation::engine::DEPTH_LOST_AFTER_S + 0.6, "said at {second}");
+    assert_eq!(warnings(&run, "depth_lost"), 2);
+    check_calm("two-dropouts", &run);
+}

@@ -604,12 +604,9 @@ impl WalkGuide {
         if self.stopped_for.iter().any(|q| q.distance(p) < 0.5) {
             return None;
         }
-        if self.stopped_for.len() >= MAX_DESCRIBED_OBSTACLES {
-            self.stopped_for.remove(0);
-        }
-        self.stopped_for.push(p);
+        remember(&mut self.stopped_for, p);
         // Described now: not again as "ahead, keep left" while walking around it.
-        self.described_obstacles.push(p);
+        remember(&mut self.described_obstacles, p);
         let label = label_towards(v, (p - v.position_m).normalize_or_zero());
         Some(Say { phrase: Phrase::StopObstacle { label }, class: SpeechClass::Safety })
     }
@@ -661,10 +658,7 @@ impl WalkGuide {
         if self.described_obstacles.iter().any(|q| q.distance(p) < 1.0) {
             return None;
         }
-        if self.described_obstacles.len() >= MAX_DESCRIBED_OBSTACLES {
-            self.described_obstacles.remove(0);
-        }
-        self.described_obstacles.push(p);
+        remember(&mut self.described_obstacles, p);
         let bearing = (p - v.position_m).normalize_or_zero();
         let label = label_towards(v, bearing);
         // signed_angle_deg > 0 is to the user's right: an obstacle there means keep left.
@@ -672,6 +666,15 @@ impl WalkGuide {
         let keep = if on_right { Side::Left } else { Side::Right };
         Some(Say { phrase: Phrase::ObstacleAhead { label, keep }, class: SpeechClass::Description })
     }
+}
+
+/// Keep `p` among the obstacles already spoken of, forgetting the oldest beyond
+/// `MAX_DESCRIBED_OBSTACLES` (both lists are bounded however long the walk).
+fn remember(list: &mut Vec<Vec2>, p: Vec2) {
+    if list.len() >= MAX_DESCRIBED_OBSTACLES {
+        list.remove(0);
+    }
+    list.push(p);
 }
 
 /// Distance from `p` to the ray from `a` through `b` (beyond `b` the line goes on: walking past
