@@ -66,7 +66,10 @@ pub struct MotorLoop {
 
 impl MotorLoop {
     pub fn new() -> MotorLoop {
-        MotorLoop { engine: Engine::new(Config::default()), tick_us: None }
+        MotorLoop {
+            engine: Engine::new(Config::default()),
+            tick_us: None,
+        }
     }
 
     /// Feed one input (already cloned by the caller: cloning is not the engine's work). Returns
@@ -214,7 +217,11 @@ impl Stages {
         let t0 = clock();
         self.voxels.integrate(frame);
         let t1 = clock();
-        let moved = self.floor.add(self.voxels.last_endpoints(), frame.world_from_camera.position_m[1], self.height_m);
+        let moved = self.floor.add(
+            self.voxels.last_endpoints(),
+            frame.world_from_camera.position_m[1],
+            self.height_m,
+        );
         if let Some(floor_y_m) = self.floor.floor_y_m() {
             let columns = if moved {
                 let _ = self.voxels.take_changed_columns();
@@ -222,7 +229,8 @@ impl Stages {
             } else {
                 self.voxels.take_changed_columns()
             };
-            self.grid.update_columns(&self.voxels, &columns, floor_y_m, self.height_m);
+            self.grid
+                .update_columns(&self.voxels, &columns, floor_y_m, self.height_m);
         }
         let t2 = clock();
         times.fusion.push(t1 - t0);
@@ -230,7 +238,9 @@ impl Stages {
     }
 
     fn replan(&mut self, clock: Clock, times: &mut Times, from_m: Vec2) {
-        let Some(target) = self.target.as_ref() else { return };
+        let Some(target) = self.target.as_ref() else {
+            return;
+        };
         if self.grid.width() == 0 {
             return;
         }
@@ -250,9 +260,20 @@ impl Stages {
         }
     }
 
-    fn guide_and_say(&mut self, clock: Clock, times: &mut Times, t_s: f64, frame: &CameraFrame, position_m: Vec2) {
-        let (Some(target), Some(route)) = (self.target.as_ref(), self.planner.route()) else { return };
-        let Some(facing) = facing(frame.world_from_camera.rotation()) else { return };
+    fn guide_and_say(
+        &mut self,
+        clock: Clock,
+        times: &mut Times,
+        t_s: f64,
+        frame: &CameraFrame,
+        position_m: Vec2,
+    ) {
+        let (Some(target), Some(route)) = (self.target.as_ref(), self.planner.route()) else {
+            return;
+        };
+        let Some(facing) = facing(frame.world_from_camera.rotation()) else {
+            return;
+        };
         let bearings = labelled_bearings(frame, self.detections.as_ref());
         let view = View {
             t_s,
@@ -276,7 +297,9 @@ impl Stages {
             self.speech.offer(t_s, SpeechItem::new(s.class, s.phrase));
         }
         for _ in 0..4 {
-            let Some((phrase, _utterance)) = self.speech.poll_spoken(t_s, Language::English) else { break };
+            let Some((phrase, _utterance)) = self.speech.poll_spoken(t_s, Language::English) else {
+                break;
+            };
             spoken.push(phrase);
         }
         times.phrasing.push(clock() - t2);
@@ -313,7 +336,10 @@ pub fn report(log: Log, label: &str, times: &Times) {
         ("depth fusion (per depth frame)", &times.fusion),
         ("grid update (per depth frame)", &times.grid),
         ("replan (per depth frame)", &times.replan),
-        ("replan again, same grid (search only)", &times.replan_search),
+        (
+            "replan again, same grid (search only)",
+            &times.replan_search,
+        ),
         ("guidance (per tracked frame)", &times.guidance),
         ("phrasing offer+poll (per frame)", &times.phrasing),
         ("Phrase::text (per phrase said)", &times.phrase_text),
@@ -330,7 +356,11 @@ pub fn report(log: Log, label: &str, times: &Times) {
     }
     let all = times.tick.summary();
     let depth = times.tick_depth.summary();
-    let verdict = if all.median_us < BUDGET_MS * 1e3 { "PASS" } else { "FAIL" };
+    let verdict = if all.median_us < BUDGET_MS * 1e3 {
+        "PASS"
+    } else {
+        "FAIL"
+    };
     log(&format!(
         "{label} budget: whole motor loop per 60 Hz frame median {:.3} ms (p99 {:.3} ms) against {BUDGET_MS} ms: {verdict}; frames with depth median {:.3} ms (p99 {:.3} ms): {}",
         all.median_us / 1e3,

@@ -8,6 +8,7 @@
 //! - [`vote`]: view quality, azimuth bins, fusion `S(L)`;
 //! - [`llm`]: the LLM request and the strict parse of its answer;
 //! - [`vocab`]: names, synonyms, size priors and tactile descriptions of everyday objects;
+//! - [`sighting`]: boxes of what may be the object that the depth cannot place yet;
 //! - [`verify`]: depth evidence that the locked object is no longer there;
 //! - [`stage`]: the stage that ties them together.
 
@@ -15,13 +16,16 @@ pub mod associate;
 pub mod entity;
 pub mod extract;
 pub mod llm;
+pub mod sighting;
 pub mod stage;
 pub mod verify;
 pub mod vocab;
 pub mod vote;
 
 pub use entity::{Entity, EntityStatus};
-pub use llm::{object_schema, parse_report, schema_json, LlmRequest, ObjectReport, OBJECT_SCHEMA_NAME};
+pub use llm::{
+    object_schema, parse_report, schema_json, LlmRequest, ObjectReport, OBJECT_SCHEMA_NAME,
+};
 pub use stage::{Confirmation, EntitySnapshot, GroundEvent, GroundSnapshot, GroundStage, Support};
 pub use vocab::{Match, Wanted};
 

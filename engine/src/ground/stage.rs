@@ -23,11 +23,17 @@ use serde::{Deserialize, Serialize};
 use super::associate::{assign, footprints_compatible, match_score, overlap_3d, project_box};
 use super::entity::{Entity, EntityStatus, Opinion};
 use super::extract::{measure_box, BoxMeasurement};
-use super::llm::{identify_prompt, parse_report, LlmPurpose, LlmRequest, Neighbour, ViewRef, LLM_ATTEMPT_TIMEOUT_S, LLM_DEADLINE_S, OBJECT_SCHEMA_NAME};
+use super::llm::{
+    identify_prompt, parse_report, LlmPurpose, LlmRequest, Neighbour, ViewRef,
+    LLM_ATTEMPT_TIMEOUT_S, LLM_DEADLINE_S, OBJECT_SCHEMA_NAME,
+};
+use super::sighting::{ray_of, FarSightings};
 use super::verify::{judge, LockCheck};
 use super::vocab::{label_key, Match, Wanted};
 use super::vote::{bin_of, centre_proximity, fuse, view_quality, View, ViewTerms};
-use crate::input::{CameraFrame, Detections, LlmError, LlmErrorKind, LlmReply, TargetBox, TrackingState};
+use crate::input::{
+    CameraFrame, Detections, LlmError, LlmErrorKind, LlmReply, TargetBox, TrackingState,
+};
 
 /// A detection is placed with a depth frame at most this far from its own frame in time.
 const DEPTH_MATCH_S: f64 = 0.06;
@@ -76,6 +82,8 @@ const ENTITY_FAILURES_OFFLINE: u32 = 2;
 /// Neighbours listed in a prompt, and how far they may be.
 const PROMPT_NEIGHBOURS: usize = 5;
 const NEIGHBOUR_RADIUS_M: f32 = 1.5;
+/// A far sighting is dropped once the camera is this close to it: the depth places it there.
+const FAR_LEAD_REACHED_M: f32 = 2.0;
 /// A locked box is this much larger than the entity's box (its measurement error).
 const LOCK_MARGIN_M: f32 = 0.01;
 
@@ -105,16 +113,26 @@ pub struct Confirmation {
 #[derive(Debug, Clone, PartialEq)]
 pub enum GroundEvent {
     LlmRequest(LlmRequest),
-    LlmCancel { id: u64 },
+    LlmCancel {
+        id: u64,
+    },
     /// An entity might be the wanted object and is being checked.
-    Candidate { entity_id: u32 },
+    Candidate {
+        entity_id: u32,
+    },
     /// A checked candidate is something else (`label` as the LLM or detector named it).
-    Rejected { entity_id: u32, label: String },
+    Rejected {
+        entity_id: u32,
+        label: String,
+    },
     Confirmed(Confirmation),
     /// The LLM keeps failing: identification goes on without it.
     LlmUnavailable,
     /// An answer could not be used (invalid JSON, wrong fields): reported as a warning.
-    LlmReplyInvalid { id: u64, problem: String },
+    LlmReplyInvalid {
+        id: u64,
+        problem: String,
+    },
     /// The locked object is not where it was.
     TargetGone,
 }
@@ -138,6 +156,9 @@ pub struct GroundCounts {
     pub llm_replies: u64,
     pub llm_failures: u64,
     pub llm_late: u64,
+    /// Boxes of the wanted kind the depth could not place, kept as far sightings.
+    #[serde(default)]
+    pub far_sightings: u64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -175,6 +196,8 @@ pub struct GroundStage {
     /// Requests each entity got (for the cap).
     requests_sent: Vec<(u32, u32)>,
     lock_check: LockCheck,
+    /// Boxes of what may be the wanted object that the depth could not place (`sighting.rs`).
+    far: FarSightings,
     counts: GroundCounts,
 }
 
@@ -215,7 +238,11 @@ impl GroundStage {
             e.views.mark_all_unsent();
         }
         self.requests_sent.clear();
-        self.pending.drain(..).map(|p| GroundEvent::LlmCancel { id: p.id }).collect()
+        self.far.clear();
+        self.pending
+            .drain(..)
+            .map(|p| GroundEvent::LlmCancel { id: p.id })
+            .collect()
     }
 
     /// A target pinned by the host: the lock is watched the same way.
@@ -242,9 +269,15 @@ impl GroundStage {
 
     /// The best views of an entity (for another stage's LLM request).
     pub fn views_of(&self, entity_id: u32, k: usize) -> Vec<ViewRef> {
-        let Some(e) = self.entities.iter().find(|e| e.id == entity_id) else { return Vec::new() };
+        let Some(e) = self.entities.iter().find(|e| e.id == entity_id) else {
+            return Vec::new();
+        };
         let mut views: Vec<&View> = e.views.all().collect();
-        views.sort_by(|a, b| b.quality.total_cmp(&a.quality).then(b.frame_timestamp_s.total_cmp(&a.frame_timestamp_s)));
+        views.sort_by(|a, b| {
+            b.quality
+                .total_cmp(&a.quality)
+                .then(b.frame_timestamp_s.total_cmp(&a.frame_timestamp_s))
+        });
         views.into_iter().take(k).map(ViewRef::from).collect()
     }
 
@@ -252,11 +285,23 @@ impl GroundStage {
     /// still tracked, else (a pinned target) the nearest recently seen entity within
     /// `radius_m` of the box centre whose label could be the wanted object. Its box carries the
     /// tracking drift the user's pose carries, which a box fixed long ago does not.
-    pub fn current_box_of_target(&self, target: &TargetBox, locked_entity: Option<u32>, now_s: f64, radius_m: f32) -> Option<(u32, Vec3, Vec3)> {
+    pub fn current_box_of_target(
+        &self,
+        target: &TargetBox,
+        locked_entity: Option<u32>,
+        now_s: f64,
+        radius_m: f32,
+    ) -> Option<(u32, Vec3, Vec3)> {
         const RECENT_S: f64 = 1.0;
-        let recent = |e: &&Entity| now_s - e.last_seen_s <= RECENT_S && e.hits >= MIN_CANDIDATE_HITS;
+        let recent =
+            |e: &&Entity| now_s - e.last_seen_s <= RECENT_S && e.hits >= MIN_CANDIDATE_HITS;
         if let Some(id) = locked_entity {
-            return self.entities.iter().filter(recent).find(|e| e.id == id).map(|e| (e.id, e.min_m(), e.max_m()));
+            return self
+                .entities
+                .iter()
+                .filter(recent)
+                .find(|e| e.id == id)
+                .map(|e| (e.id, e.min_m(), e.max_m()));
         }
         let wanted = self.wanted.as_ref()?;
         let c = target.centre_m();
@@ -264,23 +309,40 @@ impl GroundStage {
             .iter()
             .filter(recent)
             .filter(|e| e.centre_m.distance(c) <= radius_m)
-            .filter(|e| fuse(e, false).iter().take(2).any(|f| wanted.matches(&f.key) >= Match::Proxy))
+            .filter(|e| {
+                fuse(e, false)
+                    .iter()
+                    .take(2)
+                    .any(|f| wanted.matches(&f.key) >= Match::Proxy)
+            })
             .min_by(|a, b| a.centre_m.distance(c).total_cmp(&b.centre_m.distance(c)))
             .map(|e| (e.id, e.min_m(), e.max_m()))
     }
 
     /// The earliest LLM deadline.
     pub fn next_deadline_s(&self) -> Option<f64> {
-        self.pending.iter().map(|p| p.deadline_s).min_by(f64::total_cmp)
+        self.pending
+            .iter()
+            .map(|p| p.deadline_s)
+            .min_by(f64::total_cmp)
     }
 
     /// One set of detector boxes. `locked` tells whether a target is locked (then no new
     /// candidates are sought, but entities are still tracked for "what is around me").
-    pub fn on_detections(&mut self, t_s: f64, dets: &Detections, frames: &crate::frames::FrameStore, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
+    pub fn on_detections(
+        &mut self,
+        t_s: f64,
+        dets: &Detections,
+        frames: &crate::frames::FrameStore,
+        floor_y_m: Option<f32>,
+        locked: bool,
+    ) -> Vec<GroundEvent> {
         self.counts.detection_sets += 1;
         self.counts.boxes += dets.items.len() as u64;
         let mut events = Vec::new();
-        let Some(frame) = frames.pose_at(dets.frame_timestamp_s, POSE_MATCH_S) else { return events };
+        let Some(frame) = frames.pose_at(dets.frame_timestamp_s, POSE_MATCH_S) else {
+            return events;
+        };
         if frame.tracking != TrackingState::Normal {
             return events; // a box placed with an untrustworthy pose would put the object elsewhere
         }
@@ -289,9 +351,17 @@ impl GroundStage {
         let camera_from_world = frame.world_from_camera.to_affine().inverse();
         let camera_m = frame.world_from_camera.translation();
 
-        let measured: Vec<Option<BoxMeasurement>> = dets.items.iter().map(|d| depth.and_then(|f| measure_box(f, d.box_norm))).collect();
+        let measured: Vec<Option<BoxMeasurement>> = dets
+            .items
+            .iter()
+            .map(|d| depth.and_then(|f| measure_box(f, d.box_norm)))
+            .collect();
         self.counts.boxes_placed += measured.iter().filter(|m| m.is_some()).count() as u64;
-        let projected: Vec<_> = self.entities.iter().map(|e| project_box(&camera_from_world, frame, e.min_m(), e.max_m())).collect();
+        let projected: Vec<_> = self
+            .entities
+            .iter()
+            .map(|e| project_box(&camera_from_world, frame, e.min_m(), e.max_m()))
+            .collect();
         let scores: Vec<Vec<(usize, f32)>> = dets
             .items
             .iter()
@@ -300,7 +370,11 @@ impl GroundStage {
                 projected
                     .iter()
                     .enumerate()
-                    .filter_map(|(i, p)| p.as_ref().and_then(|p| match_score(d, p, m.as_ref())).map(|s| (i, s)))
+                    .filter_map(|(i, p)| {
+                        p.as_ref()
+                            .and_then(|p| match_score(d, p, m.as_ref()))
+                            .map(|s| (i, s))
+                    })
                     .collect()
             })
             .collect();
@@ -320,7 +394,10 @@ impl GroundStage {
             }
             let Some(m) = m else { continue };
             let (width_m, _) = m.size_m();
-            if let Some(e) = self.entities.iter().position(|e| e.contains(m.centre_m, SAME_OBJECT_MARGIN_M) && footprints_compatible(e.size_m().0, width_m)) {
+            if let Some(e) = self.entities.iter().position(|e| {
+                e.contains(m.centre_m, SAME_OBJECT_MARGIN_M)
+                    && footprints_compatible(e.size_m().0, width_m)
+            }) {
                 if !matched_entity[e] {
                     matched_entity[e] = true;
                     matched_det[d] = Some(e);
@@ -341,16 +418,45 @@ impl GroundStage {
                 Some(m) => entity.add_measurement(m),
                 None => {}
             }
-            let view = make_view(dets.frame_timestamp_s, det, measured[d].as_ref(), entity.centre_m, camera_m, angular_speed);
-            entity.observe(t_s, &label_key(&det.label), det.score, measured[d].map(|m| m.range_m), view);
+            let view = make_view(
+                dets.frame_timestamp_s,
+                det,
+                measured[d].as_ref(),
+                entity.centre_m,
+                camera_m,
+                angular_speed,
+            );
+            entity.observe(
+                t_s,
+                &label_key(&det.label),
+                det.score,
+                measured[d].map(|m| m.range_m),
+                view,
+            );
         }
+        self.far_sightings(t_s, dets, frame, &measured, &matched_det);
         for d in new_entities {
-            let (Some(m), det) = (&measured[d], &dets.items[d]) else { continue };
+            let (Some(m), det) = (&measured[d], &dets.items[d]) else {
+                continue;
+            };
             let id = self.next_entity_id;
             self.next_entity_id = self.next_entity_id.wrapping_add(1);
             let mut entity = Entity::new(id, t_s, m);
-            let view = make_view(dets.frame_timestamp_s, det, Some(m), entity.centre_m, camera_m, angular_speed);
-            entity.observe(t_s, &label_key(&det.label), det.score, Some(m.range_m), view);
+            let view = make_view(
+                dets.frame_timestamp_s,
+                det,
+                Some(m),
+                entity.centre_m,
+                camera_m,
+                angular_speed,
+            );
+            entity.observe(
+                t_s,
+                &label_key(&det.label),
+                det.score,
+                Some(m.range_m),
+                view,
+            );
             self.entities.push(entity);
             self.counts.entities_created += 1;
         }
@@ -362,17 +468,79 @@ impl GroundStage {
         events
     }
 
+    /// Boxes no entity took and the depth could not place, of a class that is or stands in for
+    /// the wanted object: far sightings, to walk toward (`sighting.rs`).
+    fn far_sightings(
+        &mut self,
+        t_s: f64,
+        dets: &Detections,
+        frame: &CameraFrame,
+        measured: &[Option<BoxMeasurement>],
+        matched: &[Option<usize>],
+    ) {
+        let Some(wanted) = self.wanted.as_ref() else {
+            return;
+        };
+        let camera_m = frame.world_from_camera.translation();
+        self.far
+            .prune(t_s, Vec2::new(camera_m.x, camera_m.z), FAR_LEAD_REACHED_M);
+        // Placed objects of the wanted kind (or its stand-ins) are judged as entities; a lead
+        // toward one of them adds nothing.
+        let placed: Vec<Vec2> = self
+            .entities
+            .iter()
+            .filter(|e| {
+                e.hits >= MIN_CANDIDATE_HITS
+                    && e.labels
+                        .iter()
+                        .any(|l| wanted.matches(&l.key) >= Match::Proxy)
+            })
+            .map(|e| Vec2::new(e.centre_m.x, e.centre_m.z))
+            .collect();
+        self.far.covered_by(&placed);
+        for (d, det) in dets.items.iter().enumerate() {
+            if matched.get(d).is_some_and(|m| m.is_some())
+                || measured.get(d).is_some_and(|m| m.is_some())
+                || wanted.matches(&label_key(&det.label)) < Match::Proxy
+            {
+                continue;
+            }
+            if let Some(ray) = ray_of(
+                det,
+                &frame.world_from_camera,
+                &frame.intrinsics,
+                wanted,
+                t_s,
+            ) {
+                self.far.add(ray);
+                self.counts.far_sightings += 1;
+            }
+        }
+    }
+
     /// Entities that should have been seen and were not.
-    fn count_misses(&mut self, matched: &[bool], projected: &[Option<super::associate::Projected>], depth: Option<&CameraFrame>) {
+    fn count_misses(
+        &mut self,
+        matched: &[bool],
+        projected: &[Option<super::associate::Projected>],
+        depth: Option<&CameraFrame>,
+    ) {
         let Some(depth) = depth else { return };
         for (i, p) in projected.iter().enumerate() {
-            let (Some(p), false) = (p, matched.get(i).copied().unwrap_or(true)) else { continue };
+            let (Some(p), false) = (p, matched.get(i).copied().unwrap_or(true)) else {
+                continue;
+            };
             if !p.fully_in_view || p.range_m > MISS_RANGE_M {
                 continue;
             }
             // Unoccluded: the depth at the box centre reaches the entity.
-            let c = [(p.box_norm[0] + p.box_norm[2]) * 0.5, (p.box_norm[1] + p.box_norm[3]) * 0.5];
-            let Some(d) = crate::reach::hand::median_depth_3x3(depth, glam::Vec2::from(c)) else { continue };
+            let c = [
+                (p.box_norm[0] + p.box_norm[2]) * 0.5,
+                (p.box_norm[1] + p.box_norm[3]) * 0.5,
+            ];
+            let Some(d) = crate::reach::hand::median_depth_3x3(depth, glam::Vec2::from(c)) else {
+                continue;
+            };
             if let Some(e) = self.entities.get_mut(i) {
                 if d + 0.15 >= p.range_m - e.half_m.max_element() {
                     e.misses += 1;
@@ -389,9 +557,23 @@ impl GroundStage {
             .map(|e| e.id)
             .collect();
         if self.entities.len() > MAX_ENTITIES {
-            let mut by_weakness: Vec<&Entity> = self.entities.iter().filter(|e| e.status != EntityStatus::Target).collect();
-            by_weakness.sort_by(|a, b| a.hits.cmp(&b.hits).then(a.last_seen_s.total_cmp(&b.last_seen_s)).then(a.id.cmp(&b.id)));
-            gone.extend(by_weakness.iter().take(self.entities.len() - MAX_ENTITIES).map(|e| e.id));
+            let mut by_weakness: Vec<&Entity> = self
+                .entities
+                .iter()
+                .filter(|e| e.status != EntityStatus::Target)
+                .collect();
+            by_weakness.sort_by(|a, b| {
+                a.hits
+                    .cmp(&b.hits)
+                    .then(a.last_seen_s.total_cmp(&b.last_seen_s))
+                    .then(a.id.cmp(&b.id))
+            });
+            gone.extend(
+                by_weakness
+                    .iter()
+                    .take(self.entities.len() - MAX_ENTITIES)
+                    .map(|e| e.id),
+            );
         }
         if gone.is_empty() {
             return Vec::new();
@@ -411,36 +593,58 @@ impl GroundStage {
     }
 
     fn llm_active(&self, t_s: f64) -> bool {
-        self.llm_enabled && self.llm_unavailable_until_s.is_none_or(|until| t_s >= until)
+        self.llm_enabled
+            && self
+                .llm_unavailable_until_s
+                .is_none_or(|until| t_s >= until)
     }
 
     /// Candidates, requests and the gate.
     fn evaluate(&mut self, t_s: f64, floor_y_m: Option<f32>) -> Vec<GroundEvent> {
         let mut events = Vec::new();
-        let Some(wanted) = self.wanted.clone() else { return events };
+        let Some(wanted) = self.wanted.clone() else {
+            return events;
+        };
         let llm = self.llm_active(t_s);
         // Most promising first, so the in-flight cap goes to them.
         // The local fusion of each entity, computed once per detector frame: it orders the
         // entities and judges each (only statuses change below, which it does not read).
-        let mut order: Vec<(usize, Vec<super::vote::Fused>)> = self.entities.iter().enumerate().map(|(i, e)| (i, fuse(e, false))).collect();
+        let mut order: Vec<(usize, Vec<super::vote::Fused>)> = self
+            .entities
+            .iter()
+            .enumerate()
+            .map(|(i, e)| (i, fuse(e, false)))
+            .collect();
         let best = |f: &[super::vote::Fused]| f.first().map_or(0.0, |f| f.score);
         order.sort_by(|a, b| best(&b.1).total_cmp(&best(&a.1)).then(a.0.cmp(&b.0)));
         for (i, local) in order {
             let e = &self.entities[i];
-            if matches!(e.status, EntityStatus::Rejected | EntityStatus::Target) || e.hits < MIN_CANDIDATE_HITS {
+            if matches!(e.status, EntityStatus::Rejected | EntityStatus::Target)
+                || e.hits < MIN_CANDIDATE_HITS
+            {
                 continue;
             }
-            let level = local.iter().take(2).filter(|f| f.score >= 0.2).map(|f| wanted.matches(&f.key)).max().unwrap_or(Match::None);
+            let level = local
+                .iter()
+                .take(2)
+                .filter(|f| f.score >= 0.2)
+                .map(|f| wanted.matches(&f.key))
+                .max()
+                .unwrap_or(Match::None);
             let (width, height) = e.size_m();
             // A thing only ever seen cut by the picture's edge may be taller than it measures.
-            let size_ok = wanted.size_fits(width, height, SIZE_SLACK) || e.seen_cut && wanted.size_fits_cut(width, height, SIZE_SLACK);
+            let size_ok = wanted.size_fits(width, height, SIZE_SLACK)
+                || e.seen_cut && wanted.size_fits_cut(width, height, SIZE_SLACK);
             if level == Match::None || !size_ok {
-                if e.status == EntityStatus::Candidate && !self.pending.iter().any(|p| p.entity_id == e.id) {
+                if e.status == EntityStatus::Candidate
+                    && !self.pending.iter().any(|p| p.entity_id == e.id)
+                {
                     self.entities[i].status = EntityStatus::Tracking;
                 }
                 continue;
             }
-            let offline = !llm || e.llm_failures >= ENTITY_FAILURES_OFFLINE && e.opinions.is_empty();
+            let offline =
+                !llm || e.llm_failures >= ENTITY_FAILURES_OFFLINE && e.opinions.is_empty();
             let Some(best) = local.first() else { continue };
             if offline {
                 let passes = e.hits >= OFFLINE_MIN_HITS
@@ -463,18 +667,33 @@ impl GroundStage {
                 let fused = fuse(&self.entities[i], true);
                 let Some(top) = fused.first() else { continue };
                 let margin = top.score - fused.get(1).map_or(0.0, |f| f.score);
-                let agree = self.entities[i].opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
+                let agree = self.entities[i]
+                    .opinions
+                    .iter()
+                    .filter(|o| wanted.matches(&o.key) == Match::Exact)
+                    .count();
                 let dissent = self.entities[i].opinions.len() - agree;
                 let gate = top.score >= LLM_GATE && margin >= GATE_MARGIN;
                 let is_wanted = wanted.matches(&top.key) == Match::Exact;
-                if gate && is_wanted && agree >= dissent + CONFIRM_VOTE_MARGIN && !self.contradicted_in_place(i, &wanted) {
+                if gate
+                    && is_wanted
+                    && agree >= dissent + CONFIRM_VOTE_MARGIN
+                    && !self.contradicted_in_place(i, &wanted)
+                {
                     events.push(self.confirm(i, &wanted, true, floor_y_m));
                     return events;
                 }
                 if gate && !is_wanted && dissent >= agree + REJECT_VOTE_MARGIN {
-                    let label = self.entities[i].opinions.iter().find(|o| o.key == top.key).map_or(top.key.clone(), |o| o.report.label.clone());
+                    let label = self.entities[i]
+                        .opinions
+                        .iter()
+                        .find(|o| o.key == top.key)
+                        .map_or(top.key.clone(), |o| o.report.label.clone());
                     self.entities[i].status = EntityStatus::Rejected;
-                    events.push(GroundEvent::Rejected { entity_id: self.entities[i].id, label });
+                    events.push(GroundEvent::Rejected {
+                        entity_id: self.entities[i].id,
+                        label,
+                    });
                     let id = self.entities[i].id;
                     events.extend(self.cancel_for(id));
                     continue;
@@ -497,18 +716,31 @@ impl GroundStage {
             j != i
                 && overlap_3d(e, other) >= SAME_PLACE_OVERLAP
                 && footprints_compatible(e.size_m().0, other.size_m().0)
-                && other.opinions.iter().any(|o| wanted.matches(&o.key) != Match::Exact)
+                && other
+                    .opinions
+                    .iter()
+                    .any(|o| wanted.matches(&o.key) != Match::Exact)
         })
     }
 
     /// Send the requests a candidate still needs, if views and the in-flight cap allow.
-    fn maybe_request(&mut self, i: usize, t_s: f64, wanted: &Wanted, floor_y_m: Option<f32>) -> Vec<GroundEvent> {
+    fn maybe_request(
+        &mut self,
+        i: usize,
+        t_s: f64,
+        wanted: &Wanted,
+        floor_y_m: Option<f32>,
+    ) -> Vec<GroundEvent> {
         let mut events = Vec::new();
         let id = self.entities[i].id;
         loop {
             let e = &self.entities[i];
             let in_flight = self.pending.iter().filter(|p| p.entity_id == id).count();
-            let sent = self.requests_sent.iter().find(|(eid, _)| *eid == id).map_or(0, |(_, n)| *n);
+            let sent = self
+                .requests_sent
+                .iter()
+                .find(|(eid, _)| *eid == id)
+                .map_or(0, |(_, n)| *n);
             let wanted_total = OPINIONS_NEEDED.max(e.opinions.len() + 1);
             let enough = e.opinions.len() + in_flight >= wanted_total;
             if enough || sent >= MAX_REQUESTS_PER_ENTITY || self.pending.len() >= MAX_IN_FLIGHT {
@@ -516,7 +748,11 @@ impl GroundStage {
             }
             let unsent = e.views.unsent();
             let waited = t_s - e.first_seen_s >= FIRST_REQUEST_WAIT_S;
-            let ready = if sent == 0 { unsent >= FIRST_REQUEST_VIEWS || (waited && unsent >= 1) } else { unsent >= 2 || (waited && unsent >= 1) };
+            let ready = if sent == 0 {
+                unsent >= FIRST_REQUEST_VIEWS || (waited && unsent >= 1)
+            } else {
+                unsent >= 2 || (waited && unsent >= 1)
+            };
             if !ready {
                 return events;
             }
@@ -526,7 +762,11 @@ impl GroundStage {
             let (system, prompt) = identify_prompt(e, Some(wanted), floor_y_m, &neighbours, &views);
             let request_id = self.next_request_id;
             self.next_request_id += 1;
-            self.pending.push(Pending { id: request_id, entity_id: id, deadline_s: t_s + LLM_DEADLINE_S });
+            self.pending.push(Pending {
+                id: request_id,
+                entity_id: id,
+                deadline_s: t_s + LLM_DEADLINE_S,
+            });
             match self.requests_sent.iter_mut().find(|(eid, _)| *eid == id) {
                 Some((_, n)) => *n += 1,
                 None => self.requests_sent.push((id, 1)),
@@ -553,10 +793,21 @@ impl GroundStage {
             .entities
             .iter()
             .enumerate()
-            .filter(|(j, e)| *j != i && e.hits >= MIN_CANDIDATE_HITS && e.centre_m.distance(c) <= NEIGHBOUR_RADIUS_M)
-            .map(|(_, e)| Neighbour { label: display_label(e), distance_m: e.centre_m.distance(c) })
+            .filter(|(j, e)| {
+                *j != i
+                    && e.hits >= MIN_CANDIDATE_HITS
+                    && e.centre_m.distance(c) <= NEIGHBOUR_RADIUS_M
+            })
+            .map(|(_, e)| Neighbour {
+                label: display_label(e),
+                distance_m: e.centre_m.distance(c),
+            })
             .collect();
-        n.sort_by(|a, b| a.distance_m.total_cmp(&b.distance_m).then(a.label.cmp(&b.label)));
+        n.sort_by(|a, b| {
+            a.distance_m
+                .total_cmp(&b.distance_m)
+                .then(a.label.cmp(&b.label))
+        });
         n.truncate(PROMPT_NEIGHBOURS);
         n
     }
@@ -573,30 +824,67 @@ impl GroundStage {
         events
     }
 
-    fn confirm(&mut self, i: usize, wanted: &Wanted, certain: bool, floor_y_m: Option<f32>) -> GroundEvent {
+    fn confirm(
+        &mut self,
+        i: usize,
+        wanted: &Wanted,
+        certain: bool,
+        floor_y_m: Option<f32>,
+    ) -> GroundEvent {
         let support = self.support_of(i, floor_y_m);
         let e = &mut self.entities[i];
         e.status = EntityStatus::Target;
-        let report = e.opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).max_by(|a, b| a.confidence.total_cmp(&b.confidence)).map(|o| o.report.clone());
+        let report = e
+            .opinions
+            .iter()
+            .filter(|o| wanted.matches(&o.key) == Match::Exact)
+            .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
+            .map(|o| o.report.clone());
         let margin = Vec3::splat(LOCK_MARGIN_M);
-        let target = TargetBox { label: wanted.spoken.clone(), min_m: (e.min_m() - margin).to_array(), max_m: (e.max_m() + margin).to_array() };
+        let target = TargetBox {
+            label: wanted.spoken.clone(),
+            min_m: (e.min_m() - margin).to_array(),
+            max_m: (e.max_m() + margin).to_array(),
+        };
         self.lock_check = LockCheck::default();
-        GroundEvent::Confirmed(Confirmation { entity_id: e.id, target, certain, support, report })
+        GroundEvent::Confirmed(Confirmation {
+            entity_id: e.id,
+            target,
+            certain,
+            support,
+            report,
+        })
     }
 
     /// What the entity stands on: the LLM's word, an entity right under it, the floor, or its height.
     fn support_of(&self, i: usize, floor_y_m: Option<f32>) -> Support {
         let e = &self.entities[i];
-        let said = e.opinions.iter().map(|o| o.report.sits_on.trim()).find(|s| !s.is_empty());
+        let said = e
+            .opinions
+            .iter()
+            .map(|o| o.report.sits_on.trim())
+            .find(|s| !s.is_empty());
         if let Some(s) = said {
             let s = s.to_lowercase();
-            return if matches!(s.as_str(), "floor" | "the floor" | "ground" | "地上" | "地板") { Support::Floor } else { Support::On(s) };
+            return if matches!(
+                s.as_str(),
+                "floor" | "the floor" | "ground" | "地上" | "地板"
+            ) {
+                Support::Floor
+            } else {
+                Support::On(s)
+            };
         }
         let base = e.min_m();
-        let under = self.entities.iter().filter(|o| o.id != e.id && o.hits >= MIN_CANDIDATE_HITS).find(|o| {
-            let top = o.max_m().y;
-            (base.y - top).abs() < 0.08 && o.contains(Vec3::new(e.centre_m.x, o.centre_m.y, e.centre_m.z), 0.02)
-        });
+        let under = self
+            .entities
+            .iter()
+            .filter(|o| o.id != e.id && o.hits >= MIN_CANDIDATE_HITS)
+            .find(|o| {
+                let top = o.max_m().y;
+                (base.y - top).abs() < 0.08
+                    && o.contains(Vec3::new(e.centre_m.x, o.centre_m.y, e.centre_m.z), 0.02)
+            });
         if let Some(o) = under {
             return Support::On(display_label(o));
         }
@@ -609,7 +897,13 @@ impl GroundStage {
 
     /// An answer arrived. Answers to requests no longer pending (cancelled, timed out, for an
     /// entity that is gone) are dropped.
-    pub fn on_llm_reply(&mut self, t_s: f64, reply: &LlmReply, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
+    pub fn on_llm_reply(
+        &mut self,
+        t_s: f64,
+        reply: &LlmReply,
+        floor_y_m: Option<f32>,
+        locked: bool,
+    ) -> Vec<GroundEvent> {
         let Some(at) = self.pending.iter().position(|p| p.id == reply.id) else {
             self.counts.llm_late += 1;
             return Vec::new();
@@ -622,11 +916,18 @@ impl GroundStage {
                 self.consecutive_failures = 0;
                 self.llm_unavailable_until_s = None;
                 if let Some(e) = self.entities.iter_mut().find(|e| e.id == p.entity_id) {
-                    e.opinions.push(Opinion { key: label_key(&report.label), confidence: report.confidence, report });
+                    e.opinions.push(Opinion {
+                        key: label_key(&report.label),
+                        confidence: report.confidence,
+                        report,
+                    });
                 }
             }
             Err(err) => {
-                events.push(GroundEvent::LlmReplyInvalid { id: reply.id, problem: err.to_string() });
+                events.push(GroundEvent::LlmReplyInvalid {
+                    id: reply.id,
+                    problem: err.to_string(),
+                });
                 events.extend(self.failed(t_s, p.entity_id));
             }
         }
@@ -636,7 +937,13 @@ impl GroundStage {
         events
     }
 
-    pub fn on_llm_error(&mut self, t_s: f64, err: &LlmError, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
+    pub fn on_llm_error(
+        &mut self,
+        t_s: f64,
+        err: &LlmError,
+        floor_y_m: Option<f32>,
+        locked: bool,
+    ) -> Vec<GroundEvent> {
         let Some(at) = self.pending.iter().position(|p| p.id == err.id) else {
             self.counts.llm_late += 1;
             return Vec::new();
@@ -646,7 +953,11 @@ impl GroundStage {
         if err.kind == LlmErrorKind::Disabled {
             // The host has no LLM configured: stop asking until it says otherwise.
             self.llm_enabled = false;
-            events.extend(self.pending.drain(..).map(|p| GroundEvent::LlmCancel { id: p.id }));
+            events.extend(
+                self.pending
+                    .drain(..)
+                    .map(|p| GroundEvent::LlmCancel { id: p.id }),
+            );
             events.push(GroundEvent::LlmUnavailable);
         } else {
             events.extend(self.failed(t_s, p.entity_id));
@@ -663,7 +974,9 @@ impl GroundStage {
         if let Some(e) = self.entities.iter_mut().find(|e| e.id == entity_id) {
             e.llm_failures += 1;
         }
-        if self.consecutive_failures >= FAILURES_UNAVAILABLE && self.llm_unavailable_until_s.is_none_or(|u| t_s >= u) {
+        if self.consecutive_failures >= FAILURES_UNAVAILABLE
+            && self.llm_unavailable_until_s.is_none_or(|u| t_s >= u)
+        {
             self.llm_unavailable_until_s = Some(t_s + UNAVAILABLE_FOR_S);
             return vec![GroundEvent::LlmUnavailable];
         }
@@ -671,8 +984,18 @@ impl GroundStage {
     }
 
     /// LLM deadlines: a request unanswered by its deadline failed (and is cancelled at the host).
-    pub fn on_timeout(&mut self, t_s: f64, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
-        let expired: Vec<Pending> = self.pending.iter().filter(|p| p.deadline_s <= t_s).cloned().collect();
+    pub fn on_timeout(
+        &mut self,
+        t_s: f64,
+        floor_y_m: Option<f32>,
+        locked: bool,
+    ) -> Vec<GroundEvent> {
+        let expired: Vec<Pending> = self
+            .pending
+            .iter()
+            .filter(|p| p.deadline_s <= t_s)
+            .cloned()
+            .collect();
         if expired.is_empty() {
             return Vec::new();
         }
@@ -689,16 +1012,26 @@ impl GroundStage {
     }
 
     /// A depth frame while a target is locked: does the depth camera still see it?
-    pub fn check_lock(&mut self, t_s: f64, frame: &CameraFrame, target: &TargetBox) -> Option<GroundEvent> {
+    pub fn check_lock(
+        &mut self,
+        t_s: f64,
+        frame: &CameraFrame,
+        target: &TargetBox,
+    ) -> Option<GroundEvent> {
         if frame.tracking != TrackingState::Normal {
             return None;
         }
-        let evidence = judge(frame, Vec3::from_array(target.min_m), Vec3::from_array(target.max_m));
+        let evidence = judge(
+            frame,
+            Vec3::from_array(target.min_m),
+            Vec3::from_array(target.max_m),
+        );
         if self.lock_check.add(t_s, evidence) {
             self.lock_check = LockCheck::default();
             // The entity is gone too: it would otherwise be matched again where nothing is.
             let centre = target.centre_m();
-            self.entities.retain(|e| !(e.status == EntityStatus::Target || e.contains(centre, 0.0)));
+            self.entities
+                .retain(|e| !(e.status == EntityStatus::Target || e.contains(centre, 0.0)));
             return Some(GroundEvent::TargetGone);
         }
         None
@@ -711,23 +1044,49 @@ impl GroundStage {
         !self.pending.is_empty()
     }
 
-    /// Where the wanted thing may be: entities a detector box named as it or as a class that
-    /// stands in for it (and of a plausible width), not ruled out, farther than `min_range_m`
-    /// from `position_m`. Most evidence first. Walking closer lets the detector and the LLM look
-    /// properly at what was only glimpsed from afar.
-    pub fn leads(&self, position_m: Vec2, min_range_m: f32) -> Vec<Vec3> {
-        let Some(wanted) = self.wanted.as_ref() else { return Vec::new() };
-        let mut list: Vec<(f32, u32, Vec3)> = self
+    /// Where the wanted thing may be (world x, z): entities a detector box named as it or as a
+    /// class that stands in for it (and of a plausible width), not ruled out, farther than
+    /// `min_range_m` from `position_m`, most evidence first; then far sightings a few boxes
+    /// agree on (`sighting.rs`), which the depth has not placed yet. Walking closer lets the
+    /// detector, the depth and the LLM look properly at what was only glimpsed from afar.
+    pub fn leads(&self, position_m: Vec2, min_range_m: f32) -> Vec<Vec2> {
+        let Some(wanted) = self.wanted.as_ref() else {
+            return Vec::new();
+        };
+        let mut list: Vec<(f32, u32, Vec2)> = self
             .entities
             .iter()
             .filter(|e| !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
-            .filter(|e| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
+            .filter(|e| {
+                e.labels
+                    .iter()
+                    .any(|l| wanted.matches(&l.key) >= Match::Proxy)
+            })
             .filter(|e| wanted.size_fits_cut(e.size_m().0, 0.0, SIZE_SLACK))
-            .map(|e| (Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m), e.hits, e.centre_m))
+            .map(|e| {
+                (
+                    Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m),
+                    e.hits,
+                    Vec2::new(e.centre_m.x, e.centre_m.z),
+                )
+            })
             .filter(|(d, _, _)| *d >= min_range_m)
             .collect();
         list.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.total_cmp(&b.0)));
-        list.into_iter().map(|(_, _, c)| c).collect()
+        let placed = list.into_iter().map(|(_, _, c)| c);
+        let far = self
+            .far_leads()
+            .into_iter()
+            .filter(|p| p.distance(position_m) >= min_range_m);
+        placed.chain(far).collect()
+    }
+
+    /// Far sightings a few boxes agree on (world x, z), most boxes first.
+    pub fn far_leads(&self) -> Vec<Vec2> {
+        if self.wanted.is_none() {
+            return Vec::new();
+        }
+        self.far.agreed()
     }
 
     /// Entities worth naming around `position_m` (world x, z), nearest first.
@@ -736,10 +1095,19 @@ impl GroundStage {
             .entities
             .iter()
             .filter(|e| e.hits >= MIN_CANDIDATE_HITS)
-            .map(|e| (Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m), display_label(e), e.centre_m))
+            .map(|e| {
+                (
+                    Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m),
+                    display_label(e),
+                    e.centre_m,
+                )
+            })
             .collect();
         list.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        list.into_iter().take(limit).map(|(_, l, c)| (l, c)).collect()
+        list.into_iter()
+            .take(limit)
+            .map(|(_, l, c)| (l, c))
+            .collect()
     }
 
     pub fn snapshot(&self) -> GroundSnapshot {
@@ -769,13 +1137,26 @@ impl GroundStage {
 
 /// The name to say for an entity: the LLM's label when it answered, else the best local label.
 pub fn display_label(e: &Entity) -> String {
-    if let Some(o) = e.opinions.iter().max_by(|a, b| a.confidence.total_cmp(&b.confidence)) {
+    if let Some(o) = e
+        .opinions
+        .iter()
+        .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
+    {
         return o.report.label.trim().to_lowercase();
     }
-    fuse(e, false).first().map_or_else(|| "object".to_string(), |f| f.key.clone())
+    fuse(e, false)
+        .first()
+        .map_or_else(|| "object".to_string(), |f| f.key.clone())
 }
 
-fn make_view(frame_timestamp_s: f64, det: &crate::input::Detection, m: Option<&BoxMeasurement>, centre_m: Vec3, camera_m: Vec3, angular_speed: f32) -> View {
+fn make_view(
+    frame_timestamp_s: f64,
+    det: &crate::input::Detection,
+    m: Option<&BoxMeasurement>,
+    centre_m: Vec3,
+    camera_m: Vec3,
+    angular_speed: f32,
+) -> View {
     let b = det.box_norm;
     let d = camera_m - centre_m;
     let azimuth_deg = libm::atan2f(d.x, d.z).to_degrees().rem_euclid(360.0);
@@ -786,7 +1167,19 @@ fn make_view(frame_timestamp_s: f64, det: &crate::input::Detection, m: Option<&B
         centre_proximity: centre_proximity(b),
         angular_speed_rad_s: angular_speed,
     });
-    let azimuth_deg = if azimuth_deg.is_finite() { azimuth_deg } else { 0.0 };
+    let azimuth_deg = if azimuth_deg.is_finite() {
+        azimuth_deg
+    } else {
+        0.0
+    };
     debug_assert!(bin_of(azimuth_deg) < super::vote::BINS);
-    View { frame_timestamp_s, box_norm: b, label: label_key(&det.label), score: det.score, azimuth_deg, quality, sent: false }
+    View {
+        frame_timestamp_s,
+        box_norm: b,
+        label: label_key(&det.label),
+        score: det.score,
+        azimuth_deg,
+        quality,
+        sent: false,
+    }
 }

@@ -65,11 +65,22 @@ fn lognormal(rng: &mut Rng, (median, sd): (f64, f64)) -> f64 {
 /// What the person is doing, shared by both baselines.
 #[derive(Debug, Clone, PartialEq)]
 enum Doing {
-    Stand { until_s: f64 },
-    Turn { to_yaw: f32 },
-    Walk { heading_rad: f32, left_m: f32, since_s: f64 },
+    Stand {
+        until_s: f64,
+    },
+    Turn {
+        to_yaw: f32,
+    },
+    Walk {
+        heading_rad: f32,
+        left_m: f32,
+        since_s: f64,
+    },
     /// Sweep a surface by hand around `centre` (room frame, at the surface height).
-    Search { centre: Vec3, t0_s: f64 },
+    Search {
+        centre: Vec3,
+        t0_s: f64,
+    },
 }
 
 /// The body plus what both baselines do with it.
@@ -88,12 +99,29 @@ struct Common {
 
 impl Common {
     fn new(room: &Room, target: &Target, person: Person, mover: Mover, rng: Rng) -> Common {
-        Common { touch: Touchables::new(room, target), person, mover, rng, doing: Doing::Stand { until_s: 1.0 }, last_t_s: None, ending: None, wrong_touches: 0, touched: Vec::new(), log: None }
+        Common {
+            touch: Touchables::new(room, target),
+            person,
+            mover,
+            rng,
+            doing: Doing::Stand { until_s: 1.0 },
+            last_t_s: None,
+            ending: None,
+            wrong_touches: 0,
+            touched: Vec::new(),
+            log: None,
+        }
     }
 
     fn note(&mut self, t_s: f64, what: impl FnOnce(&Common) -> String) {
         if self.log.is_some() {
-            let line = format!("  {t_s:7.3}   walker at ({:.2}, {:.2}) facing {:.0} deg: {}", self.mover.pos_m.x, self.mover.pos_m.y, self.mover.yaw_rad.to_degrees(), what(self));
+            let line = format!(
+                "  {t_s:7.3}   walker at ({:.2}, {:.2}) facing {:.0} deg: {}",
+                self.mover.pos_m.x,
+                self.mover.pos_m.y,
+                self.mover.yaw_rad.to_degrees(),
+                what(self)
+            );
             if let Some(l) = self.log.as_mut() {
                 l.push(line);
             }
@@ -101,7 +129,10 @@ impl Common {
     }
 
     fn dt(&mut self, t_s: f64) -> f32 {
-        let dt = self.last_t_s.map_or(0.0, |l| (t_s - l) as f32).clamp(0.0, 0.1);
+        let dt = self
+            .last_t_s
+            .map_or(0.0, |l| (t_s - l) as f32)
+            .clamp(0.0, 0.1);
         self.last_t_s = Some(t_s);
         dt
     }
@@ -109,7 +140,11 @@ impl Common {
     /// Walk `metres` along `heading` with the distance error of walking blind.
     fn walk(&mut self, t_s: f64, heading_rad: f32, metres: f32) -> Doing {
         let (heading_rad, left_m) = self.person.set_off(heading_rad, metres, &mut self.rng);
-        Doing::Walk { heading_rad, left_m, since_s: t_s }
+        Doing::Walk {
+            heading_rad,
+            left_m,
+            since_s: t_s,
+        }
     }
 
     /// Advance the current action; true when it is finished.
@@ -120,18 +155,37 @@ impl Common {
                 t_s >= until_s
             }
             Doing::Turn { to_yaw } => self.mover.turn_toward(to_yaw, TURN_RATE_RAD_S, dt, false),
-            Doing::Walk { heading_rad, left_m, since_s } => {
+            Doing::Walk {
+                heading_rad,
+                left_m,
+                since_s,
+            } => {
                 let before = self.mover.pos_m;
-                let (stride, moved) = self.mover.walk(heading_rad, self.person.speed_m_s, self.person.step_m, dt, &self.person, &mut self.rng);
+                let (stride, moved) = self.mover.walk(
+                    heading_rad,
+                    self.person.speed_m_s,
+                    self.person.step_m,
+                    dt,
+                    &self.person,
+                    &mut self.rng,
+                );
                 let heading = self.person.veer(heading_rad, moved, &mut self.rng);
                 let left = left_m - before.distance(self.mover.pos_m);
-                self.doing = Doing::Walk { heading_rad: heading, left_m: left, since_s };
+                self.doing = Doing::Walk {
+                    heading_rad: heading,
+                    left_m: left,
+                    since_s,
+                };
                 left <= 0.0 || stride != Stride::Moved
             }
             Doing::Search { centre, t0_s } => {
                 let (right, forward) = self.mover.axes();
                 let speed = self.person.swept.sweep_speed_m_s * HAND_SEARCH_SPEED_FACTOR;
-                match sweep_offset(HAND_SEARCH_HALF_M, HAND_SEARCH_ROW_M, (t_s - t0_s) as f32 * speed) {
+                match sweep_offset(
+                    HAND_SEARCH_HALF_M,
+                    HAND_SEARCH_ROW_M,
+                    (t_s - t0_s) as f32 * speed,
+                ) {
                     Some((r, f)) => {
                         self.mover.palm_goal_m = Some(centre + right * r + forward * f);
                         self.mover.move_hand(dt, Some(speed * 2.0));
@@ -149,13 +203,17 @@ impl Common {
     /// A touch while searching by hand: the target ends the trial; a look-alike may be taken
     /// for it.
     fn check_touch(&mut self, t_s: f64) {
-        let Some(palm) = self.mover.palm_m else { return };
+        let Some(palm) = self.mover.palm_m else {
+            return;
+        };
         match self.touch.touched(palm) {
             Some(Touch::Target) => self.ending = Some((t_s, Ending::Success)),
             Some(Touch::Other { index, label }) if !self.touched.contains(&index) => {
                 self.touched.push(index);
                 self.wrong_touches += 1;
-                if label == super::super::distractors::DISTRACTOR_LABEL && self.rng.chance(TACTILE_CONFUSION) {
+                if label == super::super::distractors::DISTRACTOR_LABEL
+                    && self.rng.chance(TACTILE_CONFUSION)
+                {
                     self.ending = Some((t_s, Ending::WrongTarget));
                 }
             }
@@ -166,8 +224,12 @@ impl Common {
     /// A hand search of the surface ahead at the height of whatever is there.
     fn search_ahead(&mut self, t_s: f64, distance_m: f32, surface_y_m: f32) -> Doing {
         let (_, forward) = self.mover.axes();
-        let c = Vec3::new(self.mover.pos_m.x, surface_y_m, self.mover.pos_m.y) + forward * distance_m;
-        Doing::Search { centre: c, t0_s: t_s }
+        let c =
+            Vec3::new(self.mover.pos_m.x, surface_y_m, self.mover.pos_m.y) + forward * distance_m;
+        Doing::Search {
+            centre: c,
+            t0_s: t_s,
+        }
     }
 }
 
@@ -177,7 +239,9 @@ pub fn open_heading(m: &Mover) -> f32 {
         .map(|i| wrap_angle(m.yaw_rad + i as f32 * std::f32::consts::FRAC_PI_4))
         .map(|yaw| {
             let dir = super::super::geometry::direction_of_yaw(yaw);
-            let free = (1..=20).take_while(|k| m.clearance_m(m.pos_m + dir * (*k as f32 * 0.15)) > 0.35).count();
+            let free = (1..=20)
+                .take_while(|k| m.clearance_m(m.pos_m + dir * (*k as f32 * 0.15)) > 0.35)
+                .count();
             (free, yaw)
         })
         .max_by(|a, b| a.0.cmp(&b.0))
@@ -218,8 +282,22 @@ pub struct DescribeWalker {
 }
 
 impl DescribeWalker {
-    pub fn new(room: &Room, target: &Target, person: Person, mover: Mover, rng: Rng) -> DescribeWalker {
-        DescribeWalker { c: Common::new(room, target, person, mover, rng), room: room.clone(), answer: None, last: None, pending_walk: None, asks: 0, unseen: 0 }
+    pub fn new(
+        room: &Room,
+        target: &Target,
+        person: Person,
+        mover: Mover,
+        rng: Rng,
+    ) -> DescribeWalker {
+        DescribeWalker {
+            c: Common::new(room, target, person, mover, rng),
+            room: room.clone(),
+            answer: None,
+            last: None,
+            pending_walk: None,
+            asks: 0,
+            unseen: 0,
+        }
     }
 
     pub fn ending(&self) -> Option<(f64, Ending)> {
@@ -240,10 +318,19 @@ impl DescribeWalker {
             let d = p - cam;
             let h = Vec2::new(d.x, d.z);
             let a = Vec2::new(axis.x, axis.z).normalize_or_zero();
-            h.length() <= DESCRIBE_RANGE_M && h.normalize_or_zero().dot(a) >= DESCRIBE_HALF_FOV_RAD.cos()
+            h.length() <= DESCRIBE_RANGE_M
+                && h.normalize_or_zero().dot(a) >= DESCRIBE_HALF_FOV_RAD.cos()
         };
         let target = self.c.touch.target_centre();
-        let lookalike = self.c.touch.others.iter().find(|(_, l, b)| l == super::super::distractors::DISTRACTOR_LABEL && visible(b.center())).map(|(_, _, b)| b.center());
+        let lookalike = self
+            .c
+            .touch
+            .others
+            .iter()
+            .find(|(_, l, b)| {
+                l == super::super::distractors::DISTRACTOR_LABEL && visible(b.center())
+            })
+            .map(|(_, _, b)| b.center());
         let seen = match (visible(target), lookalike) {
             (_, Some(l)) if self.c.rng.chance(DESCRIBE_CONFUSION) => l,
             (true, _) => target,
@@ -255,7 +342,8 @@ impl DescribeWalker {
         // Clock hours are 30 degrees; 3 o'clock is a right turn (negative yaw).
         let clock = ((-bearing / (std::f32::consts::PI / 6.0)).round() as i32).rem_euclid(12) as u8;
         let clock = if clock == 0 { 12 } else { clock };
-        let distance_m = (to.length() * (1.0 + DESCRIBE_DISTANCE_SD * self.c.rng.normal()) as f32).max(0.2);
+        let distance_m =
+            (to.length() * (1.0 + DESCRIBE_DISTANCE_SD * self.c.rng.normal()) as f32).max(0.2);
         Some(Description { distance_m, clock })
     }
 
@@ -263,9 +351,12 @@ impl DescribeWalker {
         self.asks += 1;
         let said = self.describe(t_s);
         let at = t_s + lognormal(&mut self.c.rng, DESCRIBE_LATENCY_S);
-        self.c.note(t_s, |_| format!("asks; will hear at {at:.1}: {said:?}"));
+        self.c
+            .note(t_s, |_| format!("asks; will hear at {at:.1}: {said:?}"));
         self.answer = Some((at, said));
-        self.c.doing = Doing::Stand { until_s: f64::INFINITY };
+        self.c.doing = Doing::Stand {
+            until_s: f64::INFINITY,
+        };
     }
 
     fn next(&mut self, t_s: f64) {
@@ -276,7 +367,8 @@ impl DescribeWalker {
                 let (_, forward) = self.c.mover.axes();
                 let ahead = self.c.mover.pos_m + Vec2::new(forward.x, forward.z) * STOP_SHORT_M;
                 let y = surface_height_at(&self.room, ahead);
-                self.c.note(t_s, |_| format!("searches by hand at height {y:.2}"));
+                self.c
+                    .note(t_s, |_| format!("searches by hand at height {y:.2}"));
                 self.c.doing = self.c.search_ahead(t_s, STOP_SHORT_M, y);
                 return;
             }
@@ -322,8 +414,13 @@ impl Walker for DescribeWalker {
                     Some(d) => {
                         self.unseen = 0;
                         let asked = clock_to_rad(d.clock);
-                        let heading = wrap_angle(self.c.mover.yaw_rad + self.c.person.executed_turn(asked, &mut self.c.rng));
-                        self.c.doing = Doing::Stand { until_s: t_s + reaction };
+                        let heading = wrap_angle(
+                            self.c.mover.yaw_rad
+                                + self.c.person.executed_turn(asked, &mut self.c.rng),
+                        );
+                        self.c.doing = Doing::Stand {
+                            until_s: t_s + reaction,
+                        };
                         self.last = Some(d);
                         // After the reaction: turn, then walk to just short of it.
                         self.pending_walk = Some((heading, (d.distance_m - STOP_SHORT_M).max(0.0)));
@@ -339,7 +436,9 @@ impl Walker for DescribeWalker {
                     self.c.doing = Doing::Turn { to_yaw: heading };
                     self.pending_walk = Some((heading, metres));
                 }
-                (Some((heading, metres)), Doing::Turn { .. }) => self.c.doing = self.c.walk(t_s, heading, metres),
+                (Some((heading, metres)), Doing::Turn { .. }) => {
+                    self.c.doing = self.c.walk(t_s, heading, metres)
+                }
                 (pending, _) => {
                     self.pending_walk = pending;
                     self.next(t_s);
@@ -372,18 +471,38 @@ pub struct UnassistedWalker {
 }
 
 impl UnassistedWalker {
-    pub fn new(room: &Room, target: &Target, person: Person, mover: Mover, rng: Rng) -> UnassistedWalker {
+    pub fn new(
+        room: &Room,
+        target: &Target,
+        person: Person,
+        mover: Mover,
+        rng: Rng,
+    ) -> UnassistedWalker {
         let hint = hint_noun(room, target);
         let hint_floor = hint == "floor";
         let surfaces = room
             .objects
             .iter()
             .enumerate()
-            .filter(|(_, o)| o.kind == ObjectKind::Furniture && o.label.split_whitespace().last().is_some_and(|w| w == hint))
+            .filter(|(_, o)| {
+                o.kind == ObjectKind::Furniture
+                    && o.label.split_whitespace().last().is_some_and(|w| w == hint)
+            })
             .map(|(i, o)| (i, o.bounds().max_m.y.min(1.3), false))
             .collect();
         let waypoints = search_waypoints(room);
-        UnassistedWalker { c: Common::new(room, target, person, mover, rng), waypoints, next_waypoint: 0, waypoint_since_s: 0.0, surfaces, room: room.clone(), search_points: Vec::new(), hint_floor, detour: 0, pending_detour: None }
+        UnassistedWalker {
+            c: Common::new(room, target, person, mover, rng),
+            waypoints,
+            next_waypoint: 0,
+            waypoint_since_s: 0.0,
+            surfaces,
+            room: room.clone(),
+            search_points: Vec::new(),
+            hint_floor,
+            detour: 0,
+            pending_detour: None,
+        }
     }
 
     pub fn ending(&self) -> Option<(f64, Ending)> {
@@ -401,17 +520,27 @@ impl UnassistedWalker {
     fn surface_near(&mut self) -> Option<Vec<Vec3>> {
         let p = self.c.mover.pos_m;
         let room = &self.room;
-        let (k, top) = self.surfaces.iter().enumerate().find_map(|(k, (i, top, searched))| {
-            let o = room.objects.get(*i)?;
-            let near = o.parts.iter().any(|part| part.shape.footprint_distance(p) <= SURFACE_NEAR_M);
-            (!*searched && near).then_some((k, *top))
-        })?;
+        let (k, top) = self
+            .surfaces
+            .iter()
+            .enumerate()
+            .find_map(|(k, (i, top, searched))| {
+                let o = room.objects.get(*i)?;
+                let near = o
+                    .parts
+                    .iter()
+                    .any(|part| part.shape.footprint_distance(p) <= SURFACE_NEAR_M);
+                (!*searched && near).then_some((k, *top))
+            })?;
         self.surfaces[k].2 = true;
         let o = &self.room.objects[self.surfaces[k].0];
         let b = o.bounds();
         // Hand searches every 0.6 m over the whole top (a person walks around the surface).
         let mut points = Vec::new();
-        let (nx, nz) = (((b.max_m.x - b.min_m.x) / 0.6).ceil().max(1.0) as usize, ((b.max_m.z - b.min_m.z) / 0.6).ceil().max(1.0) as usize);
+        let (nx, nz) = (
+            ((b.max_m.x - b.min_m.x) / 0.6).ceil().max(1.0) as usize,
+            ((b.max_m.z - b.min_m.z) / 0.6).ceil().max(1.0) as usize,
+        );
         for ix in 0..nx {
             for iz in 0..nz {
                 let x = b.min_m.x + (ix as f32 + 0.5) * (b.max_m.x - b.min_m.x) / nx as f32;
@@ -419,7 +548,10 @@ impl UnassistedWalker {
                 points.push(Vec3::new(x, top + 0.03, z));
             }
         }
-        points.sort_by(|a, b| b.distance(Vec3::new(p.x, a.y, p.y)).total_cmp(&a.distance(Vec3::new(p.x, b.y, p.y))));
+        points.sort_by(|a, b| {
+            b.distance(Vec3::new(p.x, a.y, p.y))
+                .total_cmp(&a.distance(Vec3::new(p.x, b.y, p.y)))
+        });
         Some(points)
     }
 
@@ -433,16 +565,33 @@ impl UnassistedWalker {
                 // Stand about half a metre from it, on the free side.
                 let yaw = yaw_of_direction(flat - p);
                 self.search_points.push(point);
-                self.c.doing = if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 { Doing::Turn { to_yaw: yaw } } else { self.c.walk(t_s, yaw, (d - 0.55).min(1.5)) };
+                self.c.doing = if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 {
+                    Doing::Turn { to_yaw: yaw }
+                } else {
+                    self.c.walk(t_s, yaw, (d - 0.55).min(1.5))
+                };
                 return;
             }
             self.c.mover.yaw_rad = yaw_of_direction(flat - p);
-            self.c.note(t_s, |_| format!("hand search at ({:.2}, {:.2}, {:.2})", point.x, point.y, point.z));
-            self.c.doing = Doing::Search { centre: point, t0_s: t_s };
+            self.c.note(t_s, |_| {
+                format!(
+                    "hand search at ({:.2}, {:.2}, {:.2})",
+                    point.x, point.y, point.z
+                )
+            });
+            self.c.doing = Doing::Search {
+                centre: point,
+                t0_s: t_s,
+            };
             return;
         }
         if let Some(points) = self.surface_near() {
-            self.c.note(t_s, |_| format!("found a surface of the hinted kind: {} hand searches", points.len()));
+            self.c.note(t_s, |_| {
+                format!(
+                    "found a surface of the hinted kind: {} hand searches",
+                    points.len()
+                )
+            });
             self.search_points = points;
             self.next(t_s);
             return;
@@ -458,7 +607,12 @@ impl UnassistedWalker {
         };
         let p = self.c.mover.pos_m;
         if goal.distance(p) < 0.5 || t_s - self.waypoint_since_s > WAYPOINT_GIVE_UP_S {
-            self.c.note(t_s, |_| format!("waypoint {} ({:.2}, {:.2}) done", self.next_waypoint, goal.x, goal.y));
+            self.c.note(t_s, |_| {
+                format!(
+                    "waypoint {} ({:.2}, {:.2}) done",
+                    self.next_waypoint, goal.x, goal.y
+                )
+            });
             self.next_waypoint += 1;
             self.waypoint_since_s = t_s;
             self.detour = 0;
@@ -470,7 +624,8 @@ impl UnassistedWalker {
             if left_m > 0.0 {
                 // Stopped by the cane: go around, alternating sides further each time.
                 self.detour += 1;
-                let k = self.detour.div_ceil(2) as f32 * if self.detour % 2 == 1 { 1.0 } else { -1.0 };
+                let k =
+                    self.detour.div_ceil(2) as f32 * if self.detour % 2 == 1 { 1.0 } else { -1.0 };
                 let side = wrap_angle(yaw + k * std::f32::consts::FRAC_PI_4);
                 self.c.doing = Doing::Turn { to_yaw: side };
                 self.pending_detour = Some(side);
@@ -481,7 +636,11 @@ impl UnassistedWalker {
             self.c.doing = self.c.walk(t_s, side, 0.7);
             return;
         }
-        self.c.doing = if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 { Doing::Turn { to_yaw: yaw } } else { self.c.walk(t_s, yaw, goal.distance(p).min(2.0)) };
+        self.c.doing = if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 {
+            Doing::Turn { to_yaw: yaw }
+        } else {
+            self.c.walk(t_s, yaw, goal.distance(p).min(2.0))
+        };
     }
 
     /// The cane finds things on the floor ahead (a hint "on the floor").
@@ -541,17 +700,26 @@ pub fn hint_noun(room: &Room, target: &Target) -> String {
     if target.support == "floor" {
         return "floor".into();
     }
-    room.object(&target.support).and_then(|o| o.label.split_whitespace().last().map(str::to_string)).unwrap_or_else(|| "floor".into())
+    room.object(&target.support)
+        .and_then(|o| o.label.split_whitespace().last().map(str::to_string))
+        .unwrap_or_else(|| "floor".into())
 }
 
 /// The search route: a loop trailing the walls (inset), then lanes across the room.
 fn search_waypoints(room: &Room) -> Vec<Vec2> {
     let (w, d) = (room.size_m.x, room.size_m.y);
     let i = TRAIL_INSET_M;
-    let corners = [Vec2::new(i, i), Vec2::new(w - i, i), Vec2::new(w - i, d - i), Vec2::new(i, d - i)];
+    let corners = [
+        Vec2::new(i, i),
+        Vec2::new(w - i, i),
+        Vec2::new(w - i, d - i),
+        Vec2::new(i, d - i),
+    ];
     // Start at the corner nearest the start and go round.
     let s = room.start.position_m;
-    let first = (0..4).min_by(|a, b| corners[*a].distance(s).total_cmp(&corners[*b].distance(s))).unwrap_or(0);
+    let first = (0..4)
+        .min_by(|a, b| corners[*a].distance(s).total_cmp(&corners[*b].distance(s)))
+        .unwrap_or(0);
     let mut out: Vec<Vec2> = (0..=4).map(|k| corners[(first + k) % 4]).collect();
     let lanes = ((w - 2.0 * i) / LANE_SPACING_M).floor().max(1.0) as usize;
     for k in 1..lanes {
@@ -573,7 +741,9 @@ mod tests {
     #[test]
     fn lognormal_latency_has_the_papers_median() {
         let mut rng = Rng::new(3);
-        let mut v: Vec<f64> = (0..2001).map(|_| lognormal(&mut rng, DESCRIBE_LATENCY_S)).collect();
+        let mut v: Vec<f64> = (0..2001)
+            .map(|_| lognormal(&mut rng, DESCRIBE_LATENCY_S))
+            .collect();
         v.sort_by(f64::total_cmp);
         assert!((v[1000] - 3.2).abs() < 0.15, "{}", v[1000]);
     }
