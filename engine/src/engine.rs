@@ -34,6 +34,10 @@ pub const DEPTH_LOST_AFTER_S: f64 = 2.0;
 /// few gaps with this weight for the newest).
 pub const DEPTH_LOST_PERIODS: f64 = 4.0;
 const DEPTH_PERIOD_SMOOTHING: f64 = 0.2;
+/// Limited tracking is said once it has lasted this long (shorter drops are ARKit's blips
+/// while the phone swings; in the simulated study two of them a trial, each said twice with its
+/// end, stopped the walker about 8 s).
+pub const WEAK_SAID_AFTER_S: f64 = 1.5;
 /// Outputs waiting to be drained are capped so a host that never polls cannot grow memory;
 /// the oldest are dropped first and counted.
 pub const MAX_QUEUED_OUTPUTS: usize = 4096;
@@ -115,6 +119,10 @@ pub struct Engine {
     last_emitted_s: f64,
     /// Tracking has been normal at least once: before that, reaching normal is start-up, not a recovery.
     tracking_was_normal: bool,
+    /// Since when tracking has been limited (it is said only once it lasts: `WEAK_SAID_AFTER_S`).
+    limited_since_s: Option<f64>,
+    /// A tracking problem was said, so its end is said too.
+    told_tracking_trouble: bool,
     inputs_accepted: u64,
     inputs_rejected: u64,
     now_s: f64,
@@ -168,6 +176,8 @@ impl Engine {
             told_map_full: false,
             last_emitted_s: f64::NEG_INFINITY,
             tracking_was_normal: false,
+            limited_since_s: None,
+            told_tracking_trouble: false,
             inputs_accepted: 0,
             inputs_rejected: 0,
             now_s: 0.0,
@@ -399,6 +409,7 @@ impl Engine {
         }
         self.frame_stall_deadline_s = Some(t_s + FRAME_STALL_TIMEOUT_S);
         self.on_tracking(t_s, frame.tracking);
+        self.say_lasting_weak_tracking(t_s);
         self.watch_depth(t_s, &frame);
         self.mapper.on_frame(&frame, self.config.user_height_m);
         if !self.told_map_full && self.mapper.voxels().is_full() {
@@ -783,12 +794,38 @@ impl Engine {
         if to == TrackingState::Normal && !was_normal {
             return; // ARKit starts limited while it initialises; "tracking is back" would confuse
         }
-        let phrase = match to {
-            TrackingState::NotAvailable => Phrase::TrackingLost,
-            TrackingState::Limited => Phrase::TrackingLimited,
-            TrackingState::Normal => Phrase::TrackingRestored,
-        };
-        self.say(t_s, phrase);
+        match to {
+            TrackingState::NotAvailable => {
+                self.limited_since_s = None;
+                self.told_tracking_trouble = true;
+                self.say(t_s, Phrase::TrackingLost);
+            }
+            // Better than lost, and the user was told about the loss: say it at once.
+            TrackingState::Limited if self.told_tracking_trouble => {
+                self.say(t_s, Phrase::TrackingLimited)
+            }
+            // ARKit drops to limited for a fraction of a second when the view is briefly
+            // featureless or the phone swings; guidance goes on through it. Said only if it lasts.
+            TrackingState::Limited => self.limited_since_s = Some(t_s),
+            TrackingState::Normal => {
+                self.limited_since_s = None;
+                if std::mem::take(&mut self.told_tracking_trouble) {
+                    self.say(t_s, Phrase::TrackingRestored);
+                }
+            }
+        }
+    }
+
+    /// Weak tracking that has lasted: now it matters (directions may drift), so it is said.
+    fn say_lasting_weak_tracking(&mut self, t_s: f64) {
+        if self
+            .limited_since_s
+            .is_some_and(|since| t_s - since >= WEAK_SAID_AFTER_S)
+        {
+            self.limited_since_s = None;
+            self.told_tracking_trouble = true;
+            self.say(t_s, Phrase::TrackingLimited);
+        }
     }
 
     fn on_command(&mut self, t_s: f64, text: &str) {
@@ -1059,6 +1096,7 @@ impl Engine {
             target,
             &object,
             self.last_detections.as_ref(),
+            self.speech.speaking_until_s() + crate::guide::walk::REACTION_S,
         );
         for s in says {
             self.speech.offer(t_s, SpeechItem::new(s.class, s.phrase));
@@ -1219,9 +1257,13 @@ impl Engine {
         let Some(target) = self.target.as_ref() else {
             return;
         };
-        let events = self
-            .reach
-            .on_frame(t_s, frame, target, self.config.user_height_m);
+        let events = self.reach.on_frame(
+            t_s,
+            frame,
+            target,
+            self.config.user_height_m,
+            self.speech.speaking_until_s() + crate::guide::walk::REACTION_S,
+        );
         self.on_reach_events(t_s, events);
     }
 

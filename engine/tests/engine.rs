@@ -419,6 +419,61 @@ fn tracking_changes_are_announced_and_lost_frames_do_not_extend_the_trail() {
 }
 
 #[test]
+fn a_blip_of_limited_tracking_is_not_said_but_a_lasting_one_and_its_end_are() {
+    let mut e = running();
+    let mut out = run_frames(&mut e, 2.0, 4.0, TrackingState::Normal);
+    // Half a second of limited tracking (ARKit while the phone swings): guidance goes on.
+    out.extend(run_frames(&mut e, 4.1, 4.6, TrackingState::Limited));
+    out.extend(run_frames(&mut e, 4.7, 9.0, TrackingState::Normal));
+    assert!(
+        out.iter().any(|o| matches!(
+            o.output,
+            Output::TrackingChanged {
+                to: TrackingState::Limited,
+                ..
+            }
+        )),
+        "the host still sees every change"
+    );
+    assert!(
+        texts(&out).iter().all(|t| !t.starts_with("Tracking")),
+        "{:?}",
+        texts(&out)
+    );
+    // Limited for 3 s: said once it has lasted 1.5 s, and its end too.
+    let out = run_frames(&mut e, 9.1, 12.0, TrackingState::Limited);
+    let said: Vec<(f64, String)> = out
+        .iter()
+        .filter_map(|o| match &o.output {
+            Output::Utterance(u) => Some((o.t_s, u.text.clone())),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        said.iter().map(|(_, t)| t.as_str()).collect::<Vec<_>>(),
+        vec!["Tracking is weak. Move slowly."]
+    );
+    assert!(
+        (10.55..10.75).contains(&said[0].0),
+        "after 1.5 s of it: {said:?}"
+    );
+    let out = run_frames(&mut e, 12.1, 16.0, TrackingState::Normal);
+    assert_eq!(texts(&out), vec!["Tracking is back."]);
+    // From lost to limited: the user was told of the loss, so the better news comes at once.
+    e.handle_input(16.1, Input::Frame(frame(25.1, TrackingState::NotAvailable)))
+        .unwrap();
+    let mut out = drain(&mut e);
+    out.extend(run_frames(&mut e, 16.2, 24.0, TrackingState::Limited));
+    assert_eq!(
+        texts(&out),
+        vec![
+            "Tracking lost. Stand still and point the phone at the room.",
+            "Tracking is weak. Move slowly."
+        ]
+    );
+}
+
+#[test]
 fn a_stalled_camera_is_announced_by_timeout_and_recovery_too() {
     let mut e = running();
     assert_eq!(e.next_timeout(), Some(2.0));

@@ -337,7 +337,8 @@ fn at_10_hz_guidance_and_the_reach_work_as_at_60() {
         said(&run)
             .iter()
             .any(|(_, x, _)| x.starts_with("That is the thermos cup")),
-        "the touch is confirmed"
+        "the touch is confirmed: {:?}",
+        said(&run).iter().rev().take(6).collect::<Vec<_>>()
     );
     finish("frame-rate-10hz", &run);
 }

@@ -286,6 +286,7 @@ impl Stages {
             grid: &self.grid,
             user_height_m: self.height_m,
             labelled_bearings: &bearings,
+            act_from_s: 0.0,
         };
         let t0 = clock();
         let (says, _requests) = self.guide.update(&view);

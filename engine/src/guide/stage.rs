@@ -127,6 +127,7 @@ impl WalkStage {
         target: &TargetBox,
         object: &str,
         detections: Option<&Detections>,
+        act_from_s: f64,
     ) -> (Vec<Say>, Requests) {
         // (The step-length learner has this frame already: see `on_camera`.)
         if frame.tracking != TrackingState::Normal {
@@ -167,6 +168,7 @@ impl WalkStage {
             grid: mapper.grid(),
             user_height_m: self.user_height_m,
             labelled_bearings: &bearings,
+            act_from_s,
         };
         let (mut more, req) = self.guide.update(&view);
         self.current = self.guide.current();
@@ -359,7 +361,8 @@ mod tests {
                 return out;
             }
             let (x, z, yaw) = pose(t);
-            let (say, _) = stage.on_frame(t, &frame(t, x, z, yaw), mapper, &cup(), "cup", None);
+            let (say, _) =
+                stage.on_frame(t, &frame(t, x, z, yaw), mapper, &cup(), "cup", None, 0.0);
             for s in say {
                 stage.on_spoken(&s.phrase);
                 out.push((t, s.phrase));

@@ -72,6 +72,11 @@ const TURN_PROGRESS_DEG: f32 = 3.0;
 /// ...at least once in this long (the reaction to an instruction is covered by its speech,
 /// during which the direction is held anyway).
 const TURN_STALLED_S: f64 = 1.5;
+/// From the end of an utterance to the start of the movement it asks for (about a second;
+/// the simulated study sweeps 0.5-1.5 s). A turn judged stalled before the user could start
+/// it was re-instructed every 4 s in the closed loop, each new instruction stopping the turn
+/// it came to correct.
+pub const REACTION_S: f64 = 1.0;
 /// People turning to a clock hour turn past it by 17 degrees on average (SD 4; Ahmetovic et al.
 /// 2018): a user who turned onto the way as asked and stopped up to this far past it walks on.
 /// With the 20 degree exit of the ahead sector, "Turn to 1 o'clock" and "Turn to 11 o'clock"
@@ -159,6 +164,9 @@ pub struct View<'a> {
     pub user_height_m: f32,
     /// Labels of detections and their world bearing (unit x, z from the camera), newest frame.
     pub labelled_bearings: &'a [LabelledBearing],
+    /// When the user can start to act on what was last said: the end of its speech plus
+    /// [`REACTION_S`]. Until then nobody turns, so no turn can have stalled.
+    pub act_from_s: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -557,7 +565,7 @@ impl WalkGuide {
                         *best = angle.abs();
                         *since_s = v.t_s;
                     }
-                    v.t_s - *since_s < TURN_STALLED_S - TIME_EPS_S
+                    v.t_s - (*since_s).max(v.act_from_s) < TURN_STALLED_S - TIME_EPS_S
                 }
                 _ => false,
             };
@@ -917,6 +925,7 @@ mod tests {
                 grid,
                 user_height_m: 1.7,
                 labelled_bearings: &[],
+                act_from_s: 0.0,
             };
             let (mut s, _) = guide.update(&v);
             for item in &s {
@@ -931,6 +940,16 @@ mod tests {
     /// Everything said to a user standing at (3, 5) whose facing (degrees clockwise from north,
     /// the way to go) is `yaw(t)`, for `seconds` at 60 frames a second.
     fn standing(guide: &mut WalkGuide, seconds: f32, yaw: impl Fn(f32) -> f32) -> Vec<Phrase> {
+        standing_heard(guide, seconds, 0.0, yaw)
+    }
+
+    /// As `standing`, the user able to act on what was said from `act_from_s`.
+    fn standing_heard(
+        guide: &mut WalkGuide,
+        seconds: f32,
+        act_from_s: f64,
+        yaw: impl Fn(f32) -> f32,
+    ) -> Vec<Phrase> {
         let route = Route {
             waypoints_m: vec![[3.0, 5.0], [3.0, 1.2]],
             length_m: 3.8,
@@ -954,6 +973,7 @@ mod tests {
                 grid: &g,
                 user_height_m: 1.7,
                 labelled_bearings: &[],
+                act_from_s,
             };
             for item in guide.update(&v).0 {
                 guide.on_spoken(&item.phrase);
@@ -961,6 +981,40 @@ mod tests {
             }
         }
         said
+    }
+
+    #[test]
+    fn a_turn_is_not_judged_stalled_before_the_user_could_start_it() {
+        // Facing east: "Turn to 9 o'clock". While it is said and the user reacts (until 3.5 s)
+        // they sway 20 degrees to the right, which makes the way 8 o'clock; then they turn left
+        // onto it at 60 degrees a second.
+        let yaw = |t: f32| {
+            if t < 3.5 {
+                90.0 + 20.0 * (t / 3.5)
+            } else {
+                (110.0 - 60.0 * (t - 3.5)).max(5.0)
+            }
+        };
+        let mut guide = WalkGuide::new(1.7);
+        let said = standing_heard(&mut guide, 8.0, 3.5, yaw);
+        let turns: Vec<&Phrase> = said
+            .iter()
+            .filter(|p| matches!(p, Phrase::TurnAndWalk { .. }))
+            .collect();
+        assert!(
+            matches!(turns.as_slice(), [Phrase::TurnAndWalk { clock: 9, .. }]),
+            "one instruction, not one per hour the sway passed: {said:?}"
+        );
+        // Judged from when it was said, the sway read as a stalled turn and was re-instructed.
+        let mut guide = WalkGuide::new(1.7);
+        let said = standing_heard(&mut guide, 8.0, 0.0, yaw);
+        assert!(
+            said.iter()
+                .filter(|p| matches!(p, Phrase::TurnAndWalk { .. }))
+                .count()
+                >= 2,
+            "{said:?}"
+        );
     }
 
     #[test]
@@ -1068,6 +1122,7 @@ mod reroute_tests {
                 grid: if changed { &after } else { &clear },
                 user_height_m: 1.7,
                 labelled_bearings: &[],
+                act_from_s: 0.0,
             };
             for s in guide.update(&v).0 {
                 guide.on_spoken(&s.phrase);

@@ -105,6 +105,8 @@ pub struct ReachStage {
     /// When the facing last changed by `ORIENT_TURNING_DEG`, and the facing then.
     facing_changed: Option<(f64, Vec2)>,
     told_context: bool,
+    /// The touch route ("find the table edge first ...") was said: with a hand out of view.
+    told_route: bool,
     filter: Option<OneEuro>,
     last_hand_s: Option<f64>,
     jumps: u32,
@@ -204,6 +206,7 @@ impl ReachStage {
         frame: &CameraFrame,
         target: &TargetBox,
         user_height_m: f32,
+        act_from_s: f64,
     ) -> Vec<ReachEvent> {
         let mut out = Vec::new();
         if !self.active() || frame.tracking != TrackingState::Normal {
@@ -244,18 +247,23 @@ impl ReachStage {
         }
         // Whether the user has stopped turning (the arrival, or the last turn asked for, said
         // where to face: while they turn, nothing is judged), or has been turning too long.
-        let stopped = self
-            .facing_changed
-            .is_some_and(|(at, _)| t_s - at >= ORIENT_STILL_S);
+        // Standing still while an instruction is said and before the reaction to it is
+        // listening, not having stopped: judged then, the arrival's own "at 2 o'clock" was
+        // followed by "Turn to 2 o'clock" as the user started to turn, which stopped them.
+        let stopped = t_s >= act_from_s + ORIENT_STILL_S
+            && self
+                .facing_changed
+                .is_some_and(|(at, _)| t_s - at >= ORIENT_STILL_S);
         let asked_s = self.said_orient_s.unwrap_or(self.entered_s);
-        let still = stopped || t_s - asked_s >= ORIENT_WAIT_MAX_S;
+        let still = stopped || t_s - asked_s.max(act_from_s) >= ORIENT_WAIT_MAX_S;
         // Turned well away while reaching (an overshot turn), and stopped there: face it again first.
         if self.phase == Some(Phase::Guiding) && stopped && angle.abs() > REORIENT_DEG {
             self.phase = Some(Phase::Orienting);
             self.said_orient_s = None;
         }
         if self.phase == Some(Phase::Orienting) {
-            if !still {
+            // Facing it already needs no wait: the height and the feel can be said at once.
+            if !still && angle.abs() > ORIENT_DONE_DEG {
                 return out;
             }
             if angle.abs() <= ORIENT_DONE_DEG
@@ -301,12 +309,26 @@ impl ReachStage {
                     .filter
                     .and_then(|f| f.value())
                     .is_some_and(|h| distance_to_box(h, target) <= HAND_NEAR_UNSEEN_M);
-            let phrase = if sent && !in_view(frame, target) {
+            let unseen = sent && !in_view(frame, target);
+            let phrase = if unseen {
                 Phrase::HandOutOfView
             } else {
                 Phrase::ShowHand
             };
             out.push(ReachEvent::Say(SpeechClass::Progress, phrase));
+            // Where the camera cannot guide the hand, the touch route can: what to find first.
+            if unseen && !self.told_route {
+                if let Some(r) = self.route.as_ref().filter(|r| !r.anchors.is_empty()) {
+                    self.told_route = true;
+                    out.push(ReachEvent::Say(
+                        SpeechClass::Description,
+                        Phrase::TouchRoute {
+                            anchors: r.anchors.clone(),
+                            relation: r.relation.clone(),
+                        },
+                    ));
+                }
+            }
         }
         if t_s - self.best_at_s >= NO_PROGRESS_S {
             self.phase = None;
@@ -331,12 +353,15 @@ impl ReachStage {
             _ => None,
         });
         // One utterance: the scheduler keeps one waiting item per class, and these belong together.
+        // (Said without the touch route, the context is 5 s shorter, but the hand stages of the
+        // simulated study took longer on average, 55 s against 50 s: docs/study.md.)
         let (anchors, relation) = self
             .route
             .as_ref()
             .map_or((Vec::new(), String::new()), |r| {
                 (r.anchors.clone(), r.relation.clone())
             });
+        self.told_route = !anchors.is_empty();
         // The gist of how it feels: this is said while the user is about to reach, so it must be
         // short; "describe it" gives the whole description.
         let tactile = self
@@ -594,7 +619,7 @@ mod tests {
         let mut ev = Vec::new();
         for t in [-0.9, -0.5, -0.05] {
             let (f, _) = scene(t, None);
-            ev.extend(s.on_frame(t, &f, &target(), 1.7));
+            ev.extend(s.on_frame(t, &f, &target(), 1.7, f64::NEG_INFINITY));
         }
         (s, ev)
     }
@@ -649,8 +674,8 @@ mod tests {
             glam::Quat::from_rotation_y(35f32.to_radians()),
             Vec3::ZERO,
         );
-        assert!(said(&s.on_frame(0.1, &f, &target(), 1.7)).is_empty());
-        let p = said(&s.on_frame(1.0, &f, &target(), 1.7));
+        assert!(said(&s.on_frame(0.1, &f, &target(), 1.7, f64::NEG_INFINITY)).is_empty());
+        let p = said(&s.on_frame(1.0, &f, &target(), 1.7, f64::NEG_INFINITY));
         assert_eq!(p, vec![Phrase::ReachTurn { side: Side::Right }]);
         assert_eq!(s.phase, Some(Phase::Orienting));
     }
@@ -673,16 +698,24 @@ mod tests {
             },
         );
         // Turned 90 degrees left: "Turn to 3 o'clock", in one go.
-        assert!(said(&s.on_frame(0.1, &at(0.1, 90.0), &target(), 1.7)).is_empty());
+        assert!(
+            said(&s.on_frame(0.1, &at(0.1, 90.0), &target(), 1.7, f64::NEG_INFINITY)).is_empty()
+        );
         assert_eq!(
-            said(&s.on_frame(1.0, &at(1.0, 90.0), &target(), 1.7)),
+            said(&s.on_frame(1.0, &at(1.0, 90.0), &target(), 1.7, f64::NEG_INFINITY)),
             vec![Phrase::TurnTo { clock: 3 }]
         );
         // Turning toward it (slowly, 20 degrees a second) for 3 s: not told again.
         let mut t = 1.0;
         while t < 4.0 {
             t += 1.0 / 30.0;
-            let p = said(&s.on_frame(t, &at(t, 90.0 - 20.0 * (t - 1.0) as f32), &target(), 1.7));
+            let p = said(&s.on_frame(
+                t,
+                &at(t, 90.0 - 20.0 * (t - 1.0) as f32),
+                &target(),
+                1.7,
+                f64::NEG_INFINITY,
+            ));
             assert!(p.is_empty(), "told again while turning at {t:.2}: {p:?}");
         }
         // Stopped at 30 degrees left, short of the 15 that count as facing it: told the rest,
@@ -690,9 +723,52 @@ mod tests {
         let mut told = Vec::new();
         while t < 6.9 {
             t += 1.0 / 30.0;
-            told.extend(said(&s.on_frame(t, &at(t, 30.0), &target(), 1.7)));
+            told.extend(said(&s.on_frame(
+                t,
+                &at(t, 30.0),
+                &target(),
+                1.7,
+                f64::NEG_INFINITY,
+            )));
         }
         assert_eq!(told, vec![Phrase::ReachTurn { side: Side::Right }]);
+    }
+
+    #[test]
+    fn standing_still_while_the_arrival_is_said_is_not_judged_as_facing() {
+        // Entered 90 degrees off (the arrival said "at 3 o'clock"); the user stands still while
+        // it is said and reacts (until 4 s), then turns right onto it in 1.5 s.
+        let mut s = ReachStage::default();
+        let route = TouchRoute {
+            anchors: vec![],
+            relation: String::new(),
+            nearby: vec![],
+            description: String::new(),
+            generic: true,
+        };
+        s.enter(0.0, "cup", &target(), None, 1.7, route);
+        let mut told = Vec::new();
+        let mut t = 0.0;
+        while t < 7.0 {
+            t += 1.0 / 30.0;
+            let yaw = if t < 4.0 {
+                90.0
+            } else {
+                (90.0 - 60.0 * (t - 4.0) as f32).max(0.0)
+            };
+            told.extend(said(&s.on_frame(t, &at(t, yaw), &target(), 1.7, 4.0)));
+        }
+        assert!(
+            !told
+                .iter()
+                .any(|p| matches!(p, Phrase::TurnTo { .. } | Phrase::ReachTurn { .. })),
+            "not told to turn while listening: {told:?}"
+        );
+        assert!(
+            told.iter()
+                .any(|p| matches!(p, Phrase::ReachContext { .. })),
+            "facing it: {told:?}"
+        );
     }
 
     #[test]
@@ -756,7 +832,7 @@ mod tests {
         while t < 30.0 && !back {
             t += 0.1;
             let (f, _) = scene(t, None);
-            let ev = s.on_frame(t, &f, &tb, 1.7);
+            let ev = s.on_frame(t, &f, &tb, 1.7, f64::NEG_INFINITY);
             asked |= said(&ev).contains(&Phrase::ShowHand);
             back |= ev.contains(&ReachEvent::BackToWalking);
         }
@@ -776,7 +852,13 @@ mod tests {
         let mut told = Vec::new();
         for k in 0..30 {
             let t = 0.1 * k as f64;
-            told.extend(said(&s.on_frame(t, &at(t, 90.0), &target(), 1.7)));
+            told.extend(said(&s.on_frame(
+                t,
+                &at(t, 90.0),
+                &target(),
+                1.7,
+                f64::NEG_INFINITY,
+            )));
         }
         assert_eq!(told, vec![Phrase::TurnTo { clock: 3 }]);
         assert_eq!(s.phase, Some(Phase::Orienting));
@@ -784,7 +866,13 @@ mod tests {
         let mut told = Vec::new();
         for k in 30..45 {
             let t = 0.1 * k as f64;
-            told.extend(said(&s.on_frame(t, &at(t, 0.0), &target(), 1.7)));
+            told.extend(said(&s.on_frame(
+                t,
+                &at(t, 0.0),
+                &target(),
+                1.7,
+                f64::NEG_INFINITY,
+            )));
         }
         assert_eq!(s.phase, Some(Phase::Guiding));
         assert!(
@@ -821,7 +909,7 @@ mod tests {
                 Vec3::ZERO,
             );
             assert!(!in_view(&f, &tb));
-            told.extend(said(&s.on_frame(t, &f, &tb, 1.7)));
+            told.extend(said(&s.on_frame(t, &f, &tb, 1.7, f64::NEG_INFINITY)));
         }
         assert!(told.contains(&Phrase::HandOutOfView), "{told:?}");
         assert!(!told.contains(&Phrase::ShowHand), "{told:?}");
@@ -836,11 +924,11 @@ mod tests {
         f.world_from_camera =
             Pose::from_rotation_translation(glam::Quat::IDENTITY, Vec3::new(0.0, 0.0, 1.5));
         assert!(
-            !s.on_frame(0.0, &f, &tb, 1.7)
+            !s.on_frame(0.0, &f, &tb, 1.7, f64::NEG_INFINITY)
                 .contains(&ReachEvent::BackToWalking),
             "within the dwell"
         );
-        let ev = s.on_frame(1.0, &f, &tb, 1.7);
+        let ev = s.on_frame(1.0, &f, &tb, 1.7, f64::NEG_INFINITY);
         assert!(ev.contains(&ReachEvent::BackToWalking));
         assert!(said(&ev).contains(&Phrase::MovedAway {
             object: "cup".into()

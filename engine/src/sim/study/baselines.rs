@@ -262,6 +262,32 @@ fn surface_height_at(room: &Room, p: Vec2) -> f32 {
         + 0.03
 }
 
+/// The furniture parts whose tops a hand can find (every condition's hand search uses them).
+pub(super) fn furniture_parts(room: &Room) -> Vec<crate::sim::geometry::Shape> {
+    room.objects
+        .iter()
+        .filter(|o| o.kind == ObjectKind::Furniture)
+        .flat_map(|o| o.parts.iter().map(|p| p.shape))
+        .collect()
+}
+
+/// Where a palm at `p` lowered onto the furniture top under it rests (its height, the palm
+/// on the top), if such a top is at most `max_drop_m` below the palm and not above it: a hand
+/// that feels nothing in the air over a table goes down to the table and searches on it.
+pub(super) fn palm_on_surface_below(
+    parts: &[crate::sim::geometry::Shape],
+    p: Vec3,
+    max_drop_m: f32,
+) -> Option<f32> {
+    let under = Vec2::new(p.x, p.z);
+    parts
+        .iter()
+        .filter(|s| s.footprint_distance(under) <= 0.0)
+        .map(|s| s.bounds().max_m.y + 0.03)
+        .filter(|y| *y <= p.y + 0.02 && *y >= p.y - max_drop_m)
+        .reduce(f32::max)
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Description {
     distance_m: f32,
@@ -746,5 +772,35 @@ mod tests {
             .collect();
         v.sort_by(f64::total_cmp);
         assert!((v[1000] - 3.2).abs() < 0.15, "{}", v[1000]);
+    }
+
+    #[test]
+    fn a_hand_feeling_over_a_table_goes_down_onto_it_but_not_through_or_far() {
+        use crate::sim::geometry::Shape;
+        // A table top 0.74-0.78 m high, 1 x 0.6 m, centred at (2, 3).
+        let top = Shape::Box {
+            center_m: Vec3::new(2.0, 0.76, 3.0),
+            half_extents_m: Vec3::new(0.5, 0.02, 0.3),
+            yaw_rad: 0.0,
+        };
+        let parts = [top];
+        let y =
+            palm_on_surface_below(&parts, Vec3::new(2.2, 1.05, 3.1), 0.4).expect("over the table");
+        assert!((y - 0.81).abs() < 1e-4, "{y}");
+        assert_eq!(
+            palm_on_surface_below(&parts, Vec3::new(2.2, 0.70, 3.1), 0.4),
+            None,
+            "a hand under the top stays"
+        );
+        assert_eq!(
+            palm_on_surface_below(&parts, Vec3::new(2.2, 1.40, 3.1), 0.4),
+            None,
+            "a hand far above does not drop half a metre"
+        );
+        assert_eq!(
+            palm_on_surface_below(&parts, Vec3::new(3.0, 1.0, 3.1), 0.4),
+            None,
+            "beside the table"
+        );
     }
 }

@@ -26,6 +26,9 @@ const SWEEP_AFTER_S: f64 = 2.5;
 const SWEEP_HALF_M: f32 = 0.16;
 /// Spacing of the sweep's rows (about a palm).
 const SWEEP_ROW_M: f32 = 0.05;
+/// A sweeping hand goes down to a furniture top at most this far below it (an arm held out
+/// over a table at about chest height finds the table).
+const SWEEP_LOWER_M: f32 = 0.4;
 /// Blocked this long on a walk, the person sidesteps.
 const BLOCKED_SIDESTEP_S: f64 = 3.0;
 
@@ -91,6 +94,8 @@ pub struct GuidedWalker {
     last_t_s: Option<f64>,
     hand_cue_s: f64,
     touched: Vec<usize>,
+    /// Furniture parts, for the sweeping hand to find their tops.
+    surfaces: Vec<crate::sim::geometry::Shape>,
 }
 
 /// A clock hour as a turn (yaw positive = left): 3 o'clock is 90 degrees to the right.
@@ -101,7 +106,13 @@ pub fn clock_to_rad(clock: u8) -> f32 {
 }
 
 impl GuidedWalker {
-    pub fn new(person: Person, mover: Mover, touch: Touchables, rng: Rng) -> GuidedWalker {
+    pub fn new(
+        person: Person,
+        mover: Mover,
+        touch: Touchables,
+        surfaces: Vec<crate::sim::geometry::Shape>,
+        rng: Rng,
+    ) -> GuidedWalker {
         GuidedWalker {
             inbox: Rc::new(RefCell::new(Inbox::default())),
             person,
@@ -112,6 +123,7 @@ impl GuidedWalker {
             last_t_s: None,
             hand_cue_s: 0.0,
             touched: Vec::new(),
+            surfaces,
         }
     }
 
@@ -399,7 +411,16 @@ impl GuidedWalker {
                 let speed = self.person.swept.sweep_speed_m_s;
                 match sweep_offset(SWEEP_HALF_M, SWEEP_ROW_M, (t_s - t0_s) as f32 * speed) {
                     Some((r, f)) => {
-                        self.mover.palm_goal_m = Some(centre + right * r + forward * f);
+                        let mut goal = centre + right * r + forward * f;
+                        // Searching by touch is done on the surface, not in the air above it.
+                        if let Some(y) = super::baselines::palm_on_surface_below(
+                            &self.surfaces,
+                            goal,
+                            SWEEP_LOWER_M,
+                        ) {
+                            goal.y = y;
+                        }
+                        self.mover.palm_goal_m = Some(goal);
                         self.mover.move_hand(dt, Some(speed * 2.0));
                     }
                     None => self.task = Task::Hand,

@@ -191,7 +191,13 @@ pub fn run_trial(
     };
     let (ending, positions) = match condition {
         Condition::Touvigation | Condition::TouvigationOffline => {
-            let walker = GuidedWalker::new(person.clone(), mover, touch, rng);
+            let walker = GuidedWalker::new(
+                person.clone(),
+                mover,
+                touch,
+                baselines::furniture_parts(&room),
+                rng,
+            );
             let inbox = walker.inbox.clone();
             if settings.trace {
                 inbox.borrow_mut().log = Some(Vec::new());
