@@ -262,8 +262,11 @@ impl ReachStage {
             self.said_orient_s = None;
         }
         if self.phase == Some(Phase::Orienting) {
-            // Facing it already needs no wait: the height and the feel can be said at once.
-            if !still && angle.abs() > ORIENT_DONE_DEG {
+            // Facing it already while the arrival is still being heard: no turn is coming, so
+            // the height and the feel can be said at once. (Once the user may act, a facing
+            // that passes the target in a turn is no facing: wait for the turn to end.)
+            let facing_it_listening = angle.abs() <= ORIENT_DONE_DEG && t_s < act_from_s;
+            if !still && !facing_it_listening {
                 return out;
             }
             if angle.abs() <= ORIENT_DONE_DEG
@@ -768,6 +771,42 @@ mod tests {
             told.iter()
                 .any(|p| matches!(p, Phrase::ReachContext { .. })),
             "facing it: {told:?}"
+        );
+    }
+
+    #[test]
+    fn a_turn_that_passes_the_target_is_not_taken_for_facing_it() {
+        // 90 degrees off; the user turns right at 60 degrees a second through the target and
+        // on to 40 degrees past it, then stands. Facing it for a moment mid-turn is not facing
+        // it: the turn back comes once they stand, and the context only after that.
+        let mut s = ReachStage::default();
+        let route = TouchRoute {
+            anchors: vec![],
+            relation: String::new(),
+            nearby: vec![],
+            description: String::new(),
+            generic: true,
+        };
+        s.enter(0.0, "cup", &target(), None, 1.7, route);
+        let mut told = Vec::new();
+        let mut t = 0.0;
+        while t < 5.0 {
+            t += 1.0 / 30.0;
+            let yaw = (90.0 - 60.0 * t as f32).max(-40.0);
+            told.extend(said(&s.on_frame(t, &at(t, yaw), &target(), 1.7, 0.0)));
+        }
+        assert!(
+            matches!(
+                told.first(),
+                Some(Phrase::TurnTo { .. } | Phrase::ReachTurn { side: Side::Left })
+            ),
+            "{told:?}"
+        );
+        assert!(
+            !told
+                .iter()
+                .any(|p| matches!(p, Phrase::ReachContext { .. })),
+            "{told:?}"
         );
     }
 
