@@ -14,9 +14,7 @@ use glam::Vec3;
 use touvigation::frames::FrameStore;
 use touvigation::ground::extract::measure_box;
 use touvigation::ground::{GroundStage, Wanted};
-use touvigation::input::{
-    CameraFrame, DepthSize, Detection, Detections, Intrinsics, Pose, TrackingState,
-};
+use touvigation::input::{CameraFrame, DepthSize, Detection, Detections, Intrinsics, Pose, TrackingState};
 
 const W: u32 = 256;
 const H: u32 = 192;
@@ -24,14 +22,7 @@ const WARM_FRAMES: usize = 30;
 const TIMED_FRAMES: usize = 600;
 
 fn intrinsics() -> Intrinsics {
-    Intrinsics {
-        fx: 1440.0,
-        fy: 1440.0,
-        cx: 960.0,
-        cy: 720.0,
-        width_px: 1920,
-        height_px: 1440,
-    }
+    Intrinsics { fx: 1440.0, fy: 1440.0, cx: 960.0, cy: 720.0, width_px: 1920, height_px: 1440 }
 }
 
 fn objects() -> Vec<(Vec3, Vec3)> {
@@ -68,10 +59,7 @@ fn frame(t: f64, objs: &[(Vec3, Vec3)]) -> CameraFrame {
         world_from_camera: Pose::IDENTITY,
         intrinsics: intrinsics(),
         tracking: TrackingState::Normal,
-        depth_size: Some(DepthSize {
-            width_px: W,
-            height_px: H,
-        }),
+        depth_size: Some(DepthSize { width_px: W, height_px: H }),
         depth_m: depth,
         confidence: vec![2; (W * H) as usize],
     }
@@ -83,22 +71,13 @@ fn boxes(objs: &[(Vec3, Vec3)], jitter: f32) -> Vec<Detection> {
         .enumerate()
         .map(|(i, (c, h))| {
             let front = -(c.z + h.z);
-            let a = k
-                .project(Vec3::new(c.x - h.x, c.y + h.y, -front))
-                .unwrap_or_default();
-            let b = k
-                .project(Vec3::new(c.x + h.x, c.y - h.y, -front))
-                .unwrap_or_default();
+            let a = k.project(Vec3::new(c.x - h.x, c.y + h.y, -front)).unwrap_or_default();
+            let b = k.project(Vec3::new(c.x + h.x, c.y - h.y, -front)).unwrap_or_default();
             let j = jitter * if i % 2 == 0 { 1.0 } else { -1.0 };
             Detection {
                 label: if i % 3 == 0 { "bottle" } else { "cup" }.into(),
                 score: 0.6 + 0.006 * i as f32,
-                box_norm: [
-                    a.x / 1920.0 + j,
-                    a.y / 1440.0 + j,
-                    b.x / 1920.0 + j,
-                    b.y / 1440.0 - j,
-                ],
+                box_norm: [a.x / 1920.0 + j, a.y / 1440.0 + j, b.x / 1920.0 + j, b.y / 1440.0 - j],
             }
         })
         .collect()
@@ -122,10 +101,7 @@ fn main() {
         let mut f = base.clone();
         f.timestamp_s = 100.0 + t;
         frames.push(t, f);
-        let dets = Detections {
-            frame_timestamp_s: 100.0 + t,
-            items: boxes(&objs, 0.0005 * ((i % 5) as f32 - 2.0)),
-        };
+        let dets = Detections { frame_timestamp_s: 100.0 + t, items: boxes(&objs, 0.0005 * ((i % 5) as f32 - 2.0)) };
         let depth = frames.depth_at(dets.frame_timestamp_s, 0.01).cloned();
         // Alternate which is timed first so both see the same cache state on average.
         let time_place = |out: &mut Vec<f64>| {
@@ -146,10 +122,7 @@ fn main() {
         if i % 2 == 1 {
             time_place(&mut place_us);
         }
-        requests += events
-            .iter()
-            .filter(|e| matches!(e, touvigation::ground::GroundEvent::LlmRequest(_)))
-            .count();
+        requests += events.iter().filter(|e| matches!(e, touvigation::ground::GroundEvent::LlmRequest(_))).count();
         if i >= WARM_FRAMES {
             whole_us.push(elapsed);
         }
@@ -162,14 +135,8 @@ fn main() {
     place.sort_by(f64::total_cmp);
     let (wm, pm) = (percentile(&whole, 0.5), percentile(&place, 0.5));
     println!("grounding, 50 boxes a frame, {entities} entities tracked, {requests} LLM requests built, {TIMED_FRAMES} timed frames");
-    println!(
-        "on_detections (all)     median {wm:>8.1} us   p99 {:>8.1} us",
-        percentile(&whole, 0.99)
-    );
-    println!(
-        "depth placement alone   median {pm:>8.1} us   p99 {:>8.1} us",
-        percentile(&place, 0.99)
-    );
+    println!("on_detections (all)     median {wm:>8.1} us   p99 {:>8.1} us", percentile(&whole, 0.99));
+    println!("depth placement alone   median {pm:>8.1} us   p99 {:>8.1} us", percentile(&place, 0.99));
     println!(
         "association + voting    median {:>8.1} us ({:.2}x the placement; {:.1} % of a 60 Hz frame)",
         wm - pm,

@@ -33,13 +33,7 @@ fn main() {
     let path = std::env::args()
         .skip(1)
         .find(|a| a.ends_with(".mcap"))
-        .unwrap_or_else(|| {
-            concat!(
-                env!("CARGO_MANIFEST_DIR"),
-                "/../fixtures/sessions/l1-default.mcap"
-            )
-            .to_string()
-        });
+        .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/sessions/l1-default.mcap").to_string());
     let bytes = match std::fs::read(&path) {
         Ok(b) => b,
         Err(e) => {
@@ -56,15 +50,9 @@ fn main() {
         }
     };
     let read_ms = t0.elapsed().as_secs_f64() * 1e3;
-    println!(
-        "session {path}: {} inputs, {:.1} s, {:.1} MB, read in {read_ms:.1} ms",
-        session.inputs.len(),
-        session.duration_s(),
-        bytes.len() as f64 / 1e6
-    );
+    println!("session {path}: {} inputs, {:.1} s, {:.1} MB, read in {read_ms:.1} ms", session.inputs.len(), session.duration_s(), bytes.len() as f64 / 1e6);
 
-    let (mut depth, mut pose_only, mut other, mut snap) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut depth, mut pose_only, mut other, mut snap) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..REPEATS {
         let mut engine = Engine::new(Config::default());
         for (i, (t, input)) in session.inputs.iter().enumerate() {
@@ -100,11 +88,7 @@ fn map_stages(inputs: &[(f64, Input)]) {
     let (mut fuse, mut grid_update) = (Vec::new(), Vec::new());
     let mut totals = [0u64; 4];
     for _ in 0..REPEATS {
-        let (mut voxels, mut floor, mut grid) = (
-            VoxelMap::new(),
-            FloorEstimate::default(),
-            TraversabilityGrid::default(),
-        );
+        let (mut voxels, mut floor, mut grid) = (VoxelMap::new(), FloorEstimate::default(), TraversabilityGrid::default());
         for (_, input) in inputs {
             let Input::Frame(f) = input else { continue };
             if f.depth_size.is_none() || f.tracking != touvigation::TrackingState::Normal {
@@ -113,24 +97,11 @@ fn map_stages(inputs: &[(f64, Input)]) {
             let start = Instant::now();
             let stats = voxels.integrate(f);
             fuse.push(start.elapsed().as_secs_f64() * 1e6);
-            totals = [
-                totals[0] + stats.points as u64,
-                totals[1] + stats.endpoints as u64,
-                totals[2] + stats.rays as u64,
-                totals[3] + stats.cleared as u64,
-            ];
+            totals = [totals[0] + stats.points as u64, totals[1] + stats.endpoints as u64, totals[2] + stats.rays as u64, totals[3] + stats.cleared as u64];
             let start = Instant::now();
-            let moved = floor.add(
-                voxels.last_endpoints(),
-                f.world_from_camera.position_m[1],
-                height_m,
-            );
+            let moved = floor.add(voxels.last_endpoints(), f.world_from_camera.position_m[1], height_m);
             if let Some(floor_y_m) = floor.floor_y_m() {
-                let columns = if moved {
-                    voxels.columns()
-                } else {
-                    voxels.take_changed_columns()
-                };
+                let columns = if moved { voxels.columns() } else { voxels.take_changed_columns() };
                 grid.update_columns(&voxels, &columns, floor_y_m, height_m);
             }
             grid_update.push(start.elapsed().as_secs_f64() * 1e6);

@@ -19,9 +19,7 @@ use std::time::Instant;
 
 use touvigation::map::{CELL_FREE, CELL_UNKNOWN};
 use touvigation::plan::movingai::{parse_map, parse_scenarios, Scenario};
-use touvigation::plan::{
-    line_of_sight, string_pull, AStar, Cell, Grid, COST_DIAGONAL, COST_ORTHOGONAL,
-};
+use touvigation::plan::{line_of_sight, string_pull, AStar, Cell, Grid, COST_DIAGONAL, COST_ORTHOGONAL};
 use touvigation::replay::Replayer;
 use touvigation::session::read_session;
 
@@ -48,16 +46,7 @@ fn percentile(mut v: Vec<f64>, p: f64) -> f64 {
 
 /// The same moves as our A*: straight steps, and diagonals only when both orthogonal
 /// neighbours are passable.
-const MOVES: [(i32, i32); 8] = [
-    (1, 0),
-    (-1, 0),
-    (0, 1),
-    (0, -1),
-    (1, 1),
-    (1, -1),
-    (-1, 1),
-    (-1, -1),
-];
+const MOVES: [(i32, i32); 8] = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)];
 
 fn octile(a: (i32, i32), b: (i32, i32)) -> u64 {
     let dx = (a.0 - b.0).unsigned_abs() as u64;
@@ -71,11 +60,7 @@ fn path_length(cells: impl Iterator<Item = (i32, i32)>) -> f64 {
     let mut previous: Option<(i32, i32)> = None;
     for c in cells {
         if let Some(p) = previous {
-            length += if p.0 != c.0 && p.1 != c.1 {
-                std::f64::consts::SQRT_2
-            } else {
-                1.0
-            };
+            length += if p.0 != c.0 && p.1 != c.1 { std::f64::consts::SQRT_2 } else { 1.0 };
         }
         previous = Some(c);
     }
@@ -116,11 +101,7 @@ fn pathfinding_astar(grid: &Grid, start: Cell, goal: Cell) -> Option<PfResult> {
         |&p| octile(p, goal),
         |&p| p == goal,
     )?;
-    Some(PfResult {
-        length_cells: path_length(path.into_iter()),
-        cost,
-        expanded: calls + 1,
-    })
+    Some(PfResult { length_cells: path_length(path.into_iter()), cost, expanded: calls + 1 })
 }
 
 /// The same search with successors collected into a `Vec` each expansion, as in the crate's
@@ -134,19 +115,10 @@ fn pathfinding_astar_vec(grid: &Grid, start: Cell, goal: Cell) -> Option<u64> {
             let mut out = Vec::new();
             for (dx, dy) in MOVES {
                 let (nx, ny) = (x + dx, y + dy);
-                if !passable(nx, ny)
-                    || (dx != 0 && dy != 0 && !(passable(nx, y) && passable(x, ny)))
-                {
+                if !passable(nx, ny) || (dx != 0 && dy != 0 && !(passable(nx, y) && passable(x, ny))) {
                     continue;
                 }
-                out.push((
-                    (nx, ny),
-                    if dx != 0 && dy != 0 {
-                        COST_DIAGONAL
-                    } else {
-                        COST_ORTHOGONAL
-                    },
-                ));
+                out.push(((nx, ny), if dx != 0 && dy != 0 { COST_DIAGONAL } else { COST_ORTHOGONAL }));
             }
             out
         },
@@ -170,11 +142,7 @@ fn main() {
 fn moving_ai(repeats: usize) {
     let dir = data_dir();
     let mut scen_files: Vec<PathBuf> = match std::fs::read_dir(&dir) {
-        Ok(entries) => entries
-            .flatten()
-            .map(|e| e.path())
-            .filter(|p| p.extension().is_some_and(|x| x == "scen"))
-            .collect(),
+        Ok(entries) => entries.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "scen")).collect(),
         Err(e) => {
             eprintln!("Moving AI data missing at {}: {e}", dir.display());
             std::process::exit(1);
@@ -184,42 +152,24 @@ fn moving_ai(repeats: usize) {
     println!("Moving AI, {} scenario files in {} ({repeats} repeats, ours and pathfinding interleaved per scenario)", scen_files.len(), dir.display());
     println!(
         "{:<28} {:>5} {:>9} {:>9} {:>7} {:>7} {:>9} {:>7} {:>9} {:>9} {:>13} {:>8}",
-        "scenario file",
-        "scen",
-        "ours us",
-        "pf us",
-        "ratio",
-        "r(sum)",
-        "pfVec us",
-        "ratio",
-        "mean ours",
-        "mean pf",
-        "exp ours/pf",
-        "pull us"
+        "scenario file", "scen", "ours us", "pf us", "ratio", "r(sum)", "pfVec us", "ratio", "mean ours", "mean pf", "exp ours/pf", "pull us"
     );
-    let (mut all_ours, mut all_pf, mut all_pfv, mut all_pull) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut all_ours, mut all_pf, mut all_pfv, mut all_pull) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut sum_ours_all, mut sum_pf_all) = (0.0, 0.0);
     let mut astar = AStar::new();
     for scen_path in scen_files {
-        let scenarios: Vec<Scenario> =
-            parse_scenarios(&std::fs::read_to_string(&scen_path).expect("scenario file"))
-                .expect("scenarios parse");
+        let scenarios: Vec<Scenario> = parse_scenarios(&std::fs::read_to_string(&scen_path).expect("scenario file")).expect("scenarios parse");
         let map_name = &scenarios[0].map;
-        let grid = parse_map(&std::fs::read_to_string(dir.join(map_name)).expect("map file"))
-            .expect("map parses");
+        let grid = parse_map(&std::fs::read_to_string(dir.join(map_name)).expect("map file")).expect("map parses");
 
         // Check both against the published optimum first (also warms caches and the allocator).
         let (mut exp_ours, mut exp_pf) = (0u64, 0u64);
         let mut paths = Vec::with_capacity(scenarios.len());
         for s in &scenarios {
-            let ours = astar
-                .find_path(&grid, s.start, s.goal)
-                .expect("ours finds a path");
+            let ours = astar.find_path(&grid, s.start, s.goal).expect("ours finds a path");
             let pf = pathfinding_astar(&grid, s.start, s.goal).expect("pathfinding finds a path");
             assert!(
-                (ours.length_cells - s.optimal_length).abs() < 1e-3
-                    && (pf.length_cells - s.optimal_length).abs() < 1e-3,
+                (ours.length_cells - s.optimal_length).abs() < 1e-3 && (pf.length_cells - s.optimal_length).abs() < 1e-3,
                 "{}: {:?} -> {:?}: ours {}, pathfinding {}, published {}",
                 scen_path.display(),
                 s.start,
@@ -229,10 +179,7 @@ fn moving_ai(repeats: usize) {
                 s.optimal_length
             );
             assert_eq!(ours.cost, pf.cost, "equal fixed-point costs");
-            assert_eq!(
-                Some(ours.cost),
-                pathfinding_astar_vec(&grid, s.start, s.goal)
-            );
+            assert_eq!(Some(ours.cost), pathfinding_astar_vec(&grid, s.start, s.goal));
             exp_ours += ours.expanded as u64;
             exp_pf += pf.expanded as u64;
             paths.push(ours.cells);
@@ -274,17 +221,10 @@ fn moving_ai(repeats: usize) {
                 let t = Instant::now();
                 let w = black_box(string_pull(&grid, black_box(p)));
                 t_pull.push(t.elapsed().as_secs_f64() * 1e6);
-                debug_assert!(w
-                    .windows(2)
-                    .all(|pair| line_of_sight(&grid, pair[0], pair[1])));
+                debug_assert!(w.windows(2).all(|pair| line_of_sight(&grid, pair[0], pair[1])));
             }
         }
-        let (m_ours, m_pf, m_pfv, m_pull) = (
-            median(t_ours.clone()),
-            median(t_pf.clone()),
-            median(t_pfv.clone()),
-            median(t_pull.clone()),
-        );
+        let (m_ours, m_pf, m_pfv, m_pull) = (median(t_ours.clone()), median(t_pf.clone()), median(t_pfv.clone()), median(t_pull.clone()));
         let n = scenarios.len() as u64;
         let runs = (n as usize * repeats) as f64;
         println!(
@@ -309,11 +249,7 @@ fn moving_ai(repeats: usize) {
         all_pf.extend(t_pf);
         all_pull.extend(t_pull);
     }
-    let (m_ours, m_pf, m_pfv) = (
-        median(all_ours.clone()),
-        median(all_pf.clone()),
-        median(all_pfv.clone()),
-    );
+    let (m_ours, m_pf, m_pfv) = (median(all_ours.clone()), median(all_pf.clone()), median(all_pfv.clone()));
     let runs = all_ours.len() as f64;
     println!(
         "{:<28} {:>5} {:>9.2} {:>9.2} {:>6.2}x {:>6.2}x {:>9.2} {:>6.2}x {:>9.2} {:>9.2} {:>13} {:>8.2}",
@@ -333,11 +269,7 @@ fn moving_ai(repeats: usize) {
     println!("  ours/pf us: medians a query; ratio = median pathfinding / median ours; r(sum) = total pathfinding time / total ours;");
     println!("  pfVec: pathfinding with successors collected into a Vec (crate docs style), run right after the pair; mean = mean us a query;");
     println!("  exp: mean expansions a query (ties between equal (f, g) entries break differently, so single queries differ by a few); lengths equal the published optimum within 1e-3, costs equal");
-    println!(
-        "  p99 ours {:.2} us, p99 pathfinding {:.2} us",
-        percentile(all_ours, 0.99),
-        percentile(all_pf, 0.99)
-    );
+    println!("  p99 ours {:.2} us, p99 pathfinding {:.2} us", percentile(all_ours, 0.99), percentile(all_pf, 0.99));
 }
 
 /// SplitMix64, for deterministic start/goal choices.
@@ -356,10 +288,7 @@ impl SplitMix {
 }
 
 fn l2_plan(repeats: usize) {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../fixtures/sessions/l2-short.mcap"
-    );
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/sessions/l2-short.mcap");
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("cannot read {path}: {e}"));
     let session = read_session(&bytes).unwrap_or_else(|e| panic!("{path}: {e}"));
     let height_m = session.meta.config.user_height_m;
@@ -408,14 +337,8 @@ fn l2_plan(repeats: usize) {
         return;
     }
     // Far apart: at least 60% of the free cells' bounding-box diagonal (octile).
-    let (min_x, max_x) = (
-        free.iter().map(|c| c.x).min().unwrap(),
-        free.iter().map(|c| c.x).max().unwrap(),
-    );
-    let (min_y, max_y) = (
-        free.iter().map(|c| c.y).min().unwrap(),
-        free.iter().map(|c| c.y).max().unwrap(),
-    );
+    let (min_x, max_x) = (free.iter().map(|c| c.x).min().unwrap(), free.iter().map(|c| c.x).max().unwrap());
+    let (min_y, max_y) = (free.iter().map(|c| c.y).min().unwrap(), free.iter().map(|c| c.y).max().unwrap());
     let span = octile((min_x as i32, min_y as i32), (max_x as i32, max_y as i32));
     let mut rng = SplitMix(0x12);
     let mut astar = AStar::new();
@@ -437,8 +360,7 @@ fn l2_plan(repeats: usize) {
             None => unreachable += 1,
         }
     }
-    let (mut t_astar, mut t_pull, mut t_plan, mut t_pf) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut t_astar, mut t_pull, mut t_plan, mut t_pf) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for rep in 0..repeats {
         for (i, &(a, b, _, _)) in pairs.iter().enumerate() {
             let mut run_ours = || {
@@ -476,25 +398,8 @@ fn l2_plan(repeats: usize) {
         pairs.iter().map(|p| p.2 as f64).sum::<f64>() / n
     );
     let (m_astar, m_pf) = (median(t_astar.clone()), median(t_pf.clone()));
-    println!(
-        "  A*               median {:>8.2} us   p99 {:>8.2} us",
-        m_astar,
-        percentile(t_astar, 0.99)
-    );
-    println!(
-        "  string_pull      median {:>8.2} us   p99 {:>8.2} us",
-        median(t_pull.clone()),
-        percentile(t_pull, 0.99)
-    );
-    println!(
-        "  A* + string_pull median {:>8.2} us   p99 {:>8.2} us",
-        median(t_plan.clone()),
-        percentile(t_plan, 0.99)
-    );
-    println!(
-        "  pathfinding A*   median {:>8.2} us   p99 {:>8.2} us   ratio {:.2}x (side by side)",
-        m_pf,
-        percentile(t_pf, 0.99),
-        m_pf / m_astar
-    );
+    println!("  A*               median {:>8.2} us   p99 {:>8.2} us", m_astar, percentile(t_astar, 0.99));
+    println!("  string_pull      median {:>8.2} us   p99 {:>8.2} us", median(t_pull.clone()), percentile(t_pull, 0.99));
+    println!("  A* + string_pull median {:>8.2} us   p99 {:>8.2} us", median(t_plan.clone()), percentile(t_plan, 0.99));
+    println!("  pathfinding A*   median {:>8.2} us   p99 {:>8.2} us   ratio {:.2}x (side by side)", m_pf, percentile(t_pf, 0.99), m_pf / m_astar);
 }

@@ -7,11 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 #[derive(Parser)]
-#[command(
-    name = "touvigation",
-    version,
-    about = "Touvigation engine: replay, inspect, simulate and import sessions"
-)]
+#[command(name = "touvigation", version, about = "Touvigation engine: replay, inspect, simulate and import sessions")]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -35,11 +35,7 @@ pub fn run(a: &FuzzArgs) -> Result<(), String> {
     let targets: Vec<&str> = match a.target.as_str() {
         "all" => vec!["session", "inputs"],
         t @ ("session" | "inputs") => vec![t],
-        other => {
-            return Err(format!(
-                "unknown fuzz target {other:?} (session, inputs or all)"
-            ))
-        }
+        other => return Err(format!("unknown fuzz target {other:?} (session, inputs or all)")),
     };
     // Panics are caught and reported as violations; the default hook would print each one.
     std::panic::set_hook(Box::new(|_| {}));
@@ -63,10 +59,7 @@ fn print_tally(t: &Tally) {
 }
 
 fn fuzz_session(a: &FuzzArgs) -> Result<(), String> {
-    println!(
-        "fuzz session reader: seed {}, {} cases",
-        a.seed, a.iterations
-    );
+    println!("fuzz session reader: seed {}, {} cases", a.seed, a.iterations);
     let start = Instant::now();
     let (mut worst, mut worst_case, mut worst_len) = (0usize, 0u64, 0usize);
     let mut open: Option<(u64, usize, usize)> = None;
@@ -87,69 +80,36 @@ fn fuzz_session(a: &FuzzArgs) -> Result<(), String> {
     let tally = tally.map_err(|v| format!("session reader: {v}"))?;
     let s = start.elapsed().as_secs_f64();
     print_tally(&tally);
-    println!(
-        "  cases {}, {:.1} s, {:.1} us a case",
-        tally.total() - tally.get("replayed"),
-        s,
-        1e6 * s / a.iterations.max(1) as f64
-    );
-    println!(
-        "  most one case allocated: {:.2} MiB (case {worst_case}, a {worst_len}-byte file)",
-        mib(worst)
-    );
+    println!("  cases {}, {:.1} s, {:.1} us a case", tally.total() - tally.get("replayed"), s, 1e6 * s / a.iterations.max(1) as f64);
+    println!("  most one case allocated: {:.2} MiB (case {worst_case}, a {worst_len}-byte file)", mib(worst));
     if worst > MAX_CASE_BYTES {
-        return Err(format!(
-            "session reader: case {worst_case} allocated {:.1} MiB, over {} MiB",
-            mib(worst),
-            MAX_CASE_BYTES >> 20
-        ));
+        return Err(format!("session reader: case {worst_case} allocated {:.1} MiB, over {} MiB", mib(worst), MAX_CASE_BYTES >> 20));
     }
     println!("  no property broken");
     Ok(())
 }
 
 fn fuzz_inputs(a: &FuzzArgs) -> Result<(), String> {
-    println!(
-        "fuzz engine inputs: seed {}, {} cases, {}",
-        a.seed,
-        a.iterations,
-        if a.episode == 0 {
-            "one engine".to_string()
-        } else {
-            format!("a new engine every {} cases", a.episode)
-        }
-    );
+    println!("fuzz engine inputs: seed {}, {} cases, {}", a.seed, a.iterations, if a.episode == 0 { "one engine".to_string() } else { format!("a new engine every {} cases", a.episode) });
     let start = Instant::now();
     let live_at_start = live_bytes();
     let mut samples = Vec::new();
-    let run = inputs::run(
-        a.seed,
-        a.iterations,
-        a.episode,
-        a.checkpoint,
-        |case, engine| {
-            let live = live_bytes() - live_at_start.min(live_bytes());
-            samples.push((case, live));
-            println!(
-                "  {case:>9} cases  live heap {:>8.2} MiB  voxel blocks {:>6}  grid {}x{}  {:.0} s",
-                mib(live),
-                engine.mapper().voxels().block_count(),
-                engine.mapper().grid().width(),
-                engine.mapper().grid().height(),
-                start.elapsed().as_secs_f64()
-            );
-        },
-    )
+    let run = inputs::run(a.seed, a.iterations, a.episode, a.checkpoint, |case, engine| {
+        let live = live_bytes() - live_at_start.min(live_bytes());
+        samples.push((case, live));
+        println!(
+            "  {case:>9} cases  live heap {:>8.2} MiB  voxel blocks {:>6}  grid {}x{}  {:.0} s",
+            mib(live),
+            engine.mapper().voxels().block_count(),
+            engine.mapper().grid().width(),
+            engine.mapper().grid().height(),
+            start.elapsed().as_secs_f64()
+        );
+    })
     .map_err(|v| format!("engine inputs: {v}"))?;
     let s = start.elapsed().as_secs_f64();
     print_tally(&run.tally);
-    println!(
-        "  cases {}, outputs {}, {:.1} s, {:.1} us a case",
-        run.tally.total(),
-        run.outputs,
-        s,
-        1e6 * s / a.iterations.max(1) as f64
-    );
+    println!("  cases {}, outputs {}, {:.1} s, {:.1} us a case", run.tally.total(), run.outputs, s, 1e6 * s / a.iterations.max(1) as f64);
     println!(
         "  largest map: {} voxel blocks (cap {}), {} grid cells; peak heap {:.1} MiB",
         run.max_voxel_blocks,

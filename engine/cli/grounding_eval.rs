@@ -8,9 +8,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use clap::Args;
-use touvigation::sim::ground_eval::{
-    run_grounding_session, summarise, EvalSettings, GroundingOutcome, LockVerdict,
-};
+use touvigation::sim::ground_eval::{run_grounding_session, summarise, EvalSettings, GroundingOutcome, LockVerdict};
 use touvigation::sim::oracle::OracleOptions;
 use touvigation::sim::room::Room;
 
@@ -44,23 +42,15 @@ pub struct GroundingEvalArgs {
 
 pub fn run(args: &GroundingEvalArgs) -> Result<(), String> {
     let mut rooms = Vec::new();
-    let entries = std::fs::read_dir(&args.rooms)
-        .map_err(|e| format!("cannot read {}: {e}", args.rooms.display()))?;
-    let mut paths: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
+    let entries = std::fs::read_dir(&args.rooms).map_err(|e| format!("cannot read {}: {e}", args.rooms.display()))?;
+    let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "json")).collect();
     paths.sort();
     for p in &paths {
-        let text =
-            std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+        let text = std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
         rooms.push(Room::from_json(&text).map_err(|e| format!("{}: {e}", p.display()))?);
     }
     if rooms.is_empty() {
-        return Err(format!(
-            "no room models (*.json) in {}",
-            args.rooms.display()
-        ));
+        return Err(format!("no room models (*.json) in {}", args.rooms.display()));
     }
     let mut oracle = OracleOptions::default();
     if let Some(r) = args.llm_error_rate {
@@ -77,45 +67,23 @@ pub fn run(args: &GroundingEvalArgs) -> Result<(), String> {
     };
     if let Some(spec) = &args.trace {
         let parts: Vec<&str> = spec.split(':').collect();
-        let [name, t, s] = parts[..] else {
-            return Err("--trace takes ROOM:TARGET:SEED".into());
-        };
-        let room = rooms
-            .iter()
-            .find(|r| r.name == name)
-            .ok_or_else(|| format!("no room named {name}"))?;
+        let [name, t, s] = parts[..] else { return Err("--trace takes ROOM:TARGET:SEED".into()) };
+        let room = rooms.iter().find(|r| r.name == name).ok_or_else(|| format!("no room named {name}"))?;
         let t: usize = t.parse().map_err(|_| "bad TARGET")?;
         let s: u64 = s.parse().map_err(|_| "bad SEED")?;
-        let o = run_grounding_session(
-            room,
-            t,
-            s,
-            &EvalSettings {
-                trace: true,
-                ..settings
-            },
-        )
-        .map_err(|e| e.to_string())?;
+        let o = run_grounding_session(room, t, s, &EvalSettings { trace: true, ..settings }).map_err(|e| e.to_string())?;
         for line in &o.trace {
             println!("{line}");
         }
-        println!(
-            "{:?} after {:?} s, error {:?} m",
-            o.verdict, o.time_to_lock_s, o.lock_error_m
-        );
+        println!("{:?} after {:?} s, error {:?} m", o.verdict, o.time_to_lock_s, o.lock_error_m);
         return Ok(());
     }
     let jobs: Vec<(usize, usize, u64)> = rooms
         .iter()
         .enumerate()
-        .flat_map(|(r, room)| {
-            (1..=room.targets.len()).flat_map(move |t| (1..=args.seeds).map(move |s| (r, t, s)))
-        })
+        .flat_map(|(r, room)| (1..=room.targets.len()).flat_map(move |t| (1..=args.seeds).map(move |s| (r, t, s))))
         .collect();
-    let workers = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
+    let workers = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, Result<GroundingOutcome, String>)>> = Mutex::new(Vec::new());
     let started = Instant::now();
@@ -124,8 +92,7 @@ pub fn run(args: &GroundingEvalArgs) -> Result<(), String> {
             scope.spawn(|| loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
                 let Some(&(r, t, s)) = jobs.get(i) else { break };
-                let out =
-                    run_grounding_session(&rooms[r], t, s, &settings).map_err(|e| e.to_string());
+                let out = run_grounding_session(&rooms[r], t, s, &settings).map_err(|e| e.to_string());
                 if args.verbose {
                     if let Ok(o) = &out {
                         eprintln!("{}", serde_json::to_string(o).unwrap_or_default());
@@ -137,9 +104,7 @@ pub fn run(args: &GroundingEvalArgs) -> Result<(), String> {
             });
         }
     });
-    let mut results = results
-        .into_inner()
-        .map_err(|_| "a worker panicked".to_string())?;
+    let mut results = results.into_inner().map_err(|_| "a worker panicked".to_string())?;
     results.sort_by_key(|(i, _)| *i);
     let mut outcomes = Vec::new();
     for (_, r) in results {
@@ -150,15 +115,8 @@ pub fn run(args: &GroundingEvalArgs) -> Result<(), String> {
     let per_room: serde_json::Map<String, serde_json::Value> = rooms
         .iter()
         .map(|room| {
-            let mine: Vec<GroundingOutcome> = outcomes
-                .iter()
-                .filter(|o| o.room == room.name)
-                .cloned()
-                .collect();
-            (
-                room.name.clone(),
-                serde_json::to_value(summarise(&mine, args.offline)).unwrap_or_default(),
-            )
+            let mine: Vec<GroundingOutcome> = outcomes.iter().filter(|o| o.room == room.name).cloned().collect();
+            (room.name.clone(), serde_json::to_value(summarise(&mine, args.offline)).unwrap_or_default())
         })
         .collect();
     let failures: Vec<serde_json::Value> = outcomes
@@ -169,14 +127,8 @@ pub fn run(args: &GroundingEvalArgs) -> Result<(), String> {
     if let Some(obj) = json.as_object_mut() {
         obj.insert("per_room".into(), per_room.into());
         obj.insert("not_correct".into(), failures.into());
-        obj.insert(
-            "wall_s".into(),
-            ((started.elapsed().as_secs_f64() * 10.0).round() / 10.0).into(),
-        );
+        obj.insert("wall_s".into(), ((started.elapsed().as_secs_f64() * 10.0).round() / 10.0).into());
     }
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?
-    );
+    println!("{}", serde_json::to_string_pretty(&json).map_err(|e| e.to_string())?);
     Ok(())
 }

@@ -10,6 +10,8 @@ mod fuzz;
 #[cfg(not(target_arch = "wasm32"))]
 mod grounding_eval;
 #[cfg(not(target_arch = "wasm32"))]
+mod study;
+#[cfg(not(target_arch = "wasm32"))]
 mod import;
 #[cfg(not(target_arch = "wasm32"))]
 mod map;
@@ -19,8 +21,6 @@ mod plan;
 mod session_cmds;
 #[cfg(not(target_arch = "wasm32"))]
 mod simulate;
-#[cfg(not(target_arch = "wasm32"))]
-mod study;
 
 /// Counts heap bytes for `touvigation fuzz` (a few ns an allocation for every command).
 #[cfg(not(target_arch = "wasm32"))]

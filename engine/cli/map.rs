@@ -98,9 +98,7 @@ pub fn run(args: &MapArgs) -> Result<(), String> {
             }
         }
     }
-    let floor = summary
-        .floor_y_m
-        .map_or("unknown".to_string(), |y| format!("{y:.3} m"));
+    let floor = summary.floor_y_m.map_or("unknown".to_string(), |y| format!("{y:.3} m"));
     let legend = format!(
         "{note}grid {w}x{h} cells of {:.0} cm, origin x {ox:.2} m z {oz:.2} m; floor height {floor}; free {}, obstacle {}, drop-off {}, unknown {}; {} depth frames fused; trail blue",
         summary.grid_cell_m * 100.0,
@@ -130,8 +128,7 @@ fn write_png(path: &PathBuf, w: u32, h: u32, rgb: &[u8], legend: &str) -> Result
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), w, h);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    enc.add_text_chunk("Description".to_string(), legend.to_string())
-        .map_err(|e| fail(&e))?;
+    enc.add_text_chunk("Description".to_string(), legend.to_string()).map_err(|e| fail(&e))?;
     let mut writer = enc.write_header().map_err(|e| fail(&e))?;
     writer.write_image_data(rgb).map_err(|e| fail(&e))?;
     writer.finish().map_err(|e| fail(&e))
@@ -141,18 +138,9 @@ fn write_png(path: &PathBuf, w: u32, h: u32, rgb: &[u8], legend: &str) -> Result
 fn occupied_columns(voxels: &touvigation::map::VoxelMap) -> Option<([f32; 2], u32, u32, Vec<u8>)> {
     use touvigation::map::{Occupancy, BLOCK_SIDE, VOXEL_M};
     let columns = voxels.columns();
-    let (bx0, bx1) = (
-        columns.iter().map(|c| c.0).min()?,
-        columns.iter().map(|c| c.0).max()?,
-    );
-    let (bz0, bz1) = (
-        columns.iter().map(|c| c.1).min()?,
-        columns.iter().map(|c| c.1).max()?,
-    );
-    let (w, h) = (
-        ((bx1 - bx0 + 1) * BLOCK_SIDE) as u32,
-        ((bz1 - bz0 + 1) * BLOCK_SIDE) as u32,
-    );
+    let (bx0, bx1) = (columns.iter().map(|c| c.0).min()?, columns.iter().map(|c| c.0).max()?);
+    let (bz0, bz1) = (columns.iter().map(|c| c.1).min()?, columns.iter().map(|c| c.1).max()?);
+    let (w, h) = (((bx1 - bx0 + 1) * BLOCK_SIDE) as u32, ((bz1 - bz0 + 1) * BLOCK_SIDE) as u32);
     if w > 4000 || h > 4000 {
         return None;
     }

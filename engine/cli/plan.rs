@@ -24,10 +24,8 @@ fn read(path: &PathBuf) -> Result<String, String> {
 }
 
 pub fn run(args: &PlanArgs) -> Result<(), String> {
-    let grid = parse_map(&read(&args.movingai)?)
-        .map_err(|e| format!("{}: {e}", args.movingai.display()))?;
-    let scenarios =
-        parse_scenarios(&read(&args.scen)?).map_err(|e| format!("{}: {e}", args.scen.display()))?;
+    let grid = parse_map(&read(&args.movingai)?).map_err(|e| format!("{}: {e}", args.movingai.display()))?;
+    let scenarios = parse_scenarios(&read(&args.scen)?).map_err(|e| format!("{}: {e}", args.scen.display()))?;
     let mut astar = AStar::new();
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
@@ -37,9 +35,7 @@ pub fn run(args: &PlanArgs) -> Result<(), String> {
         let path = astar.find_path(&grid, s.start, s.goal);
         let elapsed_us = started.elapsed().as_secs_f64() * 1e6;
         let length = path.as_ref().map(|p| p.length_cells);
-        let segments = path
-            .as_ref()
-            .map(|p| string_pull(&grid, &p.cells).len().saturating_sub(1));
+        let segments = path.as_ref().map(|p| string_pull(&grid, &p.cells).len().saturating_sub(1));
         let ok = length.is_some_and(|l| (l - s.optimal_length).abs() < 1e-3);
         matched += ok as usize;
         total += 1;
@@ -56,15 +52,11 @@ pub fn run(args: &PlanArgs) -> Result<(), String> {
         });
         writeln!(out, "{line}").map_err(|e| format!("cannot write output: {e}"))?;
     }
-    out.flush()
-        .map_err(|e| format!("cannot write output: {e}"))?;
+    out.flush().map_err(|e| format!("cannot write output: {e}"))?;
     eprintln!("{matched} of {total} scenarios match the published optimal length within 1e-3");
     if matched == total {
         Ok(())
     } else {
-        Err(format!(
-            "{} scenarios differ from the published optimum",
-            total - matched
-        ))
+        Err(format!("{} scenarios differ from the published optimum", total - matched))
     }
 }

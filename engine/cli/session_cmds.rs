@@ -70,16 +70,9 @@ pub fn info(args: &InfoArgs) -> Result<(), String> {
     }
     println!("source:      {}", session.meta.source);
     println!("description: {}", session.meta.description);
-    println!(
-        "config:      {}",
-        serde_json::to_string(&session.meta.config).unwrap_or_default()
-    );
+    println!("config:      {}", serde_json::to_string(&session.meta.config).unwrap_or_default());
     println!("duration:    {:.3} s", session.duration_s());
-    println!(
-        "inputs:      {} ({} frames with depth)",
-        session.inputs.len(),
-        depth_frames
-    );
+    println!("inputs:      {} ({} frames with depth)", session.inputs.len(), depth_frames);
     for (kind, n) in kinds {
         println!("  {kind:<13} {n}");
     }

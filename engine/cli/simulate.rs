@@ -56,43 +56,30 @@ pub struct SimulateArgs {
 
 fn parse_fields<const N: usize>(text: &str, shape: &str) -> Result<[String; N], String> {
     let parts: Vec<String> = text.split(':').map(|p| p.trim().to_string()).collect();
-    parts
-        .try_into()
-        .map_err(|_| format!("expected {shape}, got {text:?}"))
+    parts.try_into().map_err(|_| format!("expected {shape}, got {text:?}"))
 }
 
 fn parse_num<T: std::str::FromStr>(what: &str, text: &str) -> Result<T, String> {
-    text.parse()
-        .map_err(|_| format!("{what} {text:?} is not a number"))
+    text.parse().map_err(|_| format!("{what} {text:?} is not a number"))
 }
 
 fn parse_wrong_turn(text: &str) -> Result<WrongTurn, String> {
     let [c, d, m] = parse_fields::<3>(text, "CORNER:DEG:METRES")?;
-    Ok(WrongTurn {
-        at_corner: parse_num("CORNER", &c)?,
-        turn_deg: parse_num("DEG", &d)?,
-        walk_m: parse_num("METRES", &m)?,
-    })
+    Ok(WrongTurn { at_corner: parse_num("CORNER", &c)?, turn_deg: parse_num("DEG", &d)?, walk_m: parse_num("METRES", &m)? })
 }
 
 fn parse_overshoot(text: &str) -> Result<Overshoot, String> {
     let [c, m] = parse_fields::<2>(text, "CORNER:METRES")?;
-    Ok(Overshoot {
-        at_corner: parse_num("CORNER", &c)?,
-        extra_m: parse_num("METRES", &m)?,
-    })
+    Ok(Overshoot { at_corner: parse_num("CORNER", &c)?, extra_m: parse_num("METRES", &m)? })
 }
 
 pub fn run(args: &SimulateArgs) -> Result<(), String> {
-    let text = std::fs::read_to_string(&args.room)
-        .map_err(|e| format!("cannot read {}: {e}", args.room.display()))?;
+    let text = std::fs::read_to_string(&args.room).map_err(|e| format!("cannot read {}: {e}", args.room.display()))?;
     let room = Room::from_json(&text).map_err(|e| format!("{}: {e}", args.room.display()))?;
     let mut opts = match &args.options {
         Some(path) => {
-            let json = std::fs::read_to_string(path)
-                .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-            serde_json::from_str::<SimOptions>(&json)
-                .map_err(|e| format!("{}: {e}", path.display()))?
+            let json = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+            serde_json::from_str::<SimOptions>(&json).map_err(|e| format!("{}: {e}", path.display()))?
         }
         None => SimOptions::default(),
     };
@@ -116,9 +103,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), String> {
         opts.target_lock_at_s = None;
     }
     let room = match (args.distractors, room.target(args.target).cloned()) {
-        (Some(n), Some(target)) => touvigation::sim::distractors::with_similar_distractors(
-            &room, &target, true, n, args.seed,
-        ),
+        (Some(n), Some(target)) => touvigation::sim::distractors::with_similar_distractors(&room, &target, true, n, args.seed),
         _ => room,
     };
     let mut oracle = touvigation::sim::oracle::OracleOptions::default();
@@ -128,26 +113,16 @@ pub fn run(args: &SimulateArgs) -> Result<(), String> {
         }
         oracle.error_rate = r;
     }
-    let file = std::fs::File::create(&args.out)
-        .map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
+    let file = std::fs::File::create(&args.out).map_err(|e| format!("cannot create {}: {e}", args.out.display()))?;
     let started = Instant::now();
     let (writer, summary) = if args.llm_oracle {
-        touvigation::sim::stream_session_with_llm(
-            &room,
-            args.target,
-            &opts,
-            oracle,
-            BufWriter::new(file),
-        )
+        touvigation::sim::stream_session_with_llm(&room, args.target, &opts, oracle, BufWriter::new(file))
     } else {
         stream_session(&room, args.target, &opts, BufWriter::new(file))
     }
     .map_err(|e| e.to_string())?;
-    let file = writer
-        .into_inner()
-        .map_err(|e| format!("cannot write {}: {}", args.out.display(), e.error()))?;
-    file.sync_all()
-        .map_err(|e| format!("cannot write {}: {e}", args.out.display()))?;
+    let file = writer.into_inner().map_err(|e| format!("cannot write {}: {}", args.out.display(), e.error()))?;
+    file.sync_all().map_err(|e| format!("cannot write {}: {e}", args.out.display()))?;
     let bytes = std::fs::metadata(&args.out).map(|m| m.len()).unwrap_or(0);
     let c = summary.counts;
     println!(

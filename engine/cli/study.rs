@@ -10,9 +10,7 @@ use std::time::Instant;
 use clap::Args;
 use touvigation::sim::room::Room;
 use touvigation::sim::study::person::Swept;
-use touvigation::sim::study::report::{
-    by_condition, distance_svg, failures_line, participant_table, sensitivity_table, summary_table,
-};
+use touvigation::sim::study::report::{by_condition, distance_svg, failures_line, participant_table, sensitivity_table, summary_table};
 use touvigation::sim::study::{run_trial, summarise, Condition, StudySettings, TrialOutcome};
 
 #[derive(Args)]
@@ -24,10 +22,7 @@ pub struct StudyArgs {
     #[arg(long, default_value_t = 50)]
     seeds: u64,
     /// Conditions, comma-separated: touvigation, touvigation_offline, describe_on_demand, unassisted.
-    #[arg(
-        long,
-        default_value = "touvigation,touvigation_offline,describe_on_demand,unassisted"
-    )]
+    #[arg(long, default_value = "touvigation,touvigation_offline,describe_on_demand,unassisted")]
     conditions: String,
     /// Print one JSON object: per condition trials, successes, mean_time_s, mean_success_time_s,
     /// timeouts, wrong_targets, collisions.
@@ -62,17 +57,12 @@ pub struct StudyArgs {
 }
 
 fn load_rooms(dir: &PathBuf) -> Result<Vec<Room>, String> {
-    let entries =
-        std::fs::read_dir(dir).map_err(|e| format!("cannot read {}: {e}", dir.display()))?;
-    let mut paths: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "json"))
-        .collect();
+    let entries = std::fs::read_dir(dir).map_err(|e| format!("cannot read {}: {e}", dir.display()))?;
+    let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "json")).collect();
     paths.sort();
     let mut rooms = Vec::new();
     for p in &paths {
-        let text =
-            std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
+        let text = std::fs::read_to_string(p).map_err(|e| format!("cannot read {}: {e}", p.display()))?;
         rooms.push(Room::from_json(&text).map_err(|e| format!("{}: {e}", p.display()))?);
     }
     if rooms.is_empty() {
@@ -82,21 +72,10 @@ fn load_rooms(dir: &PathBuf) -> Result<Vec<Room>, String> {
 }
 
 /// Every trial of `conditions` x rooms x targets x seeds, in parallel, in a fixed order.
-fn run_all(
-    rooms: &[Room],
-    seeds: u64,
-    conditions: &[Condition],
-    settings: &StudySettings,
-    workers: usize,
-    verbose: bool,
-) -> Result<Vec<TrialOutcome>, String> {
+fn run_all(rooms: &[Room], seeds: u64, conditions: &[Condition], settings: &StudySettings, workers: usize, verbose: bool) -> Result<Vec<TrialOutcome>, String> {
     let jobs: Vec<(Condition, usize, usize, u64)> = conditions
         .iter()
-        .flat_map(|c| {
-            rooms.iter().enumerate().flat_map(move |(r, room)| {
-                (1..=room.targets.len()).flat_map(move |t| (1..=seeds).map(move |s| (*c, r, t, s)))
-            })
-        })
+        .flat_map(|c| rooms.iter().enumerate().flat_map(move |(r, room)| (1..=room.targets.len()).flat_map(move |t| (1..=seeds).map(move |s| (*c, r, t, s)))))
         .collect();
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, Result<TrialOutcome, String>)>> = Mutex::new(Vec::new());
@@ -104,9 +83,7 @@ fn run_all(
         for _ in 0..workers.min(jobs.len().max(1)) {
             scope.spawn(|| loop {
                 let i = next.fetch_add(1, Ordering::Relaxed);
-                let Some(&(c, r, t, s)) = jobs.get(i) else {
-                    break;
-                };
+                let Some(&(c, r, t, s)) = jobs.get(i) else { break };
                 let out = run_trial(&rooms[r], t, s, c, settings).map_err(|e| e.to_string());
                 if verbose {
                     if let Ok(o) = &out {
@@ -123,9 +100,7 @@ fn run_all(
             });
         }
     });
-    let mut results = results
-        .into_inner()
-        .map_err(|_| "a worker panicked".to_string())?;
+    let mut results = results.into_inner().map_err(|_| "a worker panicked".to_string())?;
     results.sort_by_key(|(i, _)| *i);
     results.into_iter().map(|(_, r)| r).collect()
 }
@@ -133,87 +108,41 @@ fn run_all(
 pub fn run(args: &StudyArgs) -> Result<(), String> {
     let rooms = load_rooms(&args.rooms)?;
     let mut conditions = Vec::new();
-    for name in args
-        .conditions
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-    {
-        conditions
-            .push(Condition::parse(name).ok_or_else(|| format!("unknown condition {name:?}"))?);
+    for name in args.conditions.split(',').map(str::trim).filter(|s| !s.is_empty()) {
+        conditions.push(Condition::parse(name).ok_or_else(|| format!("unknown condition {name:?}"))?);
     }
     if !(1.0..=3600.0).contains(&args.cap_s) {
         return Err("--cap-s must be from 1 to 3600".into());
     }
     let mut swept = Swept::default();
     for spec in &args.set {
-        let (name, value) = spec
-            .split_once('=')
-            .ok_or_else(|| format!("--set takes NAME=VALUE, not {spec:?}"))?;
-        let value: f32 = value
-            .trim()
-            .parse()
-            .map_err(|_| format!("--set {name}: {value:?} is not a number"))?;
+        let (name, value) = spec.split_once('=').ok_or_else(|| format!("--set takes NAME=VALUE, not {spec:?}"))?;
+        let value: f32 = value.trim().parse().map_err(|_| format!("--set {name}: {value:?} is not a number"))?;
         swept.set(name.trim(), value)?;
     }
-    let settings = StudySettings {
-        cap_s: args.cap_s,
-        swept,
-        ..StudySettings::default()
-    };
+    let settings = StudySettings { cap_s: args.cap_s, swept, ..StudySettings::default() };
     if let Some(spec) = &args.trace {
         let parts: Vec<&str> = spec.split(':').collect();
-        let [name, t, s, c] = parts[..] else {
-            return Err("--trace takes ROOM:TARGET:SEED:CONDITION".into());
-        };
-        let room = rooms
-            .iter()
-            .find(|r| r.name == name)
-            .ok_or_else(|| format!("no room named {name}"))?;
+        let [name, t, s, c] = parts[..] else { return Err("--trace takes ROOM:TARGET:SEED:CONDITION".into()) };
+        let room = rooms.iter().find(|r| r.name == name).ok_or_else(|| format!("no room named {name}"))?;
         let t: usize = t.parse().map_err(|_| "bad TARGET")?;
         let s: u64 = s.parse().map_err(|_| "bad SEED")?;
         let c = Condition::parse(c).ok_or_else(|| format!("unknown condition {c:?}"))?;
-        let o = run_trial(
-            room,
-            t,
-            s,
-            c,
-            &StudySettings {
-                trace: true,
-                ..settings
-            },
-        )
-        .map_err(|e| e.to_string())?;
+        let o = run_trial(room, t, s, c, &StudySettings { trace: true, ..settings }).map_err(|e| e.to_string())?;
         for line in &o.trace {
             println!("{line}");
         }
-        println!(
-            "{:?} at {:.1} s, {} collisions, {} wrong touches",
-            o.ending, o.time_s, o.collisions, o.wrong_touches
-        );
+        println!("{:?} at {:.1} s, {} collisions, {} wrong touches", o.ending, o.time_s, o.collisions, o.wrong_touches);
         return Ok(());
     }
-    let workers = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1);
+    let workers = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     let started = Instant::now();
-    let outcomes = run_all(
-        &rooms,
-        args.seeds,
-        &conditions,
-        &settings,
-        workers,
-        args.verbose,
-    )?;
+    let outcomes = run_all(&rooms, args.seeds, &conditions, &settings, workers, args.verbose)?;
     let wall_s = started.elapsed().as_secs_f64();
     let mut sensitivity = Vec::new();
     if let Some(n) = args.sensitivity_seeds {
         for (point, swept) in Swept::one_at_a_time() {
-            let s = StudySettings {
-                swept,
-                ..settings.clone()
-            };
+            let s = StudySettings { swept, ..settings.clone() };
             let out = run_all(&rooms, n, &conditions, &s, workers, false)?;
             for (c, v) in by_condition(&out) {
                 sensitivity.push((point, c, summarise(&v)));
@@ -223,26 +152,16 @@ pub fn run(args: &StudyArgs) -> Result<(), String> {
     if args.json {
         let mut obj = serde_json::Map::new();
         for (c, v) in by_condition(&outcomes) {
-            obj.insert(
-                c.name().into(),
-                serde_json::to_value(summarise(&v)).map_err(|e| e.to_string())?,
-            );
+            obj.insert(c.name().into(), serde_json::to_value(summarise(&v)).map_err(|e| e.to_string())?);
         }
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&obj).map_err(|e| e.to_string())?
-        );
+        println!("{}", serde_json::to_string_pretty(&obj).map_err(|e| e.to_string())?);
     } else {
         println!("{}", summary_table(&outcomes));
         println!("{}", failures_line(&outcomes));
     }
-    eprintln!(
-        "{} trials in {wall_s:.1} s on {workers} threads",
-        outcomes.len()
-    );
+    eprintln!("{} trials in {wall_s:.1} s on {workers} threads", outcomes.len());
     if let Some(path) = &args.plot {
-        std::fs::write(path, distance_svg(&outcomes))
-            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        std::fs::write(path, distance_svg(&outcomes)).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }
     if let Some(path) = &args.report {
         let names: Vec<&str> = rooms.iter().map(|r| r.name.as_str()).collect();
@@ -259,11 +178,7 @@ pub fn run(args: &StudyArgs) -> Result<(), String> {
             participant_table(&outcomes)
         );
         if !sensitivity.is_empty() {
-            md.push_str(&format!(
-                "\n## Sensitivity ({} seeds per point)\n\n{}\n",
-                args.sensitivity_seeds.unwrap_or(0),
-                sensitivity_table(&sensitivity)
-            ));
+            md.push_str(&format!("\n## Sensitivity ({} seeds per point)\n\n{}\n", args.sensitivity_seeds.unwrap_or(0), sensitivity_table(&sensitivity)));
         }
         std::fs::write(path, md).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     }

@@ -3,9 +3,7 @@
 
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Command {
-    Find {
-        object: String,
-    },
+    Find { object: String },
     Stop,
     Pause,
     Resume,
@@ -18,78 +16,35 @@ pub enum Command {
     /// "That's not it": what the engine locked (and the hand may be on) is not the object asked
     /// for. It is ruled out and the search goes on.
     NotIt,
-    Unknown {
-        text: String,
-    },
+    Unknown { text: String },
 }
 
 const FIND_PREFIXES_EN: &[&str] = &[
-    "help me find",
-    "can you find",
-    "please find",
-    "find me",
-    "find",
-    "where is",
-    "where's",
-    "locate",
-    "look for",
-    "take me to",
-    "guide me to",
+    "help me find", "can you find", "please find", "find me", "find", "where is", "where's", "locate",
+    "look for", "take me to", "guide me to",
 ];
-const FIND_PREFIXES_ZH: &[&str] = &[
-    "帮我找一下",
-    "帮我找",
-    "请帮我找",
-    "我要找",
-    "找一下",
-    "寻找",
-    "找",
-    "在哪里",
-    "在哪儿",
-    "在哪",
-];
+const FIND_PREFIXES_ZH: &[&str] = &["帮我找一下", "帮我找", "请帮我找", "我要找", "找一下", "寻找", "找", "在哪里", "在哪儿", "在哪"];
 const ARTICLES_EN: &[&str] = &["the ", "a ", "an ", "my ", "our ", "some "];
 
 /// Parse one utterance. Never fails: anything unrecognised is `Unknown`.
 pub fn parse(text: &str) -> Command {
     let lower = text.trim().to_lowercase();
-    let cleaned = lower
-        .trim_end_matches(['.', '!', '?', '。', '！', '？'])
-        .trim();
+    let cleaned = lower.trim_end_matches(['.', '!', '?', '。', '！', '？']).trim();
     match cleaned {
         "stop" | "cancel" | "quit" | "停" | "停止" | "取消" => return Command::Stop,
-        "tutorial"
-        | "start the tutorial"
-        | "start tutorial"
-        | "start the clock tutorial"
-        | "clock tutorial"
-        | "practice"
-        | "practise"
-        | "teach me clock directions"
-        | "教程"
-        | "开始教程"
-        | "练习"
-        | "开始练习"
-        | "钟点练习" => return Command::Tutorial,
+        "tutorial" | "start the tutorial" | "start tutorial" | "start the clock tutorial" | "clock tutorial" | "practice"
+        | "practise" | "teach me clock directions" | "教程" | "开始教程" | "练习" | "开始练习" | "钟点练习" => return Command::Tutorial,
         "pause" | "wait" | "hold on" | "暂停" | "等一下" => return Command::Pause,
         "resume" | "continue" | "go on" | "继续" | "恢复" => return Command::Resume,
-        "repeat" | "again" | "say again" | "say that again" | "what" | "重复" | "再说一遍" => {
-            return Command::Repeat
+        "repeat" | "again" | "say again" | "say that again" | "what" | "重复" | "再说一遍" => return Command::Repeat,
+        "what is around me" | "what's around me" | "describe" | "describe the room" | "周围有什么" | "我周围有什么" => {
+            return Command::DescribeSurroundings
         }
-        "what is around me" | "what's around me" | "describe" | "describe the room"
-        | "周围有什么" | "我周围有什么" => return Command::DescribeSurroundings,
-        "not it" | "that's not it" | "that is not it" | "this is not it" | "this isn't it"
-        | "that isn't it" | "it's not this" | "wrong one" | "wrong object" | "the wrong one"
-        | "not this one" | "not that one" | "不是这个" | "不是它" | "不是这个东西" | "这不是"
-        | "找错了" | "不对" => return Command::NotIt,
-        "describe it"
-        | "describe the object"
-        | "what does it feel like"
-        | "what is it like"
-        | "how does it feel"
-        | "描述一下"
-        | "它是什么样的"
-        | "摸起来怎么样" => return Command::DescribeTarget,
+        "not it" | "that's not it" | "that is not it" | "this is not it" | "this isn't it" | "that isn't it" | "it's not this"
+        | "wrong one" | "wrong object" | "the wrong one" | "not this one" | "not that one" | "不是这个" | "不是它" | "不是这个东西"
+        | "这不是" | "找错了" | "不对" => return Command::NotIt,
+        "describe it" | "describe the object" | "what does it feel like" | "what is it like" | "how does it feel" | "描述一下"
+        | "它是什么样的" | "摸起来怎么样" => return Command::DescribeTarget,
         _ => {}
     }
     if let Some(object) = find_object_en(cleaned).or_else(|| find_object_zh(cleaned)) {
@@ -97,15 +52,11 @@ pub fn parse(text: &str) -> Command {
             return Command::Find { object };
         }
     }
-    Command::Unknown {
-        text: text.trim().to_string(),
-    }
+    Command::Unknown { text: text.trim().to_string() }
 }
 
 fn find_object_en(s: &str) -> Option<String> {
-    let rest = FIND_PREFIXES_EN
-        .iter()
-        .find_map(|p| s.strip_prefix(p).filter(|r| r.starts_with(' ')))?;
+    let rest = FIND_PREFIXES_EN.iter().find_map(|p| s.strip_prefix(p).filter(|r| r.starts_with(' ')))?;
     let mut object = rest.trim();
     for article in ARTICLES_EN {
         if let Some(stripped) = object.strip_prefix(article) {
@@ -121,11 +72,7 @@ fn find_object_zh(s: &str) -> Option<String> {
         .iter()
         .find_map(|p| s.strip_prefix(p))
         .or_else(|| FIND_PREFIXES_ZH.iter().find_map(|p| s.strip_suffix(p)))?;
-    let object = object
-        .trim()
-        .trim_start_matches("我的")
-        .trim_start_matches('的')
-        .trim_end_matches('的');
+    let object = object.trim().trim_start_matches("我的").trim_start_matches('的').trim_end_matches('的');
     Some(object.trim().to_string())
 }
 
@@ -135,30 +82,10 @@ mod tests {
 
     #[test]
     fn parses_find_in_both_languages() {
-        assert_eq!(
-            parse("Find the thermos cup."),
-            Command::Find {
-                object: "thermos cup".into()
-            }
-        );
-        assert_eq!(
-            parse("where is my bottle"),
-            Command::Find {
-                object: "bottle".into()
-            }
-        );
-        assert_eq!(
-            parse("帮我找保温杯"),
-            Command::Find {
-                object: "保温杯".into()
-            }
-        );
-        assert_eq!(
-            parse("我的水瓶在哪里"),
-            Command::Find {
-                object: "水瓶".into()
-            }
-        );
+        assert_eq!(parse("Find the thermos cup."), Command::Find { object: "thermos cup".into() });
+        assert_eq!(parse("where is my bottle"), Command::Find { object: "bottle".into() });
+        assert_eq!(parse("帮我找保温杯"), Command::Find { object: "保温杯".into() });
+        assert_eq!(parse("我的水瓶在哪里"), Command::Find { object: "水瓶".into() });
     }
 
     #[test]
@@ -170,12 +97,7 @@ mod tests {
         assert_eq!(parse("That's not it."), Command::NotIt);
         assert_eq!(parse("wrong one"), Command::NotIt);
         assert_eq!(parse("不是这个"), Command::NotIt);
-        assert_eq!(
-            parse("find the one that is not it"),
-            Command::Find {
-                object: "one that is not it".into()
-            }
-        );
+        assert_eq!(parse("find the one that is not it"), Command::Find { object: "one that is not it".into() });
         assert_eq!(parse("what is around me"), Command::DescribeSurroundings);
         assert_eq!(parse("Start the tutorial."), Command::Tutorial);
         assert_eq!(parse("开始教程"), Command::Tutorial);
@@ -183,18 +105,8 @@ mod tests {
 
     #[test]
     fn unknown_and_empty_are_unknown() {
-        assert_eq!(
-            parse(""),
-            Command::Unknown {
-                text: String::new()
-            }
-        );
-        assert_eq!(
-            parse("find"),
-            Command::Unknown {
-                text: "find".into()
-            }
-        );
+        assert_eq!(parse(""), Command::Unknown { text: String::new() });
+        assert_eq!(parse("find"), Command::Unknown { text: "find".into() });
         assert!(matches!(parse("banana split"), Command::Unknown { .. }));
         // "finder" must not be read as "find er".
         assert!(matches!(parse("finder"), Command::Unknown { .. }));

@@ -33,12 +33,8 @@ impl Verbosity {
     pub fn says(self, phrase: &crate::phrase::Phrase) -> bool {
         use crate::phrase::Phrase;
         match phrase {
-            Phrase::ThenTurn { .. } | Phrase::Checking { .. } | Phrase::NotIt { .. } => {
-                self != Verbosity::Brief
-            }
-            Phrase::StepsLeft { steps } => {
-                self == Verbosity::Detailed || crate::guide::walk::SPOKEN_COUNTS.contains(steps)
-            }
+            Phrase::ThenTurn { .. } | Phrase::Checking { .. } | Phrase::NotIt { .. } => self != Verbosity::Brief,
+            Phrase::StepsLeft { steps } => self == Verbosity::Detailed || crate::guide::walk::SPOKEN_COUNTS.contains(steps),
             _ => true,
         }
     }
@@ -59,13 +55,7 @@ pub struct Config {
 
 impl Default for Config {
     fn default() -> Self {
-        Config {
-            user_height_m: 1.70,
-            language: Language::English,
-            seed: 0,
-            speech_rate: 1.0,
-            verbosity: Verbosity::Normal,
-        }
+        Config { user_height_m: 1.70, language: Language::English, seed: 0, speech_rate: 1.0, verbosity: Verbosity::Normal }
     }
 }
 
@@ -75,9 +65,7 @@ impl Config {
         if !self.user_height_m.is_finite() {
             self.user_height_m = Config::default().user_height_m;
         }
-        self.user_height_m = self
-            .user_height_m
-            .clamp(MIN_USER_HEIGHT_M, MAX_USER_HEIGHT_M);
+        self.user_height_m = self.user_height_m.clamp(MIN_USER_HEIGHT_M, MAX_USER_HEIGHT_M);
         if !self.speech_rate.is_finite() {
             self.speech_rate = 1.0;
         }

@@ -10,15 +10,11 @@ use crate::guide::clock::{clock_hour, facing, signed_angle_deg};
 use crate::guide::leg::{ExploreLeg, LegStep};
 use crate::guide::WalkStage;
 use crate::input::ValidationState;
-use crate::input::{
-    validate_input, CameraFrame, Detections, Input, InputError, TargetBox, TrackingState,
-};
+use crate::input::{validate_input, CameraFrame, Detections, Input, InputError, TargetBox, TrackingState};
 use crate::map::Mapper;
 use crate::output::{Emitted, LockSource, Output, ReleaseReason, Stage, TargetLock, Warning};
 use crate::phrase::{HeightZone, Phrase, Support};
-use crate::reach::tactile::{
-    offline_route, parse_touch_route, Placement, TouchRoute, TOUCH_ROUTE_SCHEMA_NAME,
-};
+use crate::reach::tactile::{offline_route, parse_touch_route, Placement, TouchRoute, TOUCH_ROUTE_SCHEMA_NAME};
 use crate::reach::{ReachEvent, ReachStage};
 use crate::snapshot::Snapshot;
 use crate::speech::{SpeechClass, SpeechItem, SpeechScheduler};
@@ -231,36 +227,22 @@ impl Engine {
             }
             Input::Detections(d) => {
                 let floor = self.mapper.floor_y_m();
-                let events =
-                    self.ground
-                        .on_detections(t_s, &d, &self.frames, floor, self.target.is_some());
+                let events = self.ground.on_detections(t_s, &d, &self.frames, floor, self.target.is_some());
                 self.on_ground_events(t_s, events);
                 self.last_detections = Some(d);
                 self.reanchor_target(t_s);
             }
-            Input::LlmReply(r) if self.reach_llm == Some(r.id) => {
-                self.on_touch_route_reply(t_s, &r.text)
-            }
+            Input::LlmReply(r) if self.reach_llm == Some(r.id) => self.on_touch_route_reply(t_s, &r.text),
             Input::LlmError(e) if self.reach_llm == Some(e.id) => {
                 // The built-in route stays; nothing to tell the user.
                 self.reach_llm = None;
             }
             Input::LlmReply(r) => {
-                let events = self.ground.on_llm_reply(
-                    t_s,
-                    &r,
-                    self.mapper.floor_y_m(),
-                    self.target.is_some(),
-                );
+                let events = self.ground.on_llm_reply(t_s, &r, self.mapper.floor_y_m(), self.target.is_some());
                 self.on_ground_events(t_s, events);
             }
             Input::LlmError(e) => {
-                let events = self.ground.on_llm_error(
-                    t_s,
-                    &e,
-                    self.mapper.floor_y_m(),
-                    self.target.is_some(),
-                );
+                let events = self.ground.on_llm_error(t_s, &e, self.mapper.floor_y_m(), self.target.is_some());
                 self.on_ground_events(t_s, events);
             }
             Input::Target(b) => self.on_target(t_s, b),
@@ -291,19 +273,12 @@ impl Engine {
             if t_s >= deadline && !self.camera_stalled {
                 self.camera_stalled = true;
                 self.frame_stall_deadline_s = None;
-                self.warn(
-                    t_s,
-                    "camera_stalled",
-                    "no camera frame for over a second",
-                    Some("frame"),
-                );
+                self.warn(t_s, "camera_stalled", "no camera frame for over a second", Some("frame"));
                 self.say(t_s, Phrase::CameraStalled);
             }
         }
         if self.ground.next_deadline_s().is_some_and(|d| t_s >= d) {
-            let events =
-                self.ground
-                    .on_timeout(t_s, self.mapper.floor_y_m(), self.target.is_some());
+            let events = self.ground.on_timeout(t_s, self.mapper.floor_y_m(), self.target.is_some());
             self.on_ground_events(t_s, events);
         }
         self.flush_speech(t_s);
@@ -320,13 +295,10 @@ impl Engine {
         let speech = self.speech.next_wakeup_s().map(|t| (Timer::Speech, t));
         let llm = self.ground.next_deadline_s().map(|t| (Timer::Llm, t));
         // Earliest first; on equal times the order above (stall, speech, llm) wins.
-        [stall, speech, llm]
-            .into_iter()
-            .flatten()
-            .fold(None, |best: Option<(Timer, f64)>, x| match best {
-                Some(b) if b.1 <= x.1 => Some(b),
-                _ => Some(x),
-            })
+        [stall, speech, llm].into_iter().flatten().fold(None, |best: Option<(Timer, f64)>, x| match best {
+            Some(b) if b.1 <= x.1 => Some(b),
+            _ => Some(x),
+        })
     }
 
     pub fn poll_output(&mut self) -> Option<Emitted> {
@@ -386,11 +358,7 @@ impl Engine {
         self.last_detections.as_ref()
     }
     pub(crate) fn counters(&self) -> (u64, u64, u64) {
-        (
-            self.inputs_accepted,
-            self.inputs_rejected,
-            self.outputs_dropped,
-        )
+        (self.inputs_accepted, self.inputs_rejected, self.outputs_dropped)
     }
     pub(crate) fn now_s(&self) -> f64 {
         self.now_s
@@ -414,12 +382,7 @@ impl Engine {
         self.mapper.on_frame(&frame, self.config.user_height_m);
         if !self.told_map_full && self.mapper.voxels().is_full() {
             self.told_map_full = true;
-            self.warn(
-                t_s,
-                "map_full",
-                "the map holds as much as it can; new space is not mapped",
-                Some("frame"),
-            );
+            self.warn(t_s, "map_full", "the map holds as much as it can; new space is not mapped", Some("frame"));
             self.say(t_s, Phrase::DepthLost);
         }
         // The step length is learned wherever the engine has the user walk: on search legs as
@@ -444,10 +407,7 @@ impl Engine {
             // the next loss's threshold to its length.
             if let Some(last_s) = self.last_depth_s.filter(|_| !self.depth_lost) {
                 let gap_s = t_s - last_s;
-                self.depth_period_s = Some(
-                    self.depth_period_s
-                        .map_or(gap_s, |p| p + DEPTH_PERIOD_SMOOTHING * (gap_s - p)),
-                );
+                self.depth_period_s = Some(self.depth_period_s.map_or(gap_s, |p| p + DEPTH_PERIOD_SMOOTHING * (gap_s - p)));
             }
             self.last_depth_s = Some(t_s);
             if std::mem::take(&mut self.depth_lost) {
@@ -461,18 +421,10 @@ impl Engine {
             return;
         };
         let lost_after_s = DEPTH_LOST_AFTER_S.max(DEPTH_LOST_PERIODS * period_s);
-        let moving = matches!(
-            self.stage,
-            Stage::Searching | Stage::Walking | Stage::Reaching
-        );
+        let moving = matches!(self.stage, Stage::Searching | Stage::Walking | Stage::Reaching);
         if !self.depth_lost && moving && t_s - last_s > lost_after_s {
             self.depth_lost = true;
-            self.warn(
-                t_s,
-                "depth_lost",
-                &format!("no depth for over {lost_after_s:.1} s"),
-                Some("frame"),
-            );
+            self.warn(t_s, "depth_lost", &format!("no depth for over {lost_after_s:.1} s"), Some("frame"));
             self.say(t_s, Phrase::DepthLost);
         }
     }
@@ -492,10 +444,7 @@ impl Engine {
     }
 
     fn remind_search(&mut self, t_s: f64, frame: &CameraFrame) {
-        if self.stage != Stage::Searching
-            || self.target.is_some()
-            || frame.tracking != TrackingState::Normal
-        {
+        if self.stage != Stage::Searching || self.target.is_some() || frame.tracking != TrackingState::Normal {
             return;
         }
         let Some(fw) = facing(frame.world_from_camera.rotation()) else {
@@ -515,12 +464,7 @@ impl Engine {
                     self.search_said_s = t_s;
                     // A tour goes on to its scan spot without a scan at each turn of its route.
                     let height_m = self.config.user_height_m;
-                    match self.explorer.continue_tour(
-                        self.mapper.grid(),
-                        &mut self.tour_planner,
-                        body,
-                        height_m,
-                    ) {
+                    match self.explorer.continue_tour(self.mapper.grid(), &mut self.tour_planner, body, height_m) {
                         Some(next) => self.start_leg(t_s, body, fw, next),
                         None => self.say(t_s, Phrase::ScanAgain),
                     }
@@ -528,14 +472,7 @@ impl Engine {
                 LegStep::Correct { clock, to_end_m } => {
                     let steps = self.walk.steps_for(to_end_m);
                     let then_scan = self.explorer.goal_m().is_none();
-                    self.say(
-                        t_s,
-                        Phrase::Explore {
-                            clock,
-                            steps,
-                            then_scan,
-                        },
-                    );
+                    self.say(t_s, Phrase::Explore { clock, steps, then_scan });
                 }
                 LegStep::OnCourse => {}
             }
@@ -548,14 +485,7 @@ impl Engine {
             let height_m = self.config.user_height_m;
             let radius = crate::map::body_radius_m(height_m);
             let leads = self.ground.leads(body, 2.0);
-            if let Some(leg) = self.explorer.next_tour_leg(
-                self.mapper.grid(),
-                &mut self.tour_planner,
-                body,
-                radius,
-                height_m,
-                &leads,
-            ) {
+            if let Some(leg) = self.explorer.next_tour_leg(self.mapper.grid(), &mut self.tour_planner, body, radius, height_m, &leads) {
                 self.start_leg(t_s, body, fw, leg);
                 return;
             }
@@ -565,11 +495,7 @@ impl Engine {
             // A user turning as asked needs no reminder; one who stopped does.
             let scanned = self.explorer.turned_rad();
             // (The count starts again with a new search.)
-            let since_rad = if scanned >= self.scanned_at_reminder_rad {
-                scanned - self.scanned_at_reminder_rad
-            } else {
-                scanned
-            };
+            let since_rad = if scanned >= self.scanned_at_reminder_rad { scanned - self.scanned_at_reminder_rad } else { scanned };
             let scanning = since_rad >= SCANNING_PROGRESS_RAD;
             self.scanned_at_reminder_rad = scanned;
             if !scanning {
@@ -579,26 +505,13 @@ impl Engine {
     }
 
     /// Say a search leg from where the body stands and follow it.
-    fn start_leg(
-        &mut self,
-        t_s: f64,
-        body: glam::Vec2,
-        facing: glam::Vec2,
-        leg: crate::guide::explore::Leg,
-    ) {
+    fn start_leg(&mut self, t_s: f64, body: glam::Vec2, facing: glam::Vec2, leg: crate::guide::explore::Leg) {
         let clock = clock_hour(signed_angle_deg(facing, leg.direction));
         let steps = self.walk.steps_for(leg.distance_m);
         let end_m = body + leg.direction * leg.distance_m;
         self.explore_leg = Some(ExploreLeg::new(end_m, leg.distance_m, body, t_s));
         self.search_said_s = t_s;
-        self.say(
-            t_s,
-            Phrase::Explore {
-                clock,
-                steps,
-                then_scan: leg.then_scan,
-            },
-        );
+        self.say(t_s, Phrase::Explore { clock, steps, then_scan: leg.then_scan });
     }
 
     fn on_ground_events(&mut self, t_s: f64, events: Vec<GroundEvent>) {
@@ -619,40 +532,21 @@ impl Engine {
                         self.search_said_s = t_s;
                         let object = self.wanted_words();
                         let walking_on = self.explore_leg.is_some();
-                        self.say(
-                            t_s,
-                            Phrase::NotIt {
-                                object,
-                                label,
-                                walking_on,
-                            },
-                        );
+                        self.say(t_s, Phrase::NotIt { object, label, walking_on });
                     }
                 }
                 GroundEvent::Confirmed(c) => self.on_confirmed(t_s, c),
                 GroundEvent::LlmUnavailable => {
                     if !self.told_llm_unavailable {
                         self.told_llm_unavailable = true;
-                        self.warn(
-                            t_s,
-                            "llm_unavailable",
-                            "the vision LLM is not answering; identifying without it",
-                            Some("llm_reply"),
-                        );
+                        self.warn(t_s, "llm_unavailable", "the vision LLM is not answering; identifying without it", Some("llm_reply"));
                         self.say(t_s, Phrase::CheckingUnavailable);
                     }
                 }
-                GroundEvent::LlmReplyInvalid { problem, .. } => {
-                    self.warn(t_s, "llm_reply_invalid", &problem, Some("llm_reply"))
-                }
+                GroundEvent::LlmReplyInvalid { problem, .. } => self.warn(t_s, "llm_reply_invalid", &problem, Some("llm_reply")),
                 GroundEvent::TargetGone => {
                     let object = self.wanted_words();
-                    self.warn(
-                        t_s,
-                        "target_contradicted",
-                        "the depth camera sees through the locked target's box",
-                        None,
-                    );
+                    self.warn(t_s, "target_contradicted", "the depth camera sees through the locked target's box", None);
                     self.search_again(t_s, ReleaseReason::Contradicted);
                     self.say(t_s, Phrase::TargetGone { object });
                 }
@@ -678,23 +572,16 @@ impl Engine {
 
     /// What the user asked for, in their words.
     fn wanted_words(&self) -> String {
-        self.requested_object
-            .clone()
-            .or_else(|| self.target.as_ref().map(|t| t.label.clone()))
-            .unwrap_or_default()
+        self.requested_object.clone().or_else(|| self.target.as_ref().map(|t| t.label.clone())).unwrap_or_default()
     }
 
     fn on_confirmed(&mut self, t_s: f64, c: crate::ground::Confirmation) {
         let object = self.wanted_words();
-        let (clock, steps) = self
-            .clock_and_steps_to(c.target.centre_m())
-            .unwrap_or((12, 1));
+        let (clock, steps) = self.clock_and_steps_to(c.target.centre_m()).unwrap_or((12, 1));
         let support = match c.support.clone() {
             crate::ground::Support::On(s) => Support::On(s),
             crate::ground::Support::Floor => Support::Floor,
-            crate::ground::Support::Surface(h) => {
-                Support::AtHeight(HeightZone::of(h, self.config.user_height_m))
-            }
+            crate::ground::Support::Surface(h) => Support::AtHeight(HeightZone::of(h, self.config.user_height_m)),
             crate::ground::Support::Unknown => Support::Unknown,
         };
         self.emit(
@@ -720,16 +607,7 @@ impl Engine {
         } else {
             self.set_stage(t_s, Stage::Walking);
         }
-        self.say(
-            t_s,
-            Phrase::Found {
-                object,
-                support,
-                clock,
-                steps,
-                certain: c.certain,
-            },
-        );
+        self.say(t_s, Phrase::Found { object, support, clock, steps, certain: c.certain });
     }
 
     fn release_target(&mut self, t_s: f64, reason: ReleaseReason) {
@@ -749,17 +627,12 @@ impl Engine {
         let f = self.frames.latest()?;
         let p = f.world_from_camera.translation();
         let to = glam::Vec2::new(point_m.x - p.x, point_m.z - p.z);
-        let clock = facing(f.world_from_camera.rotation())
-            .map_or(12, |fw| clock_hour(signed_angle_deg(fw, to)));
+        let clock = facing(f.world_from_camera.rotation()).map_or(12, |fw| clock_hour(signed_angle_deg(fw, to)));
         Some((clock, self.walk.steps_for(to.length())))
     }
 
     fn describe_surroundings(&mut self, t_s: f64) {
-        let Some(p) = self
-            .frames
-            .latest()
-            .map(|f| f.world_from_camera.translation())
-        else {
+        let Some(p) = self.frames.latest().map(|f| f.world_from_camera.translation()) else {
             self.say_as(t_s, Phrase::NothingAround, SpeechClass::Correction);
             return;
         };
@@ -767,16 +640,9 @@ impl Engine {
             .ground
             .nearby(glam::Vec2::new(p.x, p.z), SURROUNDINGS_ITEMS)
             .into_iter()
-            .filter_map(|(label, c)| {
-                self.clock_and_steps_to(c)
-                    .map(|(clock, steps)| (label, clock, steps))
-            })
+            .filter_map(|(label, c)| self.clock_and_steps_to(c).map(|(clock, steps)| (label, clock, steps)))
             .collect();
-        let phrase = if items.is_empty() {
-            Phrase::NothingAround
-        } else {
-            Phrase::Surroundings { items }
-        };
+        let phrase = if items.is_empty() { Phrase::NothingAround } else { Phrase::Surroundings { items } };
         self.say_as(t_s, phrase, SpeechClass::Correction);
     }
 
@@ -801,9 +667,7 @@ impl Engine {
                 self.say(t_s, Phrase::TrackingLost);
             }
             // Better than lost, and the user was told about the loss: say it at once.
-            TrackingState::Limited if self.told_tracking_trouble => {
-                self.say(t_s, Phrase::TrackingLimited)
-            }
+            TrackingState::Limited if self.told_tracking_trouble => self.say(t_s, Phrase::TrackingLimited),
             // ARKit drops to limited for a fraction of a second when the view is briefly
             // featureless or the phone swings; guidance goes on through it. Said only if it lasts.
             TrackingState::Limited => self.limited_since_s = Some(t_s),
@@ -818,10 +682,7 @@ impl Engine {
 
     /// Weak tracking that has lasted: now it matters (directions may drift), so it is said.
     fn say_lasting_weak_tracking(&mut self, t_s: f64) {
-        if self
-            .limited_since_s
-            .is_some_and(|since| t_s - since >= WEAK_SAID_AFTER_S)
-        {
+        if self.limited_since_s.is_some_and(|since| t_s - since >= WEAK_SAID_AFTER_S) {
             self.limited_since_s = None;
             self.told_tracking_trouble = true;
             self.say(t_s, Phrase::TrackingLimited);
@@ -834,11 +695,7 @@ impl Engine {
                 self.tutorial = None;
                 self.requested_object = Some(object.clone());
                 // A target locked for another object no longer applies.
-                if self
-                    .target
-                    .as_ref()
-                    .is_some_and(|t| !same_object(&t.label, &object))
-                {
+                if self.target.as_ref().is_some_and(|t| !same_object(&t.label, &object)) {
                     self.release_target(t_s, ReleaseReason::Cancelled);
                 }
                 let events = self.ground.set_wanted(Some(Wanted::new(&object)));
@@ -848,14 +705,7 @@ impl Engine {
                 self.explore_leg = None;
                 self.search_said_s = t_s;
                 self.walk.restart();
-                self.set_stage(
-                    t_s,
-                    if self.target.is_some() {
-                        Stage::Walking
-                    } else {
-                        Stage::Searching
-                    },
-                );
+                self.set_stage(t_s, if self.target.is_some() { Stage::Walking } else { Stage::Searching });
                 // An answer to the user: said promptly (correction class), not queued behind progress.
                 self.say_as(t_s, Phrase::LookingFor { object }, SpeechClass::Correction);
             }
@@ -890,22 +740,16 @@ impl Engine {
                 if self.target.is_some() && self.requested_object.is_some() {
                     let object = self.wanted_words();
                     self.search_again(t_s, ReleaseReason::RejectedByUser);
-                    self.say_as(
-                        t_s,
-                        Phrase::UserRejected { object },
-                        SpeechClass::Correction,
-                    );
+                    self.say_as(t_s, Phrase::UserRejected { object }, SpeechClass::Correction);
                 } else {
                     // Nothing locked yet.
                     self.say_as(t_s, Phrase::NothingFoundYet, SpeechClass::Correction);
                 }
             }
-            Command::DescribeTarget => {
-                match self.reach.describe().or_else(|| self.target_description()) {
-                    Some(p) => self.say_as(t_s, p, SpeechClass::Correction),
-                    None => self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction),
-                }
-            }
+            Command::DescribeTarget => match self.reach.describe().or_else(|| self.target_description()) {
+                Some(p) => self.say_as(t_s, p, SpeechClass::Correction),
+                None => self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction),
+            },
             Command::Tutorial => {
                 // The tutorial replaces whatever task was running: directions for two things at
                 // once would be dangerous.
@@ -913,11 +757,7 @@ impl Engine {
                 self.tutorial = Some(crate::guide::tutorial::Tutorial::new());
                 self.set_stage(t_s, Stage::Tutorial);
             }
-            Command::Unknown { text } => self.say_as(
-                t_s,
-                Phrase::NotUnderstood { heard: text },
-                SpeechClass::Correction,
-            ),
+            Command::Unknown { text } => self.say_as(t_s, Phrase::NotUnderstood { heard: text }, SpeechClass::Correction),
         }
     }
 
@@ -947,19 +787,8 @@ impl Engine {
         };
         let p = frame.world_from_camera.translation();
         let position_m = glam::Vec2::new(p.x, p.z);
-        let free_ahead_m = free_floor_ahead_m(
-            self.mapper.grid(),
-            position_m,
-            facing,
-            self.config.user_height_m,
-        );
-        let view = TutorialView {
-            t_s,
-            facing,
-            position_m,
-            free_ahead_m,
-            step_length_m: self.walk.step_length_m(),
-        };
+        let free_ahead_m = free_floor_ahead_m(self.mapper.grid(), position_m, facing, self.config.user_height_m);
+        let view = TutorialView { t_s, facing, position_m, free_ahead_m, step_length_m: self.walk.step_length_m() };
         for event in tutorial.on_frame(&view) {
             match event {
                 TutorialEvent::Say(phrase) => self.say(t_s, phrase),
@@ -981,18 +810,11 @@ impl Engine {
 
     fn reject(&mut self, t_s: f64, kind: &str, err: &InputError) {
         self.inputs_rejected += 1;
-        let t_out = if t_s.is_finite() {
-            t_s.max(self.now_s)
-        } else {
-            self.now_s
-        };
+        let t_out = if t_s.is_finite() { t_s.max(self.now_s) } else { self.now_s };
         self.warn(t_out, err.code(), &err.to_string(), Some(kind));
         // Speak about bad sensor data, but not for every bad frame of a burst.
         let key = format!("{kind}:{}", err.code());
-        let recently = self
-            .last_spoken_warning
-            .as_ref()
-            .is_some_and(|(k, at)| *k == key && t_out - at < WARNING_REPEAT_INTERVAL_S);
+        let recently = self.last_spoken_warning.as_ref().is_some_and(|(k, at)| *k == key && t_out - at < WARNING_REPEAT_INTERVAL_S);
         if !recently {
             self.last_spoken_warning = Some((key, t_out));
             self.say(t_out, Phrase::InputRejected);
@@ -1003,14 +825,7 @@ impl Engine {
     }
 
     fn warn(&mut self, t_s: f64, code: &str, message: &str, input: Option<&str>) {
-        self.emit(
-            t_s,
-            Output::Warning(Warning {
-                code: code.to_string(),
-                message: message.to_string(),
-                input: input.map(str::to_string),
-            }),
-        );
+        self.emit(t_s, Output::Warning(Warning { code: code.to_string(), message: message.to_string(), input: input.map(str::to_string) }));
     }
 
     /// Offer a phrase in its usual class; the scheduler decides when (and whether) it is said.
@@ -1030,13 +845,7 @@ impl Engine {
                 break;
             };
             self.walk.on_spoken(&phrase);
-            if matches!(
-                phrase,
-                Phrase::ReachContext { .. }
-                    | Phrase::ReachTurn { .. }
-                    | Phrase::HandCue(_)
-                    | Phrase::TouchRoute { .. }
-            ) {
+            if matches!(phrase, Phrase::ReachContext { .. } | Phrase::ReachTurn { .. } | Phrase::HandCue(_) | Phrase::TouchRoute { .. }) {
                 self.reach.spoken_until(self.speech.speaking_until_s());
             }
             self.emit(t_s, Output::Utterance(u));
@@ -1085,10 +894,7 @@ impl Engine {
         let Some(target) = self.target.as_ref() else {
             return;
         };
-        let object = self
-            .requested_object
-            .clone()
-            .unwrap_or_else(|| target.label.clone());
+        let object = self.requested_object.clone().unwrap_or_else(|| target.label.clone());
         let (says, req) = self.walk.on_frame(
             t_s,
             frame,
@@ -1111,23 +917,9 @@ impl Engine {
     fn target_description(&self) -> Option<Phrase> {
         let wanted = crate::ground::Wanted::new(&self.wanted_words());
         let target = self.target.as_ref()?;
-        let at = Placement {
-            support: None,
-            on_floor: false,
-            body_m: glam::Vec2::ZERO,
-            voxels: self.mapper.voxels(),
-        };
-        let route = offline_route(
-            &wanted,
-            target,
-            at,
-            self.config.user_height_m,
-            self.lock_report.as_ref(),
-        );
-        (!route.description.is_empty()).then_some(Phrase::Tactile {
-            description: route.description,
-            generic: route.generic,
-        })
+        let at = Placement { support: None, on_floor: false, body_m: glam::Vec2::ZERO, voxels: self.mapper.voxels() };
+        let route = offline_route(&wanted, target, at, self.config.user_height_m, self.lock_report.as_ref());
+        (!route.description.is_empty()).then_some(Phrase::Tactile { description: route.description, generic: route.generic })
     }
 
     /// Arrived within reach: the hand stage, with the built-in touch route now and the LLM's later.
@@ -1141,50 +933,16 @@ impl Engine {
         let (support, on_floor) = match &self.lock_support {
             Some(crate::ground::Support::On(s)) => (Some(s.clone()), false),
             Some(crate::ground::Support::Floor) => (None, true),
-            _ => (
-                None,
-                self.mapper
-                    .floor_y_m()
-                    .is_some_and(|f| target.min_m[1] - f < 0.10),
-            ),
+            _ => (None, self.mapper.floor_y_m().is_some_and(|f| target.min_m[1] - f < 0.10)),
         };
-        let at = Placement {
-            support: support.as_deref(),
-            on_floor,
-            body_m: glam::Vec2::new(p.x, p.z),
-            voxels: self.mapper.voxels(),
-        };
-        let route = offline_route(
-            &wanted,
-            &target,
-            at,
-            self.config.user_height_m,
-            self.lock_report.as_ref(),
-        );
-        self.reach.enter(
-            t_s,
-            &object,
-            &target,
-            self.mapper.floor_y_m(),
-            self.config.user_height_m,
-            route,
-        );
+        let at = Placement { support: support.as_deref(), on_floor, body_m: glam::Vec2::new(p.x, p.z), voxels: self.mapper.voxels() };
+        let route = offline_route(&wanted, &target, at, self.config.user_height_m, self.lock_report.as_ref());
+        self.reach.enter(t_s, &object, &target, self.mapper.floor_y_m(), self.config.user_height_m, route);
         if self.ground.llm_enabled() {
             let id = self.ground.allocate_request_id();
-            let views = self
-                .lock_entity
-                .map(|e| self.ground.views_of(e, 3))
-                .unwrap_or_default();
-            let (w, h) = (
-                target.max_m[0] - target.min_m[0],
-                target.max_m[1] - target.min_m[1],
-            );
-            let base = self.mapper.floor_y_m().map_or(String::new(), |f| {
-                format!(
-                    " Its base is {:.2} m above the floor.",
-                    (target.min_m[1] - f).max(0.0)
-                )
-            });
+            let views = self.lock_entity.map(|e| self.ground.views_of(e, 3)).unwrap_or_default();
+            let (w, h) = (target.max_m[0] - target.min_m[0], target.max_m[1] - target.min_m[1]);
+            let base = self.mapper.floor_y_m().map_or(String::new(), |f| format!(" Its base is {:.2} m above the floor.", (target.min_m[1] - f).max(0.0)));
             let prompt = format!(
                 "The user stands within arm's reach of the {object} (about {w:.2} m wide, {h:.2} m tall).{base} It stands on: {}.\nGive a touch route for a blind person's hand from large to small landmarks (for example the table edge, then the object relative to it, in palms), the objects the hand may meet on the way, and how the {object} feels.",
                 support.as_deref().unwrap_or(if on_floor { "the floor" } else { "unknown" })
@@ -1232,10 +990,7 @@ impl Engine {
             return;
         };
         let origin = *self.lock_origin.get_or_insert(target.centre_m());
-        let Some((id, lo, hi)) =
-            self.ground
-                .current_box_of_target(target, self.lock_entity, t_s, MAX_SHIFT_M)
-        else {
+        let Some((id, lo, hi)) = self.ground.current_box_of_target(target, self.lock_entity, t_s, MAX_SHIFT_M) else {
             return;
         };
         let centre = (lo + hi) * 0.5;
@@ -1257,13 +1012,7 @@ impl Engine {
         let Some(target) = self.target.as_ref() else {
             return;
         };
-        let events = self.reach.on_frame(
-            t_s,
-            frame,
-            target,
-            self.config.user_height_m,
-            self.speech.speaking_until_s() + crate::guide::walk::REACTION_S,
-        );
+        let events = self.reach.on_frame(t_s, frame, target, self.config.user_height_m, self.speech.speaking_until_s() + crate::guide::walk::REACTION_S);
         self.on_reach_events(t_s, events);
     }
 
@@ -1277,9 +1026,7 @@ impl Engine {
         let Some(depth) = self.frames.depth_at(h.frame_timestamp_s, 0.06) else {
             return;
         };
-        let events = self
-            .reach
-            .on_hand(t_s, h, depth, target, self.config.user_height_m);
+        let events = self.reach.on_hand(t_s, h, depth, target, self.config.user_height_m);
         self.on_reach_events(t_s, events);
     }
 
@@ -1302,11 +1049,7 @@ impl Engine {
     fn emit(&mut self, t_s: f64, output: Output) {
         // Outputs come in time order, always: a rejected input's warning is stamped with its
         // arrival time, which may be after the last accepted input's.
-        let t_s = if t_s.is_finite() {
-            t_s.max(self.last_emitted_s)
-        } else {
-            self.last_emitted_s.max(self.now_s)
-        };
+        let t_s = if t_s.is_finite() { t_s.max(self.last_emitted_s) } else { self.last_emitted_s.max(self.now_s) };
         self.last_emitted_s = t_s;
         if self.outputs.len() >= MAX_QUEUED_OUTPUTS {
             self.outputs.pop_front();
@@ -1318,12 +1061,7 @@ impl Engine {
 
 /// How far the floor straight ahead is known and free to walk (0 when the map has not seen it).
 /// Cells closer to an obstacle than the body's radius count as not free.
-fn free_floor_ahead_m(
-    grid: &crate::map::TraversabilityGrid,
-    from_m: glam::Vec2,
-    facing: glam::Vec2,
-    user_height_m: f32,
-) -> f32 {
+fn free_floor_ahead_m(grid: &crate::map::TraversabilityGrid, from_m: glam::Vec2, facing: glam::Vec2, user_height_m: f32) -> f32 {
     const STEP_M: f32 = 0.05;
     const MAX_M: f32 = 5.0;
     let radius_m = crate::map::body_radius_m(user_height_m);
@@ -1334,8 +1072,7 @@ fn free_floor_ahead_m(
         let Some((i, j)) = grid.cell_of(p.x, p.y) else {
             break;
         };
-        let free = grid.class_at(i, j) == crate::map::CellClass::Free
-            && grid.clearance_at_m(i, j) >= radius_m;
+        let free = grid.class_at(i, j) == crate::map::CellClass::Free && grid.clearance_at_m(i, j) >= radius_m;
         if !free && d >= 0.5 {
             break;
         }

@@ -28,11 +28,7 @@ pub const POSE_RING_FRAMES: usize = 120;
 /// Recent depth frames kept with their buffers (about 200 KB each at 256 x 192).
 pub const DEPTH_RING_FRAMES: usize = 3;
 
-fn nearest<'a>(
-    frames: impl Iterator<Item = &'a CameraFrame>,
-    timestamp_s: f64,
-    tolerance_s: f64,
-) -> Option<&'a CameraFrame> {
+fn nearest<'a>(frames: impl Iterator<Item = &'a CameraFrame>, timestamp_s: f64, tolerance_s: f64) -> Option<&'a CameraFrame> {
     frames
         .map(|f| ((f.timestamp_s - timestamp_s).abs(), f))
         .filter(|(dt, _)| *dt <= tolerance_s)
@@ -93,35 +89,21 @@ impl FrameStore {
 
     /// The recent depth frame whose sensor timestamp is nearest `timestamp_s`, within `tolerance_s`.
     pub fn depth_at(&self, timestamp_s: f64, tolerance_s: f64) -> Option<&CameraFrame> {
-        nearest(
-            self.depth_ring.iter().map(|(_, f)| f),
-            timestamp_s,
-            tolerance_s,
-        )
+        nearest(self.depth_ring.iter().map(|(_, f)| f), timestamp_s, tolerance_s)
     }
 
     /// The camera's angular speed (rad/s) at the recent frame nearest `timestamp_s`, from it and
     /// the frame before: the motion-blur proxy of the view quality score.
     pub fn angular_speed_at(&self, timestamp_s: f64) -> f32 {
-        let i = self
-            .pose_ring
-            .iter()
-            .position(|f| f.timestamp_s >= timestamp_s)
-            .unwrap_or(self.pose_ring.len());
-        let (Some(a), Some(b)) = (
-            i.checked_sub(1).and_then(|j| self.pose_ring.get(j)),
-            self.pose_ring.get(i),
-        ) else {
+        let i = self.pose_ring.iter().position(|f| f.timestamp_s >= timestamp_s).unwrap_or(self.pose_ring.len());
+        let (Some(a), Some(b)) = (i.checked_sub(1).and_then(|j| self.pose_ring.get(j)), self.pose_ring.get(i)) else {
             return 0.0;
         };
         let dt = (b.timestamp_s - a.timestamp_s) as f32;
         if dt <= 1e-4 {
             return 0.0;
         }
-        let angle = a
-            .world_from_camera
-            .rotation()
-            .angle_between(b.world_from_camera.rotation());
+        let angle = a.world_from_camera.rotation().angle_between(b.world_from_camera.rotation());
         if angle.is_finite() {
             angle / dt
         } else {
@@ -154,10 +136,7 @@ impl FrameStore {
 
     /// The point sample in insertion order (deterministic).
     pub fn sample_world_m(&self) -> Vec<[f32; 3]> {
-        self.sample_order
-            .iter()
-            .filter_map(|k| self.sample_cells.get(k).copied())
-            .collect()
+        self.sample_order.iter().filter_map(|k| self.sample_cells.get(k).copied()).collect()
     }
 
     fn extend_trail(&mut self, world_from_camera: &Pose) {
@@ -189,11 +168,7 @@ impl FrameStore {
                 if !(depth_m > 0.0 && depth_m <= MAX_SAMPLE_RANGE_M) {
                     continue;
                 }
-                if frame
-                    .confidence
-                    .get(i)
-                    .is_some_and(|&c| c < MIN_SAMPLE_CONFIDENCE)
-                {
+                if frame.confidence.get(i).is_some_and(|&c| c < MIN_SAMPLE_CONFIDENCE) {
                     continue;
                 }
                 let p_camera = k.unproject(u as f32 + 0.5, v as f32 + 0.5, depth_m);

@@ -19,32 +19,20 @@ pub enum Output {
     /// Something went wrong with the input or the sensors. Always paired with an utterance when
     /// the user needs to act.
     Warning(Warning),
-    TrackingChanged {
-        from: TrackingState,
-        to: TrackingState,
-    },
-    StageChanged {
-        from: Stage,
-        to: Stage,
-    },
+    TrackingChanged { from: TrackingState, to: TrackingState },
+    StageChanged { from: Stage, to: Stage },
     /// Ask the vision LLM (the host resolves the views to images and speaks HTTP); answer with
     /// `Input::LlmReply` or `Input::LlmError` carrying the same id.
     LlmRequest(crate::ground::LlmRequest),
     /// Abandon a request: its answer is no longer wanted (it would be dropped).
-    LlmCancel {
-        id: u64,
-    },
+    LlmCancel { id: u64 },
     /// A target is locked: a world-frame box (gravity +y) the guidance now steers to.
     TargetLocked(TargetLock),
     /// The lock was released.
-    TargetReleased {
-        reason: ReleaseReason,
-    },
+    TargetReleased { reason: ReleaseReason },
     /// Play a short tone (the host's earcons): the clock-direction tutorial's "you face it",
     /// a counted step and "complete".
-    Earcon {
-        kind: crate::guide::tutorial::EarconKind,
-    },
+    Earcon { kind: crate::guide::tutorial::EarconKind },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -27,155 +27,82 @@ pub enum Phrase {
     /// Depth had been coming and stopped: new obstacles are not seen.
     DepthLost,
     DepthResumed,
-    LookingFor {
-        object: String,
-    },
+    LookingFor { object: String },
     Stopped,
     Paused,
     Resumed,
     NothingToRepeat,
-    NotUnderstood {
-        heard: String,
-    },
+    NotUnderstood { heard: String },
     InputRejected,
     // Walking guidance (foot envelope). `clock` is an hour 1..=12 (0 and values above 12 wrap);
     // `steps` below 1 are said as 1, because the step formula is `max(1, round(d / s_hat))`.
     /// Face a new direction (12 = "straight ahead").
-    TurnTo {
-        clock: u8,
-    },
+    TurnTo { clock: u8 },
     /// The current segment: its direction and length.
-    TurnAndWalk {
-        clock: u8,
-        steps: u32,
-    },
+    TurnAndWalk { clock: u8, steps: u32 },
     /// The current segment when the user already faces it.
-    WalkAhead {
-        steps: u32,
-    },
+    WalkAhead { steps: u32 },
     /// Progress along the current segment.
-    StepsLeft {
-        steps: u32,
-    },
+    StepsLeft { steps: u32 },
     /// The turn at the end of the current segment.
-    ThenTurn {
-        clock: u8,
-    },
+    ThenTurn { clock: u8 },
     /// An obstacle on or near the path; `label` is the detector's name when it has one.
-    ObstacleAhead {
-        label: Option<String>,
-        keep: Side,
-    },
+    ObstacleAhead { label: Option<String>, keep: Side },
     /// Safety: something right in front of the user.
-    StopObstacle {
-        label: Option<String>,
-    },
+    StopObstacle { label: Option<String> },
     /// Correction: the user walks away from the segment.
-    WrongWay {
-        clock: u8,
-    },
+    WrongWay { clock: u8 },
     /// Correction: the user walked past the end of the segment.
-    PassedTurn {
-        clock: u8,
-    },
+    PassedTurn { clock: u8 },
     /// Correction: the user left the planned path; `clock`/`steps` lead back onto it.
-    OffRoute {
-        clock: u8,
-        steps: u32,
-    },
+    OffRoute { clock: u8, steps: u32 },
     /// The target is within reach (the hand stage takes over).
-    Arrived {
-        object: String,
-        clock: u8,
-    },
+    Arrived { object: String, clock: u8 },
     /// No free standing spot next to the target; this is the nearest reachable point.
-    Unreachable {
-        object: String,
-        clock: u8,
-        steps: u32,
-    },
+    Unreachable { object: String, clock: u8, steps: u32 },
     /// The planner has no path yet (the map is still growing).
     NoRouteYet,
     /// The path runs into space the map has not seen.
     UnmappedAhead,
     /// The answer to "how far?": the only phrase that says metres.
-    DistanceMetres {
-        metres: f32,
-        steps: u32,
-    },
+    DistanceMetres { metres: f32, steps: u32 },
     // Grounding (torso envelope).
     /// Still searching: a reminder to keep scanning.
     StillLooking,
     /// Nothing found from here after a full turn: walk this way to look further; `then_scan`:
     /// scan at the end (otherwise another leg of the way follows).
-    Explore {
-        clock: u8,
-        steps: u32,
-        then_scan: bool,
-    },
+    Explore { clock: u8, steps: u32, then_scan: bool },
     /// At the end of an exploration leg: scan again.
     ScanAgain,
     /// A candidate is being checked with the LLM.
-    Checking {
-        object: String,
-    },
+    Checking { object: String },
     /// A checked candidate is something else. `walking_on`: the user is on an exploration leg,
     /// so they are not told to stop and scan (they keep walking the leg).
-    NotIt {
-        object: String,
-        label: String,
-        walking_on: bool,
-    },
+    NotIt { object: String, label: String, walking_on: bool },
     /// The target is confirmed and locked. `certain` is false when no LLM double-checked it.
-    Found {
-        object: String,
-        support: Support,
-        clock: u8,
-        steps: u32,
-        certain: bool,
-    },
+    Found { object: String, support: Support, clock: u8, steps: u32, certain: bool },
     /// The LLM does not answer: identification goes on without it.
     CheckingUnavailable,
     /// The locked object is no longer where it was.
-    TargetGone {
-        object: String,
-    },
+    TargetGone { object: String },
     /// The user said the locked object is not the one: searching again.
-    UserRejected {
-        object: String,
-    },
+    UserRejected { object: String },
     /// "That's not it" with nothing found yet.
     NothingFoundYet,
     /// "What is around me": labels with their clock direction and steps, nearest first.
-    Surroundings {
-        items: Vec<(String, u8, u32)>,
-    },
+    Surroundings { items: Vec<(String, u8, u32)> },
     NothingAround,
     // Reaching (hand envelope).
     /// Small body turn so the torso faces the target.
-    ReachTurn {
-        side: Side,
-    },
+    ReachTurn { side: Side },
     /// Facing it, on entering the hand stage: its height zone, the posture that brings the hand
     /// there, and the touch route.
     /// there, the touch route and the tactile description (one utterance: said before any hand cue).
-    ReachContext {
-        zone: Option<HeightZone>,
-        posture: Option<Posture>,
-        anchors: Vec<String>,
-        relation: String,
-        tactile: Option<(String, bool)>,
-    },
+    ReachContext { zone: Option<HeightZone>, posture: Option<Posture>, anchors: Vec<String>, relation: String, tactile: Option<(String, bool)> },
     /// Large to small tactile anchors, and where the object is relative to the last large one.
-    TouchRoute {
-        anchors: Vec<String>,
-        relation: String,
-    },
+    TouchRoute { anchors: Vec<String>, relation: String },
     /// How the object feels; `generic` when from the built-in knowledge base.
-    Tactile {
-        description: String,
-        generic: bool,
-    },
+    Tactile { description: String, generic: bool },
     /// Move the hand: left/right, up/down, forward, in palms and forearms.
     HandCue(crate::reach::guide::HandCue),
     ShowHand,
@@ -183,49 +110,27 @@ pub enum Phrase {
     /// (a floor or low-shelf target): the hand cannot be seen there, so the user keeps
     /// reaching where they were sent and feels for it, rather than bringing the hand back up.
     HandOutOfView,
-    ReachRetry {
-        object: String,
-    },
+    ReachRetry { object: String },
     /// The palm touches the target.
-    Reached {
-        object: String,
-    },
-    MovedAway {
-        object: String,
-    },
+    Reached { object: String },
+    MovedAway { object: String },
     // The clock-direction tutorial (guide/tutorial.rs).
     /// What clock directions are, and the first one to face.
-    TutorialIntro {
-        clock: u8,
-    },
+    TutorialIntro { clock: u8 },
     /// Face this clock direction (relative to where the user faces now).
-    TutorialTurn {
-        clock: u8,
-    },
+    TutorialTurn { clock: u8 },
     /// Not facing it yet: keep turning toward `side`.
-    TutorialMore {
-        side: Side,
-    },
+    TutorialMore { side: Side },
     /// A direction not found in time; on to the next.
     TutorialSkip,
     /// Walk this many steps straight ahead; the count goes down.
-    TutorialWalk {
-        steps: u32,
-    },
+    TutorialWalk { steps: u32 },
     /// Steps still to walk.
-    TutorialCount {
-        steps: u32,
-    },
+    TutorialCount { steps: u32 },
     /// The end: how many of the asked directions were faced.
-    TutorialDone {
-        faced: usize,
-        asked: usize,
-    },
+    TutorialDone { faced: usize, asked: usize },
     /// The end, without the walk: the floor ahead is too short.
-    TutorialNoRoom {
-        faced: usize,
-        asked: usize,
-    },
+    TutorialNoRoom { faced: usize, asked: usize },
 }
 
 /// A posture that brings the hand to the object's height.
@@ -306,75 +211,37 @@ impl Phrase {
     /// What the sentence asks the user to do (see [`Cue`]).
     pub fn cue(&self) -> Option<Cue> {
         let measure = |sign: i32, a: &crate::reach::guide::Amount| match *a {
-            crate::reach::guide::Amount::Palms(n) => BodyMeasure {
-                count: sign * n as i32,
-                unit: BodyUnit::Palm,
-            },
-            crate::reach::guide::Amount::Forearms(n) => BodyMeasure {
-                count: sign * n as i32,
-                unit: BodyUnit::Forearm,
-            },
+            crate::reach::guide::Amount::Palms(n) => BodyMeasure { count: sign * n as i32, unit: BodyUnit::Palm },
+            crate::reach::guide::Amount::Forearms(n) => BodyMeasure { count: sign * n as i32, unit: BodyUnit::Forearm },
         };
-        let walk = |clock: u8, steps: u32| Cue::Walk {
-            clock: hour(clock),
-            steps: said_steps(steps),
-        };
+        let walk = |clock: u8, steps: u32| Cue::Walk { clock: hour(clock), steps: said_steps(steps) };
         Some(match self {
-            Phrase::NotIt {
-                walking_on: true, ..
-            } => return None,
+            Phrase::NotIt { walking_on: true, .. } => return None,
             Phrase::UserRejected { .. } => Cue::Scan { or_move: false },
             Phrase::LookingFor { .. } | Phrase::NotIt { .. } => Cue::Scan { or_move: false },
             Phrase::NoRouteYet => Cue::Scan { or_move: false },
             Phrase::StillLooking => Cue::Scan { or_move: true },
             Phrase::ScanAgain => Cue::Scan { or_move: false },
             Phrase::Explore { clock, steps, .. } => walk(*clock, *steps),
-            Phrase::TurnTo { clock }
-            | Phrase::WrongWay { clock }
-            | Phrase::PassedTurn { clock } => Cue::Turn {
-                clock: hour(*clock),
-            },
-            Phrase::TurnAndWalk { clock, steps }
-            | Phrase::OffRoute { clock, steps }
-            | Phrase::Unreachable { clock, steps, .. } => walk(*clock, *steps),
+            Phrase::TurnTo { clock } | Phrase::WrongWay { clock } | Phrase::PassedTurn { clock } => Cue::Turn { clock: hour(*clock) },
+            Phrase::TurnAndWalk { clock, steps } | Phrase::OffRoute { clock, steps } | Phrase::Unreachable { clock, steps, .. } => walk(*clock, *steps),
             Phrase::WalkAhead { steps } | Phrase::StepsLeft { steps } => walk(12, *steps),
-            Phrase::Found { clock, steps, .. } => Cue::Found {
-                clock: hour(*clock),
-                steps: said_steps(*steps),
-            },
+            Phrase::Found { clock, steps, .. } => Cue::Found { clock: hour(*clock), steps: said_steps(*steps) },
             Phrase::StopObstacle { .. } => Cue::Stop,
             Phrase::ObstacleAhead { keep, .. } => Cue::Keep { side: *keep },
-            Phrase::Arrived { clock, .. } => Cue::Arrived {
-                clock: hour(*clock),
-            },
+            Phrase::Arrived { clock, .. } => Cue::Arrived { clock: hour(*clock) },
             Phrase::ReachTurn { side } => Cue::ReachTurn { side: *side },
-            Phrase::ReachContext { zone, posture, .. } => Cue::Posture {
-                zone: *zone,
-                posture: *posture,
-            },
+            Phrase::ReachContext { zone, posture, .. } => Cue::Posture { zone: *zone, posture: *posture },
             Phrase::HandCue(c) => Cue::Hand {
-                right: c
-                    .lateral
-                    .map(|(side, a)| measure(if side == Side::Right { 1 } else { -1 }, &a)),
-                up: c.vertical.map(|(v, a)| {
-                    measure(
-                        if v == crate::reach::guide::Vertical::Up {
-                            1
-                        } else {
-                            -1
-                        },
-                        &a,
-                    )
-                }),
+                right: c.lateral.map(|(side, a)| measure(if side == Side::Right { 1 } else { -1 }, &a)),
+                up: c.vertical.map(|(v, a)| measure(if v == crate::reach::guide::Vertical::Up { 1 } else { -1 }, &a)),
                 forward: c.forward.map(|a| measure(1, &a)),
             },
             Phrase::ShowHand => Cue::ShowHand,
             Phrase::HandOutOfView => return None,
             Phrase::ReachRetry { .. } => Cue::Retry,
             Phrase::Reached { .. } => Cue::Reached,
-            Phrase::TutorialIntro { clock } | Phrase::TutorialTurn { clock } => Cue::Turn {
-                clock: hour(*clock),
-            },
+            Phrase::TutorialIntro { clock } | Phrase::TutorialTurn { clock } => Cue::Turn { clock: hour(*clock) },
             Phrase::TutorialMore { side } => Cue::Keep { side: *side },
             Phrase::TutorialWalk { steps } | Phrase::TutorialCount { steps } => walk(12, *steps),
             Phrase::TutorialDone { .. } | Phrase::TutorialNoRoom { .. } => Cue::Stop,
@@ -553,38 +420,20 @@ impl Phrase {
             Phrase::InputRejected => "传感器数据有误，引导可能不太可靠。".into(),
             Phrase::TurnTo { clock } if hour(*clock) == 12 => "正前方。".into(),
             Phrase::TurnTo { clock } => format!("转到{}点钟方向。", hour(*clock)),
-            Phrase::TurnAndWalk { clock, steps } => {
-                format!("{}。", zh_turn_and_walk(*clock, *steps))
-            }
+            Phrase::TurnAndWalk { clock, steps } => format!("{}。", zh_turn_and_walk(*clock, *steps)),
             Phrase::WalkAhead { steps } => format!("向前直走{}。", zh_steps(*steps)),
             Phrase::StepsLeft { steps } => format!("还有{}。", zh_steps(*steps)),
             Phrase::ThenTurn { clock } if hour(*clock) == 12 => "然后继续直走。".into(),
             Phrase::ThenTurn { clock } => format!("然后转到{}点钟方向。", hour(*clock)),
-            Phrase::ObstacleAhead { label, keep } => {
-                format!("前方有{}，请靠{}。", zh_label(label), zh_side(*keep))
-            }
+            Phrase::ObstacleAhead { label, keep } => format!("前方有{}，请靠{}。", zh_label(label), zh_side(*keep)),
             Phrase::StopObstacle { label } => format!("停。正前方有{}。", zh_label(label)),
             Phrase::WrongWay { clock } if hour(*clock) == 12 => "方向错了，请向前直走。".into(),
             Phrase::WrongWay { clock } => format!("方向错了，请转回{}点钟方向。", hour(*clock)),
-            Phrase::PassedTurn { clock } if hour(*clock) == 12 => {
-                "走过转弯处了，请向前直走。".into()
-            }
-            Phrase::PassedTurn { clock } => {
-                format!("走过转弯处了，请转到{}点钟方向。", hour(*clock))
-            }
-            Phrase::OffRoute { clock, steps } => {
-                format!("偏离路线了。{}。", zh_turn_and_walk(*clock, *steps))
-            }
-            Phrase::Arrived { object, clock } => format!(
-                "停。{}就在手边，{}。",
-                zh_object(object),
-                zh_at_clock(*clock)
-            ),
-            Phrase::Unreachable {
-                object,
-                clock,
-                steps,
-            } => format!(
+            Phrase::PassedTurn { clock } if hour(*clock) == 12 => "走过转弯处了，请向前直走。".into(),
+            Phrase::PassedTurn { clock } => format!("走过转弯处了，请转到{}点钟方向。", hour(*clock)),
+            Phrase::OffRoute { clock, steps } => format!("偏离路线了。{}。", zh_turn_and_walk(*clock, *steps)),
+            Phrase::Arrived { object, clock } => format!("停。{}就在手边，{}。", zh_object(object), zh_at_clock(*clock)),
+            Phrase::Unreachable { object, clock, steps } => format!(
                 "{}旁边没有能站的空位。最近的位置在{}，{}。",
                 zh_object(object),
                 zh_at_clock(*clock),
@@ -597,87 +446,39 @@ impl Phrase {
                 None => format!("大约{}。", zh_steps(*steps)),
             },
             Phrase::StillLooking => "还在寻找。请继续慢慢转身，或者往房间里走几步。".into(),
-            Phrase::Explore {
-                clock,
-                steps,
-                then_scan: true,
-            } => format!("{}，然后再扫描。", zh_turn_and_walk(*clock, *steps)),
-            Phrase::Explore {
-                clock,
-                steps,
-                then_scan: false,
-            } => format!("{}。", zh_turn_and_walk(*clock, *steps)),
+            Phrase::Explore { clock, steps, then_scan: true } => format!("{}，然后再扫描。", zh_turn_and_walk(*clock, *steps)),
+            Phrase::Explore { clock, steps, then_scan: false } => format!("{}。", zh_turn_and_walk(*clock, *steps)),
             Phrase::ScanAgain => "请停在这里，慢慢转身扫描。".into(),
             Phrase::Checking { object } => format!("可能看到了{}，正在确认。", zh_object(object)),
-            Phrase::NotIt {
-                object,
-                label,
-                walking_on,
-            } => {
-                let then = if *walking_on {
-                    ""
-                } else {
-                    "请继续扫描。"
-                };
+            Phrase::NotIt { object, label, walking_on } => {
+                let then = if *walking_on { "" } else { "请继续扫描。" };
                 format!("那是{}，不是{}。{then}", zh_noun(label), zh_object(object))
             }
-            Phrase::Found {
-                object,
-                support,
-                clock,
-                steps,
-                certain,
-            } => {
+            Phrase::Found { object, support, clock, steps, certain } => {
                 let place = match support {
                     Support::On(what) if zh_name_known(what) => format!("在{}上，", zh_noun(what)),
                     Support::Floor => "在地上，".into(),
                     Support::AtHeight(z) => format!("在{}，", z.mandarin()),
                     _ => String::new(),
                 };
-                let mut s = format!(
-                    "找到{}了，{}{}，大约{}。",
-                    zh_object(object),
-                    place,
-                    zh_at_clock(*clock),
-                    zh_steps(*steps)
-                );
+                let mut s = format!("找到{}了，{}{}，大约{}。", zh_object(object), place, zh_at_clock(*clock), zh_steps(*steps));
                 if !certain {
                     s.push_str("无法再次确认，结果不太确定。");
                 }
                 s
             }
             Phrase::CheckingUnavailable => "物体确认服务不可用，识别结果不太确定。".into(),
-            Phrase::TargetGone { object } => {
-                format!("{}已经不在原来的位置了。重新寻找。", zh_object(object))
-            }
-            Phrase::UserRejected { object } => format!(
-                "好的，那不是{}。请慢慢转身扫描，我继续找。",
-                zh_object(object)
-            ),
+            Phrase::TargetGone { object } => format!("{}已经不在原来的位置了。重新寻找。", zh_object(object)),
+            Phrase::UserRejected { object } => format!("好的，那不是{}。请慢慢转身扫描，我继续找。", zh_object(object)),
             Phrase::Surroundings { items } if items.is_empty() => Phrase::NothingAround.mandarin(),
             Phrase::Surroundings { items } => {
-                let parts: Vec<String> = items
-                    .iter()
-                    .map(|(label, clock, steps)| {
-                        format!(
-                            "{}在{}，{}",
-                            zh_noun(label),
-                            zh_at_clock(*clock),
-                            zh_steps(*steps)
-                        )
-                    })
-                    .collect();
+                let parts: Vec<String> =
+                    items.iter().map(|(label, clock, steps)| format!("{}在{}，{}", zh_noun(label), zh_at_clock(*clock), zh_steps(*steps))).collect();
                 format!("您周围有：{}。", parts.join("；"))
             }
             Phrase::NothingAround => "还没有认出任何东西。请慢慢转身让我看看周围。".into(),
             Phrase::ReachTurn { side } => format!("向{}转一点。", zh_side(*side)),
-            Phrase::ReachContext {
-                zone,
-                posture,
-                anchors,
-                relation,
-                tactile,
-            } => {
+            Phrase::ReachContext { zone, posture, anchors, relation, tactile } => {
                 let mut s = match zone {
                     Some(z) => format!("它就在您前面，{}。", z.mandarin()),
                     None => "它就在您前面。".to_string(),
@@ -688,29 +489,14 @@ impl Phrase {
                     Some(Posture::ReachUp) => s.push_str("请把手举高。"),
                     None => {}
                 }
-                s.push_str(
-                    &Phrase::TouchRoute {
-                        anchors: anchors.clone(),
-                        relation: relation.clone(),
-                    }
-                    .mandarin(),
-                );
+                s.push_str(&Phrase::TouchRoute { anchors: anchors.clone(), relation: relation.clone() }.mandarin());
                 if let Some((description, generic)) = tactile {
-                    s.push_str(
-                        &Phrase::Tactile {
-                            description: description.clone(),
-                            generic: *generic,
-                        }
-                        .mandarin(),
-                    );
+                    s.push_str(&Phrase::Tactile { description: description.clone(), generic: *generic }.mandarin());
                 }
                 s
             }
             Phrase::TouchRoute { anchors, relation } => {
-                let names: Vec<String> = anchors
-                    .iter()
-                    .map(|a| zh_noun(a.trim_start_matches("the ")))
-                    .collect();
+                let names: Vec<String> = anchors.iter().map(|a| zh_noun(a.trim_start_matches("the "))).collect();
                 let mut s = match names.as_slice() {
                     [] => String::new(),
                     [one] => format!("先摸到{one}"),
@@ -725,21 +511,12 @@ impl Phrase {
                     format!("{s}。")
                 }
             }
-            Phrase::Tactile {
-                description,
-                generic: true,
-            } => format!("一般来说：{}", description.trim()),
-            Phrase::Tactile {
-                description,
-                generic: false,
-            } => description.trim().to_string(),
+            Phrase::Tactile { description, generic: true } => format!("一般来说：{}", description.trim()),
+            Phrase::Tactile { description, generic: false } => description.trim().to_string(),
             Phrase::HandCue(c) => zh_hand_cue(c),
             Phrase::ShowHand => "看不到您的手。请把手伸到手机前下方。".into(),
             Phrase::HandOutOfView => "您的手在我的视野外。请保持在那里，慢慢摸索。".into(),
-            Phrase::ReachRetry { object } => format!(
-                "从这里引导不到{}。请后退一步，我重新引导您。",
-                zh_object(object)
-            ),
+            Phrase::ReachRetry { object } => format!("从这里引导不到{}。请后退一步，我重新引导您。", zh_object(object)),
             Phrase::Reached { object } => format!("这就是{}。", zh_object(object)),
             Phrase::MovedAway { object } => format!("您离开了{}，我带您回去。", zh_object(object)),
             Phrase::TutorialIntro { clock } => {
@@ -748,16 +525,10 @@ impl Phrase {
             Phrase::TutorialTurn { clock } => format!("转到{}点钟方向。", hour(*clock)),
             Phrase::TutorialMore { side } => format!("继续向{}转。", zh_side(*side)),
             Phrase::TutorialSkip => "我们换一个方向。".into(),
-            Phrase::TutorialWalk { steps } => {
-                format!("很好。现在向前直走{}，我来倒数。", zh_steps(*steps))
-            }
+            Phrase::TutorialWalk { steps } => format!("很好。现在向前直走{}，我来倒数。", zh_steps(*steps)),
             Phrase::TutorialCount { steps } => format!("{}。", said_steps(*steps)),
-            Phrase::TutorialDone { faced, asked } => format!(
-                "停。做得很好。{asked}个方向您找到了{faced}个。练习结束。请说“帮我找”加物品名称。"
-            ),
-            Phrase::TutorialNoRoom { faced, asked } => {
-                format!("{asked}个方向您找到了{faced}个。前方空地不够，不练习走路，练习到此结束。")
-            }
+            Phrase::TutorialDone { faced, asked } => format!("停。做得很好。{asked}个方向您找到了{faced}个。练习结束。请说“帮我找”加物品名称。"),
+            Phrase::TutorialNoRoom { faced, asked } => format!("{asked}个方向您找到了{faced}个。前方空地不够，不练习走路，练习到此结束。"),
         }
     }
 }
@@ -825,16 +596,7 @@ fn en_touch_route(anchors: &[String], relation: &str) -> String {
         .iter()
         .map(|a| a.trim())
         .filter(|a| !a.is_empty())
-        .map(|a| {
-            if ["the ", "a ", "an ", "your "]
-                .iter()
-                .any(|p| a.to_lowercase().starts_with(p))
-            {
-                a.to_string()
-            } else {
-                format!("the {a}")
-            }
-        })
+        .map(|a| if ["the ", "a ", "an ", "your "].iter().any(|p| a.to_lowercase().starts_with(p)) { a.to_string() } else { format!("the {a}") })
         .collect();
     let mut s = match named.as_slice() {
         [] => return String::new(),
@@ -870,11 +632,7 @@ fn en_hand_cue(c: &crate::reach::guide::HandCue) -> String {
         parts.push(format!("{} to your {}", en_amount(a), en_side(side)));
     }
     if let Some((v, a)) = c.vertical {
-        parts.push(format!(
-            "{} {}",
-            en_amount(a),
-            if v == Vertical::Up { "higher" } else { "lower" }
-        ));
+        parts.push(format!("{} {}", en_amount(a), if v == Vertical::Up { "higher" } else { "lower" }));
     }
     if let Some(a) = c.forward {
         parts.push(format!("{} ahead", en_amount(a)));
@@ -891,11 +649,7 @@ fn zh_amount(a: crate::reach::guide::Amount) -> String {
         Amount::Palms(n) => (n, "个手掌"),
         Amount::Forearms(n) => (n, "个小臂"),
     };
-    let num = if n == 2 {
-        "两".to_string()
-    } else {
-        n.to_string()
-    };
+    let num = if n == 2 { "两".to_string() } else { n.to_string() };
     format!("{num}{unit}")
 }
 
@@ -906,15 +660,7 @@ fn zh_hand_cue(c: &crate::reach::guide::HandCue) -> String {
         parts.push(format!("向{}{}", zh_side(side), zh_amount(a)));
     }
     if let Some((v, a)) = c.vertical {
-        parts.push(format!(
-            "{}{}",
-            if v == Vertical::Up {
-                "抬高"
-            } else {
-                "放低"
-            },
-            zh_amount(a)
-        ));
+        parts.push(format!("{}{}", if v == Vertical::Up { "抬高" } else { "放低" }, zh_amount(a)));
     }
     if let Some(a) = c.forward {
         parts.push(format!("向前{}", zh_amount(a)));
@@ -932,11 +678,7 @@ fn en_with_article(label: &str) -> String {
         return "something".into();
     }
     let lower = l.to_lowercase();
-    if ["a ", "an ", "the ", "some "]
-        .iter()
-        .any(|a| lower.starts_with(a))
-        || lower.ends_with('s') && !lower.ends_with("ss")
-    {
+    if ["a ", "an ", "the ", "some "].iter().any(|a| lower.starts_with(a)) || lower.ends_with('s') && !lower.ends_with("ss") {
         return l.to_string();
     }
     let vowel = lower.starts_with(['a', 'e', 'i', 'o', 'u']);
@@ -1025,8 +767,7 @@ fn zh_noun(label: &str) -> String {
     let key = label.trim().to_lowercase();
     match ZH_NOUNS.iter().find(|(en, _)| *en == key) {
         Some((_, zh)) => zh.to_string(),
-        None => crate::ground::vocab::zh_name(label)
-            .map_or_else(|| label.trim().to_string(), str::to_string),
+        None => crate::ground::vocab::zh_name(label).map_or_else(|| label.trim().to_string(), str::to_string),
     }
 }
 
@@ -1079,67 +820,22 @@ mod tests {
     fn cues_carry_what_the_words_ask_for() {
         use crate::output::{BodyMeasure, BodyUnit, Cue};
         use crate::reach::guide::{Amount, HandCue, Vertical};
-        assert_eq!(
-            Phrase::TurnAndWalk {
-                clock: 14,
-                steps: 4
-            }
-            .cue(),
-            Some(Cue::Walk { clock: 2, steps: 4 }),
-            "hours wrap as they are said"
-        );
-        assert_eq!(
-            Phrase::WalkAhead { steps: 0 }.cue(),
-            Some(Cue::Walk {
-                clock: 12,
-                steps: 1
-            }),
-            "steps below one are said as one"
-        );
-        assert_eq!(
-            Phrase::WrongWay { clock: 9 }.cue(),
-            Some(Cue::Turn { clock: 9 })
-        );
+        assert_eq!(Phrase::TurnAndWalk { clock: 14, steps: 4 }.cue(), Some(Cue::Walk { clock: 2, steps: 4 }), "hours wrap as they are said");
+        assert_eq!(Phrase::WalkAhead { steps: 0 }.cue(), Some(Cue::Walk { clock: 12, steps: 1 }), "steps below one are said as one");
+        assert_eq!(Phrase::WrongWay { clock: 9 }.cue(), Some(Cue::Turn { clock: 9 }));
         assert_eq!(Phrase::StopObstacle { label: None }.cue(), Some(Cue::Stop));
-        assert_eq!(
-            Phrase::StillLooking.cue(),
-            Some(Cue::Scan { or_move: true })
-        );
-        let hand = HandCue {
-            lateral: Some((Side::Left, Amount::Palms(2))),
-            vertical: Some((Vertical::Down, Amount::Forearms(1))),
-            forward: None,
-        };
+        assert_eq!(Phrase::StillLooking.cue(), Some(Cue::Scan { or_move: true }));
+        let hand = HandCue { lateral: Some((Side::Left, Amount::Palms(2))), vertical: Some((Vertical::Down, Amount::Forearms(1))), forward: None };
         assert_eq!(
             Phrase::HandCue(hand).cue(),
             Some(Cue::Hand {
-                right: Some(BodyMeasure {
-                    count: -2,
-                    unit: BodyUnit::Palm
-                }),
-                up: Some(BodyMeasure {
-                    count: -1,
-                    unit: BodyUnit::Forearm
-                }),
+                right: Some(BodyMeasure { count: -2, unit: BodyUnit::Palm }),
+                up: Some(BodyMeasure { count: -1, unit: BodyUnit::Forearm }),
                 forward: None
             })
         );
-        assert_eq!(
-            Phrase::TrackingRestored.cue(),
-            None,
-            "status asks for nothing"
-        );
-        let json = serde_json::to_string(
-            &Phrase::Found {
-                object: "cup".into(),
-                support: Support::Floor,
-                clock: 2,
-                steps: 9,
-                certain: true,
-            }
-            .cue(),
-        )
-        .unwrap_or_default();
+        assert_eq!(Phrase::TrackingRestored.cue(), None, "status asks for nothing");
+        let json = serde_json::to_string(&Phrase::Found { object: "cup".into(), support: Support::Floor, clock: 2, steps: 9, certain: true }.cue()).unwrap_or_default();
         assert_eq!(json, r#"{"kind":"found","clock":2,"steps":9}"#);
     }
 
@@ -1161,54 +857,28 @@ mod tests {
         assert_eq!(en(Phrase::Ready), "Ready. Say what you are looking for.");
         assert_eq!(en(Phrase::Stopped), "Stopped.");
         assert_eq!(zh(Phrase::Paused), "已暂停。说“继续”以恢复。");
-        assert_eq!(
-            en(Phrase::LookingFor {
-                object: "cup".into()
-            }),
-            "Looking for the cup. Turn slowly to scan the room."
-        );
-        assert_eq!(
-            zh(Phrase::InputRejected),
-            "传感器数据有误，引导可能不太可靠。"
-        );
+        assert_eq!(en(Phrase::LookingFor { object: "cup".into() }), "Looking for the cup. Turn slowly to scan the room.");
+        assert_eq!(zh(Phrase::InputRejected), "传感器数据有误，引导可能不太可靠。");
     }
 
     #[test]
     fn turn_and_walk_in_both_languages() {
-        assert_eq!(
-            en(Phrase::TurnAndWalk { clock: 2, steps: 4 }),
-            "Turn to 2 o'clock. Walk 4 steps."
-        );
-        assert_eq!(
-            zh(Phrase::TurnAndWalk { clock: 2, steps: 4 }),
-            "转到2点钟方向，走4步。"
-        );
+        assert_eq!(en(Phrase::TurnAndWalk { clock: 2, steps: 4 }), "Turn to 2 o'clock. Walk 4 steps.");
+        assert_eq!(zh(Phrase::TurnAndWalk { clock: 2, steps: 4 }), "转到2点钟方向，走4步。");
         assert_eq!(en(Phrase::TurnTo { clock: 10 }), "Turn to 10 o'clock.");
         assert_eq!(zh(Phrase::TurnTo { clock: 10 }), "转到10点钟方向。");
     }
 
     #[test]
     fn twelve_o_clock_is_straight_ahead() {
-        assert_eq!(
-            en(Phrase::TurnAndWalk {
-                clock: 12,
-                steps: 4
-            }),
-            "Straight ahead, 4 steps."
-        );
-        assert_eq!(
-            en(Phrase::WalkAhead { steps: 4 }),
-            "Straight ahead, 4 steps."
-        );
+        assert_eq!(en(Phrase::TurnAndWalk { clock: 12, steps: 4 }), "Straight ahead, 4 steps.");
+        assert_eq!(en(Phrase::WalkAhead { steps: 4 }), "Straight ahead, 4 steps.");
         assert_eq!(zh(Phrase::WalkAhead { steps: 4 }), "向前直走4步。");
         assert_eq!(en(Phrase::TurnTo { clock: 12 }), "Straight ahead.");
         assert_eq!(en(Phrase::TurnTo { clock: 0 }), "Straight ahead.");
         assert_eq!(en(Phrase::ThenTurn { clock: 12 }), "Then keep straight on.");
         assert_eq!(zh(Phrase::ThenTurn { clock: 12 }), "然后继续直走。");
-        assert_eq!(
-            en(Phrase::WrongWay { clock: 12 }),
-            "Wrong way. Go straight ahead."
-        );
+        assert_eq!(en(Phrase::WrongWay { clock: 12 }), "Wrong way. Go straight ahead.");
     }
 
     #[test]
@@ -1225,14 +895,8 @@ mod tests {
         assert_eq!(en(Phrase::StepsLeft { steps: 1 }), "1 more step.");
         assert_eq!(en(Phrase::StepsLeft { steps: 3 }), "3 more steps.");
         assert_eq!(en(Phrase::StepsLeft { steps: 0 }), "1 more step.");
-        assert_eq!(
-            en(Phrase::WalkAhead { steps: 1 }),
-            "Straight ahead, 1 step."
-        );
-        assert_eq!(
-            en(Phrase::TurnAndWalk { clock: 3, steps: 1 }),
-            "Turn to 3 o'clock. Walk 1 step."
-        );
+        assert_eq!(en(Phrase::WalkAhead { steps: 1 }), "Straight ahead, 1 step.");
+        assert_eq!(en(Phrase::TurnAndWalk { clock: 3, steps: 1 }), "Turn to 3 o'clock. Walk 1 step.");
         assert_eq!(zh(Phrase::StepsLeft { steps: 3 }), "还有3步。");
         assert_eq!(zh(Phrase::StepsLeft { steps: 2 }), "还有两步。");
         assert_eq!(zh(Phrase::StepsLeft { steps: 1 }), "还有1步。");
@@ -1246,294 +910,83 @@ mod tests {
 
     #[test]
     fn obstacles_with_known_unknown_and_missing_labels() {
-        assert_eq!(
-            en(Phrase::ObstacleAhead {
-                label: label("chair"),
-                keep: Side::Left
-            }),
-            "Chair ahead, keep left."
-        );
-        assert_eq!(
-            zh(Phrase::ObstacleAhead {
-                label: label("chair"),
-                keep: Side::Left
-            }),
-            "前方有椅子，请靠左。"
-        );
-        assert_eq!(
-            en(Phrase::ObstacleAhead {
-                label: None,
-                keep: Side::Right
-            }),
-            "Something ahead, keep right."
-        );
-        assert_eq!(
-            zh(Phrase::ObstacleAhead {
-                label: None,
-                keep: Side::Right
-            }),
-            "前方有障碍物，请靠右。"
-        );
+        assert_eq!(en(Phrase::ObstacleAhead { label: label("chair"), keep: Side::Left }), "Chair ahead, keep left.");
+        assert_eq!(zh(Phrase::ObstacleAhead { label: label("chair"), keep: Side::Left }), "前方有椅子，请靠左。");
+        assert_eq!(en(Phrase::ObstacleAhead { label: None, keep: Side::Right }), "Something ahead, keep right.");
+        assert_eq!(zh(Phrase::ObstacleAhead { label: None, keep: Side::Right }), "前方有障碍物，请靠右。");
         // A blank label is no label.
-        assert_eq!(
-            en(Phrase::ObstacleAhead {
-                label: label("  "),
-                keep: Side::Left
-            }),
-            "Something ahead, keep left."
-        );
+        assert_eq!(en(Phrase::ObstacleAhead { label: label("  "), keep: Side::Left }), "Something ahead, keep left.");
         // A label outside the table is kept rather than dropped.
-        assert_eq!(
-            en(Phrase::ObstacleAhead {
-                label: label("ottoman"),
-                keep: Side::Left
-            }),
-            "Ottoman ahead, keep left."
-        );
-        assert_eq!(
-            zh(Phrase::ObstacleAhead {
-                label: label("ottoman"),
-                keep: Side::Left
-            }),
-            "前方有ottoman，请靠左。"
-        );
-        assert_eq!(
-            zh(Phrase::ObstacleAhead {
-                label: label("Dining Table"),
-                keep: Side::Left
-            }),
-            "前方有餐桌，请靠左。"
-        );
-        assert_eq!(
-            zh(Phrase::ObstacleAhead {
-                label: label("鞋柜"),
-                keep: Side::Right
-            }),
-            "前方有鞋柜，请靠右。"
-        );
+        assert_eq!(en(Phrase::ObstacleAhead { label: label("ottoman"), keep: Side::Left }), "Ottoman ahead, keep left.");
+        assert_eq!(zh(Phrase::ObstacleAhead { label: label("ottoman"), keep: Side::Left }), "前方有ottoman，请靠左。");
+        assert_eq!(zh(Phrase::ObstacleAhead { label: label("Dining Table"), keep: Side::Left }), "前方有餐桌，请靠左。");
+        assert_eq!(zh(Phrase::ObstacleAhead { label: label("鞋柜"), keep: Side::Right }), "前方有鞋柜，请靠右。");
     }
 
     #[test]
     fn stop_obstacle() {
-        assert_eq!(
-            en(Phrase::StopObstacle {
-                label: label("chair")
-            }),
-            "Stop. Chair right in front of you."
-        );
-        assert_eq!(
-            en(Phrase::StopObstacle { label: None }),
-            "Stop. Something is right in front of you."
-        );
-        assert_eq!(
-            zh(Phrase::StopObstacle {
-                label: label("chair")
-            }),
-            "停。正前方有椅子。"
-        );
-        assert_eq!(
-            zh(Phrase::StopObstacle { label: None }),
-            "停。正前方有障碍物。"
-        );
+        assert_eq!(en(Phrase::StopObstacle { label: label("chair") }), "Stop. Chair right in front of you.");
+        assert_eq!(en(Phrase::StopObstacle { label: None }), "Stop. Something is right in front of you.");
+        assert_eq!(zh(Phrase::StopObstacle { label: label("chair") }), "停。正前方有椅子。");
+        assert_eq!(zh(Phrase::StopObstacle { label: None }), "停。正前方有障碍物。");
     }
 
     #[test]
     fn corrections() {
-        assert_eq!(
-            en(Phrase::WrongWay { clock: 4 }),
-            "Wrong way. Turn back to 4 o'clock."
-        );
-        assert_eq!(
-            zh(Phrase::WrongWay { clock: 4 }),
-            "方向错了，请转回4点钟方向。"
-        );
-        assert_eq!(
-            en(Phrase::PassedTurn { clock: 9 }),
-            "You passed the turn. Turn to 9 o'clock."
-        );
-        assert_eq!(
-            zh(Phrase::PassedTurn { clock: 9 }),
-            "走过转弯处了，请转到9点钟方向。"
-        );
-        assert_eq!(
-            en(Phrase::OffRoute { clock: 3, steps: 2 }),
-            "Off the path. Turn to 3 o'clock. Walk 2 steps."
-        );
-        assert_eq!(
-            zh(Phrase::OffRoute { clock: 3, steps: 2 }),
-            "偏离路线了。转到3点钟方向，走两步。"
-        );
-        assert_eq!(
-            en(Phrase::OffRoute {
-                clock: 12,
-                steps: 1
-            }),
-            "Off the path. Walk 1 step straight ahead."
-        );
-        assert_eq!(
-            zh(Phrase::OffRoute {
-                clock: 12,
-                steps: 5
-            }),
-            "偏离路线了。向前直走5步。"
-        );
+        assert_eq!(en(Phrase::WrongWay { clock: 4 }), "Wrong way. Turn back to 4 o'clock.");
+        assert_eq!(zh(Phrase::WrongWay { clock: 4 }), "方向错了，请转回4点钟方向。");
+        assert_eq!(en(Phrase::PassedTurn { clock: 9 }), "You passed the turn. Turn to 9 o'clock.");
+        assert_eq!(zh(Phrase::PassedTurn { clock: 9 }), "走过转弯处了，请转到9点钟方向。");
+        assert_eq!(en(Phrase::OffRoute { clock: 3, steps: 2 }), "Off the path. Turn to 3 o'clock. Walk 2 steps.");
+        assert_eq!(zh(Phrase::OffRoute { clock: 3, steps: 2 }), "偏离路线了。转到3点钟方向，走两步。");
+        assert_eq!(en(Phrase::OffRoute { clock: 12, steps: 1 }), "Off the path. Walk 1 step straight ahead.");
+        assert_eq!(zh(Phrase::OffRoute { clock: 12, steps: 5 }), "偏离路线了。向前直走5步。");
     }
 
     #[test]
     fn arrived_and_unreachable() {
-        let arrived = Phrase::Arrived {
-            object: "thermos cup".into(),
-            clock: 1,
-        };
-        assert_eq!(
-            en(arrived.clone()),
-            "Stop. The thermos cup is within reach, at 1 o'clock."
-        );
+        let arrived = Phrase::Arrived { object: "thermos cup".into(), clock: 1 };
+        assert_eq!(en(arrived.clone()), "Stop. The thermos cup is within reach, at 1 o'clock.");
         assert_eq!(zh(arrived), "停。保温杯就在手边，1点钟方向。");
-        assert_eq!(
-            zh(Phrase::Arrived {
-                object: "保温杯".into(),
-                clock: 12
-            }),
-            "停。保温杯就在手边，正前方。"
-        );
-        assert_eq!(
-            en(Phrase::Arrived {
-                object: " ".into(),
-                clock: 12
-            }),
-            "Stop. The object is within reach, straight ahead."
-        );
-        let unreachable = Phrase::Unreachable {
-            object: "bottle".into(),
-            clock: 2,
-            steps: 3,
-        };
+        assert_eq!(zh(Phrase::Arrived { object: "保温杯".into(), clock: 12 }), "停。保温杯就在手边，正前方。");
+        assert_eq!(en(Phrase::Arrived { object: " ".into(), clock: 12 }), "Stop. The object is within reach, straight ahead.");
+        let unreachable = Phrase::Unreachable { object: "bottle".into(), clock: 2, steps: 3 };
         assert_eq!(
             en(unreachable.clone()),
             "The bottle can't be reached directly. The closest spot is at 2 o'clock, 3 steps away."
         );
-        assert_eq!(
-            zh(unreachable),
-            "瓶子旁边没有能站的空位。最近的位置在2点钟方向，3步。"
-        );
+        assert_eq!(zh(unreachable), "瓶子旁边没有能站的空位。最近的位置在2点钟方向，3步。");
     }
 
     #[test]
     fn searching_and_mapping_notices() {
-        assert_eq!(
-            en(Phrase::NoRouteYet),
-            "Looking for a way there. Turn slowly."
-        );
-        assert_eq!(
-            en(Phrase::UnmappedAhead),
-            "The way ahead isn't mapped yet. Walk slowly."
-        );
+        assert_eq!(en(Phrase::NoRouteYet), "Looking for a way there. Turn slowly.");
+        assert_eq!(en(Phrase::UnmappedAhead), "The way ahead isn't mapped yet. Walk slowly.");
         assert_eq!(zh(Phrase::NoRouteYet), "正在寻找路线。请慢慢转身。");
         assert_eq!(zh(Phrase::UnmappedAhead), "前方还没有扫描到，请慢慢走。");
-        assert_eq!(
-            en(Phrase::Explore {
-                clock: 2,
-                steps: 4,
-                then_scan: true
-            }),
-            "Turn to 2 o'clock. Walk 4 steps. Then scan again."
-        );
-        assert_eq!(
-            zh(Phrase::Explore {
-                clock: 12,
-                steps: 3,
-                then_scan: true
-            }),
-            "向前直走3步，然后再扫描。"
-        );
-        assert_eq!(
-            en(Phrase::Explore {
-                clock: 3,
-                steps: 5,
-                then_scan: false
-            }),
-            "Turn to 3 o'clock. Walk 5 steps."
-        );
-        assert_eq!(
-            zh(Phrase::Explore {
-                clock: 3,
-                steps: 5,
-                then_scan: false
-            }),
-            "转到3点钟方向，走5步。"
-        );
+        assert_eq!(en(Phrase::Explore { clock: 2, steps: 4, then_scan: true }), "Turn to 2 o'clock. Walk 4 steps. Then scan again.");
+        assert_eq!(zh(Phrase::Explore { clock: 12, steps: 3, then_scan: true }), "向前直走3步，然后再扫描。");
+        assert_eq!(en(Phrase::Explore { clock: 3, steps: 5, then_scan: false }), "Turn to 3 o'clock. Walk 5 steps.");
+        assert_eq!(zh(Phrase::Explore { clock: 3, steps: 5, then_scan: false }), "转到3点钟方向，走5步。");
         assert_eq!(en(Phrase::ScanAgain), "Stop here and turn slowly to scan.");
         // On an exploration leg a rejected candidate does not stop the walk.
-        let not_it = |walking_on| Phrase::NotIt {
-            object: "thermos cup".into(),
-            label: "paper cup".into(),
-            walking_on,
-        };
-        assert_eq!(
-            en(not_it(false)),
-            "That is a paper cup, not the thermos cup. Keep scanning."
-        );
+        let not_it = |walking_on| Phrase::NotIt { object: "thermos cup".into(), label: "paper cup".into(), walking_on };
+        assert_eq!(en(not_it(false)), "That is a paper cup, not the thermos cup. Keep scanning.");
         assert_eq!(not_it(false).cue(), Some(Cue::Scan { or_move: false }));
-        assert_eq!(
-            en(not_it(true)),
-            "That is a paper cup, not the thermos cup."
-        );
+        assert_eq!(en(not_it(true)), "That is a paper cup, not the thermos cup.");
         assert_eq!(not_it(true).cue(), None);
         assert!(!zh(not_it(true)).contains("扫描"));
     }
 
     #[test]
     fn metres_only_in_distance_answer() {
-        assert_eq!(
-            en(Phrase::DistanceMetres {
-                metres: 2.54,
-                steps: 4
-            }),
-            "About 2.5 metres, 4 steps."
-        );
-        assert_eq!(
-            en(Phrase::DistanceMetres {
-                metres: 1.0,
-                steps: 2
-            }),
-            "About 1 metre, 2 steps."
-        );
-        assert_eq!(
-            en(Phrase::DistanceMetres {
-                metres: 3.0,
-                steps: 5
-            }),
-            "About 3 metres, 5 steps."
-        );
-        assert_eq!(
-            en(Phrase::DistanceMetres {
-                metres: f32::NAN,
-                steps: 5
-            }),
-            "About 5 steps."
-        );
-        assert_eq!(
-            en(Phrase::DistanceMetres {
-                metres: -1.0,
-                steps: 1
-            }),
-            "About 1 step."
-        );
-        assert_eq!(
-            zh(Phrase::DistanceMetres {
-                metres: 2.54,
-                steps: 4
-            }),
-            "大约2.5米，4步。"
-        );
-        assert_eq!(
-            zh(Phrase::DistanceMetres {
-                metres: f32::INFINITY,
-                steps: 2
-            }),
-            "大约两步。"
-        );
+        assert_eq!(en(Phrase::DistanceMetres { metres: 2.54, steps: 4 }), "About 2.5 metres, 4 steps.");
+        assert_eq!(en(Phrase::DistanceMetres { metres: 1.0, steps: 2 }), "About 1 metre, 2 steps.");
+        assert_eq!(en(Phrase::DistanceMetres { metres: 3.0, steps: 5 }), "About 3 metres, 5 steps.");
+        assert_eq!(en(Phrase::DistanceMetres { metres: f32::NAN, steps: 5 }), "About 5 steps.");
+        assert_eq!(en(Phrase::DistanceMetres { metres: -1.0, steps: 1 }), "About 1 step.");
+        assert_eq!(zh(Phrase::DistanceMetres { metres: 2.54, steps: 4 }), "大约2.5米，4步。");
+        assert_eq!(zh(Phrase::DistanceMetres { metres: f32::INFINITY, steps: 2 }), "大约两步。");
     }
 
     #[test]
@@ -1544,34 +997,16 @@ mod tests {
             Phrase::WalkAhead { steps: 4 },
             Phrase::StepsLeft { steps: 4 },
             Phrase::ThenTurn { clock: 2 },
-            Phrase::ObstacleAhead {
-                label: None,
-                keep: Side::Left,
-            },
+            Phrase::ObstacleAhead { label: None, keep: Side::Left },
             Phrase::StopObstacle { label: None },
             Phrase::WrongWay { clock: 2 },
             Phrase::PassedTurn { clock: 2 },
             Phrase::OffRoute { clock: 2, steps: 4 },
-            Phrase::Explore {
-                clock: 2,
-                steps: 4,
-                then_scan: true,
-            },
-            Phrase::Explore {
-                clock: 2,
-                steps: 4,
-                then_scan: false,
-            },
+            Phrase::Explore { clock: 2, steps: 4, then_scan: true },
+            Phrase::Explore { clock: 2, steps: 4, then_scan: false },
             Phrase::ScanAgain,
-            Phrase::Arrived {
-                object: "cup".into(),
-                clock: 2,
-            },
-            Phrase::Unreachable {
-                object: "cup".into(),
-                clock: 2,
-                steps: 4,
-            },
+            Phrase::Arrived { object: "cup".into(), clock: 2 },
+            Phrase::Unreachable { object: "cup".into(), clock: 2, steps: 4 },
             Phrase::NoRouteYet,
             Phrase::UnmappedAhead,
         ];

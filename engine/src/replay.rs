@@ -14,11 +14,7 @@ pub struct Replayer<L: AsRef<[(f64, Input)]>> {
 
 impl<L: AsRef<[(f64, Input)]>> Replayer<L> {
     pub fn new(config: Config, inputs: L) -> Replayer<L> {
-        Replayer {
-            engine: Engine::new(config),
-            inputs,
-            next: 0,
-        }
+        Replayer { engine: Engine::new(config), inputs, next: 0 }
     }
 
     pub fn engine(&self) -> &Engine {

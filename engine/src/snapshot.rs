@@ -97,9 +97,6 @@ impl Beacon {
         let c = (glam::Vec3::from(target.min_m) + glam::Vec3::from(target.max_m)) * 0.5;
         let to = glam::Vec2::new(c.x - p.x, c.z - p.z);
         let bearing_deg = crate::guide::signed_angle_deg(facing, to);
-        (bearing_deg.is_finite() && to.is_finite()).then_some(Beacon {
-            bearing_deg,
-            distance_m: to.length(),
-        })
+        (bearing_deg.is_finite() && to.is_finite()).then_some(Beacon { bearing_deg, distance_m: to.length() })
     }
 }

@@ -19,26 +19,12 @@ pub fn line(e: &Emitted) -> String {
         }
         // The prompt texts are long and tested on their own; the line keeps what identifies the request.
         Output::LlmRequest(r) => {
-            let views: Vec<String> = r
-                .views
-                .iter()
-                .map(|v| format!("{:.3}", v.frame_timestamp_s))
-                .collect();
-            format!(
-                "llm_request id={} entity={} purpose={:?} views=[{}]",
-                r.id,
-                r.entity_id,
-                r.purpose,
-                views.join(",")
-            )
+            let views: Vec<String> = r.views.iter().map(|v| format!("{:.3}", v.frame_timestamp_s)).collect();
+            format!("llm_request id={} entity={} purpose={:?} views=[{}]", r.id, r.entity_id, r.purpose, views.join(","))
         }
         other => {
             let json = serde_json::to_value(other).unwrap_or_default();
-            let kind = json
-                .get("type")
-                .and_then(|v| v.as_str())
-                .unwrap_or("output")
-                .to_string();
+            let kind = json.get("type").and_then(|v| v.as_str()).unwrap_or("output").to_string();
             let mut fields = json;
             if let Some(map) = fields.as_object_mut() {
                 map.remove("type");

@@ -39,8 +39,7 @@ fn config_from_js(config: JsValue) -> Result<Config, JsError> {
     if config.is_undefined() || config.is_null() {
         return Ok(Config::default());
     }
-    let c: Config = serde_wasm_bindgen::from_value(config)
-        .map_err(|e| JsError::new(&format!("bad config: {e}")))?;
+    let c: Config = serde_wasm_bindgen::from_value(config).map_err(|e| JsError::new(&format!("bad config: {e}")))?;
     Ok(c.sanitized())
 }
 
@@ -54,45 +53,27 @@ impl WasmEngine {
     /// `config`: `{ user_height_m, language: "en" | "zh", seed, speech_rate }`, all optional.
     #[wasm_bindgen(constructor)]
     pub fn new(config: JsValue) -> Result<WasmEngine, JsError> {
-        Ok(WasmEngine {
-            inner: crate::Engine::new(config_from_js(config)?),
-        })
+        Ok(WasmEngine { inner: crate::Engine::new(config_from_js(config)?) })
     }
 
     /// A camera frame: `frame` is the JSON part (`timestamp_s`, `world_from_camera`,
     /// `intrinsics`, `tracking`, `depth_size`), depth in metres and confidence as typed arrays
     /// (pass empty arrays for a frame without depth).
     #[wasm_bindgen(js_name = handleFrame)]
-    pub fn handle_frame(
-        &mut self,
-        t_s: f64,
-        frame: JsValue,
-        depth_m: &[f32],
-        confidence: &[u8],
-    ) -> JsValue {
+    pub fn handle_frame(&mut self, t_s: f64, frame: JsValue, depth_m: &[f32], confidence: &[u8]) -> JsValue {
         match serde_wasm_bindgen::from_value::<CameraFrame>(frame) {
             Ok(mut f) => {
                 f.depth_m = depth_m.to_vec();
                 f.confidence = confidence.to_vec();
                 result_to_js(self.inner.handle_input(t_s, Input::Frame(f)))
             }
-            Err(e) => result_to_js(Err(self.inner.report_malformed(
-                t_s,
-                "frame",
-                &e.to_string(),
-            ))),
+            Err(e) => result_to_js(Err(self.inner.report_malformed(t_s, "frame", &e.to_string()))),
         }
     }
 
     /// The same with depth as 16-bit millimetres (the iOS bridge's compact fallback); 0 is no depth.
     #[wasm_bindgen(js_name = handleFrameMillimetres)]
-    pub fn handle_frame_millimetres(
-        &mut self,
-        t_s: f64,
-        frame: JsValue,
-        depth_mm: &[u16],
-        confidence: &[u8],
-    ) -> JsValue {
+    pub fn handle_frame_millimetres(&mut self, t_s: f64, frame: JsValue, depth_mm: &[u16], confidence: &[u8]) -> JsValue {
         let depth_m: Vec<f32> = depth_mm.iter().map(|&mm| mm as f32 / 1000.0).collect();
         self.handle_frame(t_s, frame, &depth_m, confidence)
     }
@@ -102,11 +83,7 @@ impl WasmEngine {
     pub fn handle_input(&mut self, t_s: f64, input: JsValue) -> JsValue {
         match serde_wasm_bindgen::from_value::<Input>(input) {
             Ok(input) => result_to_js(self.inner.handle_input(t_s, input)),
-            Err(e) => result_to_js(Err(self.inner.report_malformed(
-                t_s,
-                "input",
-                &e.to_string(),
-            ))),
+            Err(e) => result_to_js(Err(self.inner.report_malformed(t_s, "input", &e.to_string()))),
         }
     }
 
@@ -140,17 +117,13 @@ impl WasmEngine {
     /// size and origin; codes: 0 unknown, 1 free, 2 obstacle, 3 drop-off, 4 too close to pass).
     #[wasm_bindgen(js_name = gridCells)]
     pub fn grid_cells(&self) -> Vec<u8> {
-        self.inner
-            .mapper()
-            .cell_codes(self.inner.config().user_height_m)
+        self.inner.mapper().cell_codes(self.inner.config().user_height_m)
     }
 }
 
 /// Depth buffers go out as typed arrays (copies), never through serde.
 fn depth_to_js(frame: Option<(f64, &CameraFrame)>) -> JsValue {
-    let Some((t_s, f, size)) = frame.and_then(|(t, f)| f.depth_size.map(|s| (t, f, s))) else {
-        return JsValue::UNDEFINED;
-    };
+    let Some((t_s, f, size)) = frame.and_then(|(t, f)| f.depth_size.map(|s| (t, f, s))) else { return JsValue::UNDEFINED };
     let obj = js_sys::Object::new();
     let set = |k: &str, v: &JsValue| {
         let _ = js_sys::Reflect::set(&obj, &JsValue::from_str(k), v);
@@ -159,14 +132,8 @@ fn depth_to_js(frame: Option<(f64, &CameraFrame)>) -> JsValue {
     set("timestamp_s", &JsValue::from_f64(f.timestamp_s));
     set("width", &JsValue::from_f64(size.width_px as f64));
     set("height", &JsValue::from_f64(size.height_px as f64));
-    set(
-        "depth_m",
-        &js_sys::Float32Array::from(f.depth_m.as_slice()).into(),
-    );
-    set(
-        "confidence",
-        &js_sys::Uint8Array::from(f.confidence.as_slice()).into(),
-    );
+    set("depth_m", &js_sys::Float32Array::from(f.depth_m.as_slice()).into());
+    set("confidence", &js_sys::Uint8Array::from(f.confidence.as_slice()).into());
     obj.into()
 }
 
@@ -195,11 +162,7 @@ impl Player {
     }
 
     pub fn duration(&self) -> f64 {
-        self.replayer
-            .inputs()
-            .last()
-            .map(|(t, _)| *t)
-            .unwrap_or(0.0)
+        self.replayer.inputs().last().map(|(t, _)| *t).unwrap_or(0.0)
     }
 
     #[wasm_bindgen(js_name = inputCount)]
@@ -214,10 +177,7 @@ impl Player {
     /// Session time of the next input to be fed, or `undefined` at the end.
     #[wasm_bindgen(js_name = nextInputTime)]
     pub fn next_input_time(&self) -> Option<f64> {
-        self.replayer
-            .inputs()
-            .get(self.replayer.position())
-            .map(|(t, _)| *t)
+        self.replayer.inputs().get(self.replayer.position()).map(|(t, _)| *t)
     }
 
     #[wasm_bindgen(js_name = isDone)]
@@ -252,11 +212,7 @@ impl Player {
     /// Seek: backwards restarts a fresh engine and replays (deterministic), forwards feeds.
     pub fn seek(&mut self, t_s: f64) -> usize {
         let behind = self.replayer.position() > 0
-            && self
-                .replayer
-                .inputs()
-                .get(self.replayer.position() - 1)
-                .is_some_and(|(t, _)| *t > t_s);
+            && self.replayer.inputs().get(self.replayer.position() - 1).is_some_and(|(t, _)| *t > t_s);
         if behind {
             self.replayer.reset();
         }
@@ -305,51 +261,32 @@ impl Recorder {
         let meta: SessionMeta = if meta.is_undefined() || meta.is_null() {
             SessionMeta::default()
         } else {
-            serde_wasm_bindgen::from_value(meta)
-                .map_err(|e| JsError::new(&format!("bad session meta: {e}")))?
+            serde_wasm_bindgen::from_value(meta).map_err(|e| JsError::new(&format!("bad session meta: {e}")))?
         };
-        let writer =
-            session::SessionWriter::new(Cursor::new(Vec::new()), &meta).map_err(session_err)?;
-        Ok(Recorder {
-            writer: Some(writer),
-        })
+        let writer = session::SessionWriter::new(Cursor::new(Vec::new()), &meta).map_err(session_err)?;
+        Ok(Recorder { writer: Some(writer) })
     }
 
     fn writer(&mut self) -> Result<&mut session::SessionWriter<Cursor<Vec<u8>>>, JsError> {
-        self.writer
-            .as_mut()
-            .ok_or_else(|| JsError::new("recorder already finished"))
+        self.writer.as_mut().ok_or_else(|| JsError::new("recorder already finished"))
     }
 
     #[wasm_bindgen(js_name = writeFrame)]
-    pub fn write_frame(
-        &mut self,
-        t_s: f64,
-        frame: JsValue,
-        depth_m: &[f32],
-        confidence: &[u8],
-    ) -> Result<(), JsError> {
-        let mut f: CameraFrame = serde_wasm_bindgen::from_value(frame)
-            .map_err(|e| JsError::new(&format!("bad frame: {e}")))?;
+    pub fn write_frame(&mut self, t_s: f64, frame: JsValue, depth_m: &[f32], confidence: &[u8]) -> Result<(), JsError> {
+        let mut f: CameraFrame = serde_wasm_bindgen::from_value(frame).map_err(|e| JsError::new(&format!("bad frame: {e}")))?;
         f.depth_m = depth_m.to_vec();
         f.confidence = confidence.to_vec();
-        self.writer()?
-            .write(t_s, &Input::Frame(f))
-            .map_err(session_err)
+        self.writer()?.write(t_s, &Input::Frame(f)).map_err(session_err)
     }
 
     #[wasm_bindgen(js_name = writeInput)]
     pub fn write_input(&mut self, t_s: f64, input: JsValue) -> Result<(), JsError> {
-        let input: Input = serde_wasm_bindgen::from_value(input)
-            .map_err(|e| JsError::new(&format!("bad input: {e}")))?;
+        let input: Input = serde_wasm_bindgen::from_value(input).map_err(|e| JsError::new(&format!("bad input: {e}")))?;
         self.writer()?.write(t_s, &input).map_err(session_err)
     }
 
     pub fn finish(&mut self) -> Result<Vec<u8>, JsError> {
-        let writer = self
-            .writer
-            .take()
-            .ok_or_else(|| JsError::new("recorder already finished"))?;
+        let writer = self.writer.take().ok_or_else(|| JsError::new("recorder already finished"))?;
         Ok(writer.finish().map_err(session_err)?.into_inner())
     }
 }
@@ -365,8 +302,7 @@ pub fn replay_transcript(bytes: &[u8]) -> Result<Vec<String>, JsError> {
 /// the host passes it as the chat-completions `response_format`. Unknown names are an error.
 #[wasm_bindgen(js_name = llmSchema)]
 pub fn llm_schema(name: &str) -> Result<String, JsError> {
-    crate::ground::schema_json(name)
-        .ok_or_else(|| JsError::new(&format!("no LLM answer schema named {name:?}")))
+    crate::ground::schema_json(name).ok_or_else(|| JsError::new(&format!("no LLM answer schema named {name:?}")))
 }
 
 /// A session's inputs as plain JS values, for hosts that play a recording through their own
@@ -385,13 +321,7 @@ pub fn session_inputs(bytes: &[u8]) -> Result<JsValue, JsError> {
         let _ = js_sys::Reflect::set(&obj, &JsValue::from_str(k), v);
     };
     set("meta", &to_js(&s.meta));
-    set(
-        "truncated",
-        &s.truncated
-            .as_ref()
-            .map(|t| to_js(&serde_json::json!({ "offset": t.offset, "reason": t.reason })))
-            .unwrap_or(JsValue::NULL),
-    );
+    set("truncated", &s.truncated.as_ref().map(|t| to_js(&serde_json::json!({ "offset": t.offset, "reason": t.reason }))).unwrap_or(JsValue::NULL));
     set("skipped", &JsValue::from_f64(s.skipped.len() as f64));
     set("inputs", &list);
     Ok(obj.into())
@@ -407,26 +337,17 @@ fn input_to_js(t_s: f64, input: &Input) -> JsValue {
     set("input", &to_js(input));
     if let Input::Frame(f) = input {
         if !f.depth_m.is_empty() {
-            set(
-                "depth_m",
-                &js_sys::Float32Array::from(f.depth_m.as_slice()).into(),
-            );
+            set("depth_m", &js_sys::Float32Array::from(f.depth_m.as_slice()).into());
         }
         if !f.confidence.is_empty() {
-            set(
-                "confidence",
-                &js_sys::Uint8Array::from(f.confidence.as_slice()).into(),
-            );
+            set("confidence", &js_sys::Uint8Array::from(f.confidence.as_slice()).into());
         }
     }
     obj.into()
 }
 
 /// The room models the desktop app can walk in, built in.
-const ROOMS: [(&str, &str); 2] = [
-    ("L1", include_str!("../../fixtures/rooms/L1.json")),
-    ("L2", include_str!("../../fixtures/rooms/L2.json")),
-];
+const ROOMS: [(&str, &str); 2] = [("L1", include_str!("../../fixtures/rooms/L1.json")), ("L2", include_str!("../../fixtures/rooms/L2.json"))];
 
 #[derive(serde::Deserialize, Default)]
 #[serde(default)]
@@ -460,25 +381,17 @@ impl SimWalk {
         let o: SimWalkOptions = if options.is_undefined() || options.is_null() {
             SimWalkOptions::default()
         } else {
-            serde_wasm_bindgen::from_value(options)
-                .map_err(|e| JsError::new(&format!("bad simulated walk options: {e}")))?
+            serde_wasm_bindgen::from_value(options).map_err(|e| JsError::new(&format!("bad simulated walk options: {e}")))?
         };
         let name = o.room.unwrap_or_else(|| "L1".to_string());
         let text = ROOMS
             .iter()
             .find(|(n, _)| n.eq_ignore_ascii_case(&name))
             .map(|(_, t)| *t)
-            .ok_or_else(|| {
-                JsError::new(&format!("no built-in room {name:?} (there are L1 and L2)"))
-            })?;
+            .ok_or_else(|| JsError::new(&format!("no built-in room {name:?} (there are L1 and L2)")))?;
         let room = crate::sim::Room::from_json(text).map_err(|e| JsError::new(&e.to_string()))?;
-        let inner = crate::sim::interactive::InteractiveSim::new(
-            &room,
-            o.target.unwrap_or(1),
-            o.seed.unwrap_or(1),
-            o.user_height_m.unwrap_or(1.7),
-        )
-        .map_err(|e| JsError::new(&e.to_string()))?;
+        let inner = crate::sim::interactive::InteractiveSim::new(&room, o.target.unwrap_or(1), o.seed.unwrap_or(1), o.user_height_m.unwrap_or(1.7))
+            .map_err(|e| JsError::new(&e.to_string()))?;
         Ok(SimWalk { inner })
     }
 
@@ -487,13 +400,9 @@ impl SimWalk {
         let c: SimControls = if controls.is_undefined() || controls.is_null() {
             SimControls::default()
         } else {
-            serde_wasm_bindgen::from_value(controls)
-                .map_err(|e| JsError::new(&format!("bad controls: {e}")))?
+            serde_wasm_bindgen::from_value(controls).map_err(|e| JsError::new(&format!("bad controls: {e}")))?
         };
-        let controls = crate::sim::interactive::Controls {
-            turn_rad_s: c.turn_rad_s,
-            walk_m_s: c.walk_m_s,
-        };
+        let controls = crate::sim::interactive::Controls { turn_rad_s: c.turn_rad_s, walk_m_s: c.walk_m_s };
         let list = js_sys::Array::new();
         for (t_s, input) in self.inner.step(dt_s, controls) {
             list.push(&input_to_js(t_s, &input));
@@ -504,8 +413,7 @@ impl SimWalk {
     /// Let the simulated vision LLM answer an engine `llm_request` (the output's fields); the
     /// answer comes back as an `llm_reply` among a later step's inputs.
     pub fn answer(&mut self, t_s: f64, request: JsValue) -> Result<(), JsError> {
-        let req: crate::ground::LlmRequest = serde_wasm_bindgen::from_value(request)
-            .map_err(|e| JsError::new(&format!("bad llm_request: {e}")))?;
+        let req: crate::ground::LlmRequest = serde_wasm_bindgen::from_value(request).map_err(|e| JsError::new(&format!("bad llm_request: {e}")))?;
         self.inner.answer(t_s, &req);
         Ok(())
     }

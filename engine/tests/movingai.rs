@@ -5,7 +5,7 @@
 use std::path::Path;
 
 use touvigation::plan::movingai::{parse_map, parse_scenarios};
-use touvigation::plan::{line_of_sight, string_pull, AStar};
+use touvigation::plan::{string_pull, line_of_sight, AStar};
 
 #[test]
 fn every_scenario_matches_the_published_optimal_length() {
@@ -17,11 +17,7 @@ fn every_scenario_matches_the_published_optimal_length() {
         .filter(|p| p.extension().is_some_and(|x| x == "scen"))
         .collect();
     scen_files.sort();
-    assert!(
-        scen_files.len() >= 4,
-        "expected the scenario files in {}",
-        dir.display()
-    );
+    assert!(scen_files.len() >= 4, "expected the scenario files in {}", dir.display());
     let mut astar = AStar::new();
     let mut checked = 0;
     for scen_path in scen_files {
@@ -30,10 +26,7 @@ fn every_scenario_matches_the_published_optimal_length() {
         let grid = parse_map(&std::fs::read_to_string(dir.join(map_name)).unwrap()).unwrap();
         for s in &scenarios {
             let path = astar.find_path(&grid, s.start, s.goal);
-            let length = path
-                .as_ref()
-                .map(|p| p.length_cells)
-                .unwrap_or(f64::INFINITY);
+            let length = path.as_ref().map(|p| p.length_cells).unwrap_or(f64::INFINITY);
             assert!(
                 (length - s.optimal_length).abs() < 1e-3,
                 "{}: bucket {} {:?} -> {:?}: ours {length}, published {}",
@@ -45,9 +38,7 @@ fn every_scenario_matches_the_published_optimal_length() {
             );
             if let Some(p) = path {
                 let w = string_pull(&grid, &p.cells);
-                assert!(w
-                    .windows(2)
-                    .all(|pair| line_of_sight(&grid, pair[0], pair[1])));
+                assert!(w.windows(2).all(|pair| line_of_sight(&grid, pair[0], pair[1])));
             }
             checked += 1;
         }

@@ -16,10 +16,7 @@ use touvigation::sim::{simulate, Simulation};
 use touvigation::{Config, Emitted, Engine};
 
 fn room(name: &str) -> Room {
-    let path = format!(
-        "{}/../fixtures/rooms/{name}.json",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    let path = format!("{}/../fixtures/rooms/{name}.json", env!("CARGO_MANIFEST_DIR"));
     Room::from_json(&std::fs::read_to_string(&path).expect("room file")).expect("valid room")
 }
 
@@ -28,11 +25,7 @@ fn replay(sim: &Simulation, replace_target: Option<&TargetBox>) -> Vec<Emitted> 
 }
 
 fn replay_engine(sim: &Simulation, replace_target: Option<&TargetBox>) -> (Engine, Vec<Emitted>) {
-    let mut engine = Engine::new(Config {
-        user_height_m: sim.meta.config.user_height_m,
-        seed: sim.meta.config.seed,
-        ..Config::default()
-    });
+    let mut engine = Engine::new(Config { user_height_m: sim.meta.config.user_height_m, seed: sim.meta.config.seed, ..Config::default() });
     let mut out = Vec::new();
     for (t, input) in &sim.inputs {
         while let Some(d) = engine.next_timeout().filter(|d| d <= t) {
@@ -44,26 +37,10 @@ fn replay_engine(sim: &Simulation, replace_target: Option<&TargetBox>) -> (Engin
         };
         let _ = engine.handle_input(*t, input);
         while let Some(e) = engine.poll_output() {
-            if matches!(
-                e.output,
-                Output::StageChanged {
-                    to: Stage::Done,
-                    ..
-                }
-            ) && std::env::var_os("REACH_DEBUG").is_some()
-            {
+            if matches!(e.output, Output::StageChanged { to: Stage::Done, .. }) && std::env::var_os("REACH_DEBUG").is_some() {
                 eprintln!("target now {:?}", engine.target());
-                for en in engine
-                    .snapshot()
-                    .ground
-                    .entities
-                    .iter()
-                    .filter(|x| x.hits >= 3)
-                {
-                    eprintln!(
-                        "entity {} {} {:?} {:?} hits {}",
-                        en.id, en.label, en.min_m, en.max_m, en.hits
-                    );
+                for en in engine.snapshot().ground.entities.iter().filter(|x| x.hits >= 3) {
+                    eprintln!("entity {} {} {:?} {:?} hits {}", en.id, en.label, en.min_m, en.max_m, en.hits);
                 }
                 eprintln!("reach {:?}", engine.snapshot().reach.hand_m);
             }
@@ -79,17 +56,7 @@ fn to_box(p: Vec3, lo: Vec3, hi: Vec3) -> f32 {
 }
 
 fn reached_at(out: &[Emitted]) -> Option<f64> {
-    out.iter()
-        .find(|e| {
-            matches!(
-                &e.output,
-                Output::StageChanged {
-                    to: Stage::Done,
-                    ..
-                }
-            )
-        })
-        .map(|e| e.t_s)
+    out.iter().find(|e| matches!(&e.output, Output::StageChanged { to: Stage::Done, .. })).map(|e| e.t_s)
 }
 
 #[test]
@@ -105,10 +72,7 @@ fn every_target_position_is_reached_by_hand_and_confirmed_within_10_cm() {
                     let r = room(name);
                     // The hand rests on the object for 3 s (the default 1 s ends some sessions
                     // before the hand detector has seen the touch twice).
-                    let mut opts = SimOptions {
-                        seed: 3,
-                        ..SimOptions::default()
-                    };
+                    let mut opts = SimOptions { seed: 3, ..SimOptions::default() };
                     opts.walk.hold_s = 3.0;
                     let sim = simulate(&r, target, &opts).map_err(|e| e.to_string())?;
                     let out = replay(&sim, None);
@@ -119,33 +83,16 @@ fn every_target_position_is_reached_by_hand_and_confirmed_within_10_cm() {
                     let o = &r.target_object;
                     let lo = tgt.position_m - Vec3::new(o.radius_m, 0.0, o.radius_m);
                     let hi = tgt.position_m + Vec3::new(o.radius_m, o.height_m, o.radius_m);
-                    let frame = sim
-                        .truth
-                        .iter()
-                        .rfind(|f| f.t_s <= t_done)
-                        .ok_or("no frame")?;
-                    let palm = frame
-                        .palm_center_room_m
-                        .map(Vec3::from_array)
-                        .ok_or_else(|| format!("{tag}: arm down at reached"))?;
+                    let frame = sim.truth.iter().rfind(|f| f.t_s <= t_done).ok_or("no frame")?;
+                    let palm = frame.palm_center_room_m.map(Vec3::from_array).ok_or_else(|| format!("{tag}: arm down at reached"))?;
                     let d = to_box(palm, lo, hi);
                     if d > 0.10 {
-                        return Err(format!(
-                            "{tag}: reached said with the palm {d:.3} m from the cup"
-                        ));
+                        return Err(format!("{tag}: reached said with the palm {d:.3} m from the cup"));
                     }
                     // Golden: the reach stage's lines.
                     let lines: Vec<String> = out
                         .iter()
-                        .skip_while(|e| {
-                            !matches!(
-                                &e.output,
-                                Output::StageChanged {
-                                    to: Stage::Reaching,
-                                    ..
-                                }
-                            )
-                        })
+                        .skip_while(|e| !matches!(&e.output, Output::StageChanged { to: Stage::Reaching, .. }))
                         .map(touvigation::transcript::line)
                         .collect();
                     let text = lines.join("\n") + "\n";
@@ -154,13 +101,9 @@ fn every_target_position_is_reached_by_hand_and_confirmed_within_10_cm() {
                         std::fs::create_dir_all(&golden_dir).map_err(|e| e.to_string())?;
                         std::fs::write(&path, &text).map_err(|e| e.to_string())?;
                     }
-                    let expected = std::fs::read_to_string(&path)
-                        .map_err(|e| format!("{tag}: {}: {e}", path.display()))?;
+                    let expected = std::fs::read_to_string(&path).map_err(|e| format!("{tag}: {}: {e}", path.display()))?;
                     if text != expected {
-                        return Err(format!(
-                            "{tag}: reach transcript differs from {}",
-                            path.display()
-                        ));
+                        return Err(format!("{tag}: reach transcript differs from {}", path.display()));
                     }
                     Ok(())
                 }));
@@ -191,12 +134,7 @@ fn touching_a_look_alike_next_to_the_target_is_never_announced() {
         radius_m: r.target_object.radius_m,
         half_height_m: r.target_object.height_m * 0.5,
     };
-    let mut bottle = r
-        .objects
-        .iter()
-        .find(|o| o.class.as_deref() == Some("bottle"))
-        .expect("a bottle in L1")
-        .clone();
+    let mut bottle = r.objects.iter().find(|o| o.class.as_deref() == Some("bottle")).expect("a bottle in L1").clone();
     bottle.id = "look_alike".into();
     bottle.label = "steel water bottle".into();
     bottle.parts.truncate(1);
@@ -205,10 +143,7 @@ fn touching_a_look_alike_next_to_the_target_is_never_announced() {
     // No tracking drift here: the pinned boxes (true ones, drift-free) must stay exact, or the
     // engine rightly finds the look-alike's box empty and grounds the cup itself (drift is the
     // re-anchoring's job, exercised by the test above).
-    let mut opts = SimOptions {
-        seed: 3,
-        ..SimOptions::default()
-    };
+    let mut opts = SimOptions { seed: 3, ..SimOptions::default() };
     opts.tracking.drift_per_m = 0.0;
     opts.tracking.drift_walk_m_per_sqrt_m = 0.0;
     let sim = simulate(&r, 1, &opts).expect("simulates");
@@ -223,10 +158,7 @@ fn touching_a_look_alike_next_to_the_target_is_never_announced() {
         max_m: (Vec3::from_array(lock.max_m) + shift).to_array(),
     };
     let honest = replay(&sim, None);
-    assert!(
-        reached_at(&honest).is_some(),
-        "the same walk reaches the true target"
-    );
+    assert!(reached_at(&honest).is_some(), "the same walk reaches the true target");
     let fooled = replay(&sim, Some(&look_alike));
     if std::env::var_os("REACH_DEBUG").is_some() {
         for e in &fooled {
@@ -234,49 +166,20 @@ fn touching_a_look_alike_next_to_the_target_is_never_announced() {
         }
         eprintln!("fake box {look_alike:?}");
     }
-    assert!(
-        reached_at(&fooled).is_none(),
-        "announced a touch of the wrong object"
-    );
-    assert!(!fooled
-        .iter()
-        .any(|e| matches!(&e.output, Output::Utterance(u) if u.text.starts_with("That is the"))));
-    assert!(
-        !fooled
-            .iter()
-            .any(|e| matches!(&e.output, Output::TargetReleased { .. })),
-        "the look-alike is there: the lock holds"
-    );
-    assert!(
-        fooled.iter().any(|e| matches!(
-            &e.output,
-            Output::StageChanged {
-                to: Stage::Reaching,
-                ..
-            }
-        )),
-        "the hand stage ran"
-    );
+    assert!(reached_at(&fooled).is_none(), "announced a touch of the wrong object");
+    assert!(!fooled.iter().any(|e| matches!(&e.output, Output::Utterance(u) if u.text.starts_with("That is the"))));
+    assert!(!fooled.iter().any(|e| matches!(&e.output, Output::TargetReleased { .. })), "the look-alike is there: the lock holds");
+    assert!(fooled.iter().any(|e| matches!(&e.output, Output::StageChanged { to: Stage::Reaching, .. })), "the hand stage ran");
 }
 
 #[test]
 fn with_the_llm_the_touch_route_is_asked_for_on_entry_and_its_answer_is_said() {
     let r = room("L1");
-    let mut opts = SimOptions {
-        seed: 3,
-        ..SimOptions::default()
-    };
+    let mut opts = SimOptions { seed: 3, ..SimOptions::default() };
     opts.walk.hold_s = 3.0;
     let sim = simulate(&r, 3, &opts).expect("simulates");
-    let mut engine = Engine::new(Config {
-        user_height_m: sim.meta.config.user_height_m,
-        seed: 3,
-        ..Config::default()
-    });
-    let settings = Input::Settings(touvigation::input::SettingsPatch {
-        llm_enabled: Some(true),
-        ..Default::default()
-    });
+    let mut engine = Engine::new(Config { user_height_m: sim.meta.config.user_height_m, seed: 3, ..Config::default() });
+    let settings = Input::Settings(touvigation::input::SettingsPatch { llm_enabled: Some(true), ..Default::default() });
     engine.handle_input(0.0, settings).expect("settings");
     let answer = serde_json::json!({
         "anchors": ["the rack's middle shelf", "the thermos cup"], "object_position": "two palms from the left upright",
@@ -296,52 +199,22 @@ fn with_the_llm_the_touch_route_is_asked_for_on_entry_and_its_answer_is_said() {
                 requests.push(req.clone());
                 if req.schema_name == "touvigation_touch_route_v1" {
                     // Answered at once (as a fast local server would).
-                    let reply = Input::LlmReply(touvigation::input::LlmReply {
-                        id: req.id,
-                        text: answer.clone(),
-                    });
-                    engine
-                        .handle_input(e.t_s.max(*t), reply)
-                        .expect("reply accepted");
+                    let reply = Input::LlmReply(touvigation::input::LlmReply { id: req.id, text: answer.clone() });
+                    engine.handle_input(e.t_s.max(*t), reply).expect("reply accepted");
                 }
             }
             out.push(e);
         }
     }
-    let route_requests: Vec<_> = requests
-        .iter()
-        .filter(|r| r.schema_name == "touvigation_touch_route_v1")
-        .collect();
-    assert_eq!(
-        route_requests.len(),
-        1,
-        "one touch-route request on entering the hand stage"
-    );
+    let route_requests: Vec<_> = requests.iter().filter(|r| r.schema_name == "touvigation_touch_route_v1").collect();
+    assert_eq!(route_requests.len(), 1, "one touch-route request on entering the hand stage");
     assert!(route_requests[0].prompt.contains("thermos cup"));
     assert!(touvigation::ground::schema_json(&route_requests[0].schema_name).is_some());
-    let spoken: Vec<String> = out
-        .iter()
-        .filter_map(|e| {
-            if let Output::Utterance(u) = &e.output {
-                Some(u.text.clone())
-            } else {
-                None
-            }
-        })
-        .collect();
+    let spoken: Vec<String> = out.iter().filter_map(|e| if let Output::Utterance(u) = &e.output { Some(u.text.clone()) } else { None }).collect();
     assert!(spoken.iter().any(|s| s.contains("Find the rack's middle shelf first, then the thermos cup, two palms from the left upright")), "{spoken:#?}");
     // On entry the gist of the LLM's description (not the built-in "Typically: ..."); "describe
     // it" says the whole.
-    assert!(
-        spoken
-            .iter()
-            .any(|s| s.to_lowercase().contains("stainless steel") && !s.contains("Typically")),
-        "{spoken:#?}"
-    );
-    let whole = engine
-        .reach()
-        .describe()
-        .map(|p| p.text(touvigation::Language::English))
-        .unwrap_or_default();
+    assert!(spoken.iter().any(|s| s.to_lowercase().contains("stainless steel") && !s.contains("Typically")), "{spoken:#?}");
+    let whole = engine.reach().describe().map(|p| p.text(touvigation::Language::English)).unwrap_or_default();
     assert!(whole.contains("with a ribbed screw lid"), "{whole}");
 }

@@ -5,14 +5,11 @@
 use std::path::PathBuf;
 
 use touvigation::sim::study::report::{distance_svg, participant_table, summary_table};
-use touvigation::sim::study::{
-    run_trial, summarise, Condition, Ending, StudySettings, TrialOutcome,
-};
+use touvigation::sim::study::{run_trial, summarise, Condition, Ending, StudySettings, TrialOutcome};
 use touvigation::sim::Room;
 
 fn room(name: &str) -> Room {
-    let path =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../fixtures/rooms/{name}.json"));
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../fixtures/rooms/{name}.json"));
     Room::from_json(&std::fs::read_to_string(path).expect("room file")).expect("room")
 }
 
@@ -28,11 +25,7 @@ fn baseline_trials_are_deterministic_and_scored_as_the_paper_scores_them() {
         if a.ending != Ending::Success {
             assert_eq!(a.time_s, settings.cap_s, "failures are scored at the cap");
         }
-        assert_eq!(
-            a.distance_m.len(),
-            settings.cap_s as usize + 1,
-            "one distance a second"
-        );
+        assert_eq!(a.distance_m.len(), settings.cap_s as usize + 1, "one distance a second");
         assert!(a.distance_m[0] > 1.0, "the start is not at the target");
     }
 }
@@ -42,28 +35,14 @@ fn the_touvigation_participant_acts_on_the_engines_cues() {
     // 25 s with the whole engine and sensors in the loop: the command is spoken, the person
     // hears "turn slowly to scan" and turns.
     let r = room("L2");
-    let settings = StudySettings {
-        cap_s: 25.0,
-        trace: true,
-        ..StudySettings::default()
-    };
+    let settings = StudySettings { cap_s: 25.0, trace: true, ..StudySettings::default() };
     let o = run_trial(&r, 5, 1, Condition::Touvigation, &settings).expect("trial");
-    assert!(
-        o.trace.iter().any(|l| l.contains("walker: Scan")),
-        "the scan cue was acted on: {:#?}",
-        &o.trace[..o.trace.len().min(40)]
-    );
-    assert!(
-        o.trace.iter().any(|l| l.contains("Scanning")),
-        "the body turned on the spot"
-    );
+    assert!(o.trace.iter().any(|l| l.contains("walker: Scan")), "the scan cue was acted on: {:#?}", &o.trace[..o.trace.len().min(40)]);
+    assert!(o.trace.iter().any(|l| l.contains("Scanning")), "the body turned on the spot");
     assert!(o.time_s <= 25.0);
     let again = run_trial(&r, 5, 1, Condition::Touvigation, &settings).expect("trial");
     assert_eq!(o.ending, again.ending);
-    assert_eq!(
-        o.distance_m, again.distance_m,
-        "deterministic with the engine in the loop"
-    );
+    assert_eq!(o.distance_m, again.distance_m, "deterministic with the engine in the loop");
 }
 
 fn outcome(condition: Condition, seed: u64, ending: Ending, time_s: f64) -> TrialOutcome {
@@ -91,34 +70,17 @@ fn the_summary_counts_failures_at_the_cap_and_the_report_has_the_papers_layout()
         outcome(Condition::Unassisted, 1, Ending::WrongTarget, 240.0),
         outcome(Condition::Unassisted, 2, Ending::Success, 100.0),
     ];
-    let t: Vec<TrialOutcome> = outcomes
-        .iter()
-        .filter(|o| o.condition == Condition::Touvigation)
-        .cloned()
-        .collect();
+    let t: Vec<TrialOutcome> = outcomes.iter().filter(|o| o.condition == Condition::Touvigation).cloned().collect();
     let m = summarise(&t);
-    assert_eq!(
-        (m.trials, m.successes, m.timeouts, m.wrong_targets),
-        (2, 1, 1, 0)
-    );
+    assert_eq!((m.trials, m.successes, m.timeouts, m.wrong_targets), (2, 1, 1, 0));
     assert_eq!(m.mean_time_s, 150.0);
     assert_eq!(m.mean_success_time_s, Some(60.0));
     assert_eq!(m.collisions, 2);
     let table = summary_table(&outcomes);
-    assert!(
-        table.contains("| touvigation | 1/2 (50.0 %) | 150.0 s |"),
-        "{table}"
-    );
-    assert!(
-        table.contains("48/48, 77.5 s") && table.contains("41/48, 105.9 s"),
-        "the paper's figures beside ours"
-    );
+    assert!(table.contains("| touvigation | 1/2 (50.0 %) | 150.0 s |"), "{table}");
+    assert!(table.contains("48/48, 77.5 s") && table.contains("41/48, 105.9 s"), "the paper's figures beside ours");
     let per = participant_table(&outcomes);
-    assert_eq!(
-        per.lines().filter(|l| l.starts_with("| P")).count(),
-        2,
-        "{per}"
-    );
+    assert_eq!(per.lines().filter(|l| l.starts_with("| P")).count(), 2, "{per}");
     let svg = distance_svg(&outcomes);
     assert_eq!(svg.matches("<polyline").count(), 2);
     assert!(svg.contains("<title") && svg.contains("within reach"));

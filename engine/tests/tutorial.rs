@@ -14,19 +14,14 @@ const TURN_RAD_S: f32 = 1.2;
 const WALK_M_S: f32 = 0.5;
 
 fn room(name: &str) -> Room {
-    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join(format!("../fixtures/rooms/{name}.json"));
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../fixtures/rooms/{name}.json"));
     Room::from_json(&std::fs::read_to_string(path).expect("room file")).expect("room")
 }
 
 /// Yaw change (positive left, as the body's yaw) for a clock hour (positive to the right).
 fn yaw_for_clock(clock: u8) -> f32 {
     let right_deg = clock as f32 * 30.0;
-    let right_deg = if right_deg > 180.0 {
-        right_deg - 360.0
-    } else {
-        right_deg
-    };
+    let right_deg = if right_deg > 180.0 { right_deg - 360.0 } else { right_deg };
     -right_deg.to_radians()
 }
 
@@ -54,13 +49,7 @@ fn run(room_name: &str, turn_over: f32) -> Heard {
     }
     let t0 = sim.t_s();
     engine
-        .handle_input(
-            t0,
-            Input::UserCommand(UserCommand {
-                text: "start the tutorial".into(),
-                source: CommandSource::Voice,
-            }),
-        )
+        .handle_input(t0, Input::UserCommand(UserCommand { text: "start the tutorial".into(), source: CommandSource::Voice }))
         .expect("command");
     for _ in 0..1800 {
         for (t, input) in sim.step(0.05, controls) {
@@ -96,10 +85,7 @@ fn run(room_name: &str, turn_over: f32) -> Heard {
         let dt = 0.05;
         let turn = turn_left_rad.signum() * TURN_RAD_S.min(turn_left_rad.abs() / dt);
         turn_left_rad -= turn * dt;
-        controls = Controls {
-            turn_rad_s: turn,
-            walk_m_s: if walking { WALK_M_S } else { 0.0 },
-        };
+        controls = Controls { turn_rad_s: turn, walk_m_s: if walking { WALK_M_S } else { 0.0 } };
         if heard.stages.last() == Some(&Stage::Idle) {
             break;
         }
@@ -110,39 +96,14 @@ fn run(room_name: &str, turn_over: f32) -> Heard {
 #[test]
 fn a_cooperative_person_completes_the_tutorial() {
     let heard = run("L1", 1.0);
-    assert_eq!(
-        heard.stages,
-        vec![Stage::Tutorial, Stage::Idle],
-        "{:?}",
-        heard.texts
-    );
-    assert_eq!(
-        heard
-            .earcons
-            .iter()
-            .filter(|k| **k == EarconKind::Aligned)
-            .count(),
-        4,
-        "{:?}",
-        heard.texts
-    );
+    assert_eq!(heard.stages, vec![Stage::Tutorial, Stage::Idle], "{:?}", heard.texts);
+    assert_eq!(heard.earcons.iter().filter(|k| **k == EarconKind::Aligned).count(), 4, "{:?}", heard.texts);
     let texts = heard.texts.join(" | ");
-    assert!(
-        texts.contains("Clock directions tutorial") && texts.contains("Turn to 3 o'clock."),
-        "{texts}"
-    );
-    assert!(
-        texts.contains("Turn to 6 o'clock.")
-            && texts.contains("Turn to 9 o'clock.")
-            && texts.contains("Turn to 2 o'clock."),
-        "{texts}"
-    );
+    assert!(texts.contains("Clock directions tutorial") && texts.contains("Turn to 3 o'clock."), "{texts}");
+    assert!(texts.contains("Turn to 6 o'clock.") && texts.contains("Turn to 9 o'clock.") && texts.contains("Turn to 2 o'clock."), "{texts}");
     // Either the walk with its countdown, or (no free floor ahead) the honest short ending.
     if texts.contains("Now walk") {
-        assert!(
-            texts.contains("1.") && texts.contains("Well done. You found 4 of 4 directions."),
-            "{texts}"
-        );
+        assert!(texts.contains("1.") && texts.contains("Well done. You found 4 of 4 directions."), "{texts}");
         assert_eq!(heard.earcons.last(), Some(&EarconKind::Done));
     } else {
         assert!(texts.contains("not enough free floor ahead"), "{texts}");

@@ -11,14 +11,14 @@ use std::path::PathBuf;
 use std::rc::Rc;
 
 use glam::Vec2;
-use touvigation::guide::{facing, WalkGuide};
-use touvigation::input::{Input, TrackingState};
 use touvigation::output::{Priority, Stage};
 use touvigation::rng::Rng;
 use touvigation::sim::body::{Activity, BodyModel, BodyState, Walker};
 use touvigation::sim::geometry::{direction_of_yaw, wrap_angle, yaw_of_direction};
 use touvigation::sim::route::polyline_clearance_m;
 use touvigation::sim::{Room, SimOptions, Simulator};
+use touvigation::guide::{facing, WalkGuide};
+use touvigation::input::{Input, TrackingState};
 use touvigation::{Config, Emitted, Engine, Output};
 
 const SPEED_M_S: f32 = 0.5;
@@ -32,21 +32,11 @@ const REACHED_M: f32 = 0.3;
 enum Mistake {
     None,
     /// At the n-th corner (1-based), turn the other way by 90 degrees and walk this far.
-    WrongTurn {
-        corner: usize,
-        walk_m: f32,
-    },
+    WrongTurn { corner: usize, walk_m: f32 },
     /// At the n-th corner, carry straight on this far.
-    Overshoot {
-        corner: usize,
-        extra_m: f32,
-    },
+    Overshoot { corner: usize, extra_m: f32 },
     /// After the n-th corner, veer off by this many degrees (to the left) and walk this far.
-    Drift {
-        corner: usize,
-        veer_deg: f32,
-        walk_m: f32,
-    },
+    Drift { corner: usize, veer_deg: f32, walk_m: f32 },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -150,27 +140,15 @@ impl Walker for Follower {
             }
             Mode::Walking { left_m } => {
                 let d = self.walk(dt);
-                self.mode = if left_m - d <= 0.0 {
-                    Mode::Follow
-                } else {
-                    Mode::Walking { left_m: left_m - d }
-                };
+                self.mode = if left_m - d <= 0.0 { Mode::Follow } else { Mode::Walking { left_m: left_m - d } };
                 self.body(Activity::Walking, 1.0)
             }
             Mode::Follow => {
                 let (Some(route), Some(engine_body)) = (sh.route.clone(), sh.engine_body_m) else {
                     return self.body(Activity::Standing, 0.0);
                 };
-                let pts: Vec<Vec2> = route
-                    .iter()
-                    .map(|p| self.pos + (Vec2::from_array(*p) - engine_body))
-                    .collect();
-                let Some(&goal) = pts
-                    .iter()
-                    .skip(1)
-                    .find(|p| p.distance(self.pos) > REACHED_M)
-                    .or(pts.last())
-                else {
+                let pts: Vec<Vec2> = route.iter().map(|p| self.pos + (Vec2::from_array(*p) - engine_body)).collect();
+                let Some(&goal) = pts.iter().skip(1).find(|p| p.distance(self.pos) > REACHED_M).or(pts.last()) else {
                     return self.body(Activity::Standing, 0.0);
                 };
                 let dir = (goal - self.pos).normalize_or_zero();
@@ -178,25 +156,16 @@ impl Walker for Follower {
                 // than 30 degrees.
                 if let (Some(prev), Some(reached)) = (self.heading_to, self.walking_to) {
                     let turn = wrap_angle(yaw_of_direction(dir) - yaw_of_direction(prev));
-                    if reached.distance(self.pos) <= REACHED_M
-                        && reached.distance(goal) > 0.05
-                        && turn.abs() > 30f32.to_radians()
-                    {
+                    if reached.distance(self.pos) <= REACHED_M && reached.distance(goal) > 0.05 && turn.abs() > 30f32.to_radians() {
                         self.corners += 1;
                         match self.mistake {
                             Mistake::WrongTurn { corner, walk_m } if corner == self.corners => {
                                 // The other way: mirror the correct turn, and walk only as far as
                                 // the room allows (a person stops short of a wall).
-                                let to_yaw =
-                                    wrap_angle(self.yaw - turn.signum() * 90f32.to_radians());
+                                let to_yaw = wrap_angle(self.yaw - turn.signum() * 90f32.to_radians());
                                 let dir_wrong = direction_of_yaw(to_yaw);
                                 let mut walk_m = walk_m;
-                                while walk_m > 0.3
-                                    && polyline_clearance_m(
-                                        &self.room,
-                                        &[self.pos, self.pos + dir_wrong * walk_m],
-                                    ) < 0.3
-                                {
+                                while walk_m > 0.3 && polyline_clearance_m(&self.room, &[self.pos, self.pos + dir_wrong * walk_m]) < 0.3 {
                                     walk_m -= 0.1;
                                 }
                                 self.mistake_from = Some((self.pos, self.yaw, prev));
@@ -206,14 +175,9 @@ impl Walker for Follower {
                                 self.walking_to = None;
                                 return self.body(Activity::Turning, 0.0);
                             }
-                            Mistake::Drift {
-                                corner,
-                                veer_deg,
-                                walk_m,
-                            } if corner == self.corners => {
+                            Mistake::Drift { corner, veer_deg, walk_m } if corner == self.corners => {
                                 // Take the correct turn, but veer off it.
-                                let to_yaw =
-                                    wrap_angle(yaw_of_direction(dir) + veer_deg.to_radians());
+                                let to_yaw = wrap_angle(yaw_of_direction(dir) + veer_deg.to_radians());
                                 self.mistake_from = Some((self.pos, self.yaw, dir));
                                 sh.mistake_starts_s = Some(t_s);
                                 self.mode = Mode::WrongTurning { to_yaw, walk_m };
@@ -224,9 +188,7 @@ impl Walker for Follower {
                             Mistake::Overshoot { corner, extra_m } if corner == self.corners => {
                                 self.mistake_from = Some((reached, self.yaw, prev));
                                 sh.mistake_starts_s = Some(t_s);
-                                self.mode = Mode::Walking {
-                                    left_m: extra_m + reached.distance(self.pos),
-                                };
+                                self.mode = Mode::Walking { left_m: extra_m + reached.distance(self.pos) };
                                 self.heading_to = None;
                                 self.walking_to = None;
                                 return self.body(Activity::Walking, 1.0);
@@ -262,21 +224,11 @@ struct Outcome {
 }
 
 fn walk(room_name: &str, target_number: usize, mistake: Mistake) -> Outcome {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join(format!("../fixtures/rooms/{room_name}.json"));
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("../fixtures/rooms/{room_name}.json"));
     let room = Room::from_json(&std::fs::read_to_string(path).unwrap()).unwrap();
-    let opts = SimOptions {
-        depth_hz: 2.0,
-        detector_hz: 5.0,
-        max_duration_s: 150.0,
-        ..SimOptions::with_seed(3)
-    };
+    let opts = SimOptions { depth_hz: 2.0, detector_hz: 5.0, max_duration_s: 150.0, ..SimOptions::with_seed(3) };
     let target = room.target(target_number).unwrap();
-    let body = BodyModel::new(
-        opts.user_height_m,
-        &opts.camera,
-        &mut Rng::fork(opts.seed, "body"),
-    );
+    let body = BodyModel::new(opts.user_height_m, &opts.camera, &mut Rng::fork(opts.seed, "body"));
     let shared = Rc::new(RefCell::new(Shared::default()));
     let follower = Follower {
         shared: shared.clone(),
@@ -294,28 +246,15 @@ fn walk(room_name: &str, target_number: usize, mistake: Mistake) -> Outcome {
         mistake_from: None,
     };
     let sim = Simulator::new(&room, target, &opts, Box::new(follower), body);
-    let mut engine = Engine::new(Config {
-        user_height_m: opts.user_height_m,
-        seed: opts.seed,
-        ..Config::default()
-    });
+    let mut engine = Engine::new(Config { user_height_m: opts.user_height_m, seed: opts.seed, ..Config::default() });
     let mut out = Vec::new();
     for (t, input) in sim {
         while let Some(due) = engine.next_timeout().filter(|d| *d <= t) {
             engine.handle_timeout(due);
         }
         let body_estimate = match &input {
-            Input::Frame(f) if f.tracking == TrackingState::Normal => {
-                facing(f.world_from_camera.rotation()).map(|fc| {
-                    WalkGuide::body_m(
-                        Vec2::new(
-                            f.world_from_camera.position_m[0],
-                            f.world_from_camera.position_m[2],
-                        ),
-                        fc,
-                    )
-                })
-            }
+            Input::Frame(f) if f.tracking == TrackingState::Normal => facing(f.world_from_camera.rotation())
+                .map(|fc| WalkGuide::body_m(Vec2::new(f.world_from_camera.position_m[0], f.world_from_camera.position_m[2]), fc)),
             _ => None,
         };
         let _ = engine.handle_input(t, input);
@@ -324,13 +263,7 @@ fn walk(room_name: &str, target_number: usize, mistake: Mistake) -> Outcome {
             sh.engine_body_m = body_estimate;
         }
         while let Some(e) = engine.poll_output() {
-            if matches!(
-                e.output,
-                Output::StageChanged {
-                    to: Stage::Reaching,
-                    ..
-                }
-            ) {
+            if matches!(e.output, Output::StageChanged { to: Stage::Reaching, .. }) {
                 sh.arrived = true;
             }
             out.push(e);
@@ -349,21 +282,16 @@ fn corrections(out: &[Emitted]) -> Vec<&Emitted> {
     out.iter()
         .filter(|e| match &e.output {
             Output::Utterance(u) if u.priority == Priority::Warning => {
-                ["Wrong way", "You passed the turn", "Off the path"]
-                    .iter()
-                    .any(|p| u.text.starts_with(p))
+                ["Wrong way", "You passed the turn", "Off the path"].iter().any(|p| u.text.starts_with(p))
             }
-            Output::Utterance(u) if u.priority == Priority::Urgent => {
-                u.text.starts_with("Stop.") && !u.text.contains("within reach")
-            }
+            Output::Utterance(u) if u.priority == Priority::Urgent => u.text.starts_with("Stop.") && !u.text.contains("within reach"),
             _ => false,
         })
         .collect()
 }
 
 fn arrived(out: &[Emitted]) -> bool {
-    out.iter()
-        .any(|e| matches!(&e.output, Output::Utterance(u) if u.text.contains("within reach")))
+    out.iter().any(|e| matches!(&e.output, Output::Utterance(u) if u.text.contains("within reach")))
 }
 
 #[test]
@@ -371,116 +299,40 @@ fn a_walker_who_follows_the_guidance_is_never_corrected_and_arrives() {
     for (room, target) in [("L1", 3), ("L2", 1)] {
         let o = walk(room, target, Mistake::None);
         let said: Vec<String> = o.out.iter().map(touvigation::transcript::line).collect();
-        assert!(
-            arrived(&o.out),
-            "{room}-{target}: no arrival; said {said:#?}"
-        );
-        assert!(
-            corrections(&o.out).is_empty(),
-            "{room}-{target}: corrected a walker who followed: {:#?}",
-            corrections(&o.out)
-        );
+        assert!(arrived(&o.out), "{room}-{target}: no arrival; said {said:#?}");
+        assert!(corrections(&o.out).is_empty(), "{room}-{target}: corrected a walker who followed: {:#?}", corrections(&o.out));
     }
 }
 
 #[test]
-fn a_wrong_turn_an_overshoot_and_leaving_the_route_are_corrected_within_100_ms_of_the_pose_that_shows_them(
-) {
+fn a_wrong_turn_an_overshoot_and_leaving_the_route_are_corrected_within_100_ms_of_the_pose_that_shows_them() {
     let cases = [
-        (
-            "L1",
-            3,
-            Mistake::WrongTurn {
-                corner: 1,
-                walk_m: 1.2,
-            },
-        ),
-        (
-            "L1",
-            3,
-            Mistake::Overshoot {
-                corner: 2,
-                extra_m: 0.8,
-            },
-        ),
-        (
-            "L2",
-            1,
-            Mistake::WrongTurn {
-                corner: 1,
-                walk_m: 1.2,
-            },
-        ),
-        (
-            "L2",
-            1,
-            Mistake::Overshoot {
-                corner: 1,
-                extra_m: 0.8,
-            },
-        ),
-        (
-            "L1",
-            3,
-            Mistake::Drift {
-                corner: 1,
-                veer_deg: 35.0,
-                walk_m: 2.0,
-            },
-        ),
-        (
-            "L1",
-            3,
-            Mistake::Drift {
-                corner: 1,
-                veer_deg: -35.0,
-                walk_m: 2.0,
-            },
-        ),
-        (
-            "L2",
-            1,
-            Mistake::Drift {
-                corner: 1,
-                veer_deg: 35.0,
-                walk_m: 2.0,
-            },
-        ),
+        ("L1", 3, Mistake::WrongTurn { corner: 1, walk_m: 1.2 }),
+        ("L1", 3, Mistake::Overshoot { corner: 2, extra_m: 0.8 }),
+        ("L2", 1, Mistake::WrongTurn { corner: 1, walk_m: 1.2 }),
+        ("L2", 1, Mistake::Overshoot { corner: 1, extra_m: 0.8 }),
+        ("L1", 3, Mistake::Drift { corner: 1, veer_deg: 35.0, walk_m: 2.0 }),
+        ("L1", 3, Mistake::Drift { corner: 1, veer_deg: -35.0, walk_m: 2.0 }),
+        ("L2", 1, Mistake::Drift { corner: 1, veer_deg: 35.0, walk_m: 2.0 }),
     ];
     for (room, target, mistake) in cases {
         let o = walk(room, target, mistake);
         let sh = o.shared.borrow();
         let (Some(starts), Some(shown)) = (sh.mistake_starts_s, sh.mistake_shown_s) else {
-            panic!(
-                "{room}-{target} {mistake:?}: the walker never made the mistake ({:?})",
-                (sh.mistake_starts_s, sh.mistake_shown_s)
-            );
+            panic!("{room}-{target} {mistake:?}: the walker never made the mistake ({:?})", (sh.mistake_starts_s, sh.mistake_shown_s));
         };
-        let first = corrections(&o.out)
-            .into_iter()
-            .find(|e| e.t_s >= starts)
-            .map(|e| e.t_s);
+        let first = corrections(&o.out).into_iter().find(|e| e.t_s >= starts).map(|e| e.t_s);
         let latency = first.map(|t| t - shown);
         if latency.is_none_or(|l| l > 0.1) {
-            for e in o
-                .out
-                .iter()
-                .filter(|e| e.t_s > starts - 1.0 && e.t_s < shown + 4.0)
-            {
+            for e in o.out.iter().filter(|e| e.t_s > starts - 1.0 && e.t_s < shown + 4.0) {
                 println!("  {}", touvigation::transcript::line(e));
             }
         }
-        println!(
-            "{room}-{target} {mistake:?}: shown at {shown:.3} s, corrected {:+.3} s after",
-            latency.unwrap_or(f64::NAN)
-        );
+        println!("{room}-{target} {mistake:?}: shown at {shown:.3} s, corrected {:+.3} s after", latency.unwrap_or(f64::NAN));
         assert!(
             latency.is_some_and(|l| l <= 0.1 + 1e-9),
             "{room}-{target} {mistake:?}: mistake from {starts:.3} s, shown {shown:.3} s, first correction {first:?}"
         );
-        assert!(
-            arrived(&o.out),
-            "{room}-{target} {mistake:?}: no arrival after the correction"
-        );
+        assert!(arrived(&o.out), "{room}-{target} {mistake:?}: no arrival after the correction");
     }
 }

@@ -26,9 +26,7 @@ fn short_session_replays_to_the_native_golden_transcript() {
 fn grounding_session_replays_to_the_native_golden_transcript() {
     let session = read_session(GROUND_SESSION).expect("grounding session opens in wasm");
     let lines = replay::transcript(session.meta.config.clone(), &session.inputs);
-    assert!(lines
-        .iter()
-        .any(|l| l.contains("target_locked") && l.contains("grounded")));
+    assert!(lines.iter().any(|l| l.contains("target_locked") && l.contains("grounded")));
     assert_eq!(lines.join("\n") + "\n", GROUND_GOLDEN);
 }
 
@@ -37,8 +35,7 @@ fn short_session_builds_the_native_map_in_wasm() {
     let session = read_session(SHORT_SESSION).expect("session opens in wasm");
     let mut replayer = replay::Replayer::new(session.meta.config.clone(), &session.inputs[..]);
     replayer.run_to_end();
-    let map =
-        serde_json::to_string_pretty(&replayer.engine().mapper().summary()).expect("json") + "\n";
+    let map = serde_json::to_string_pretty(&replayer.engine().mapper().summary()).expect("json") + "\n";
     assert_eq!(map, SHORT_MAP);
 }
 
@@ -64,18 +61,8 @@ fn bad_frames_are_rejected_in_wasm_too() {
     let mut e = Engine::new(Config::default());
     let frame = CameraFrame {
         timestamp_s: 1.0,
-        world_from_camera: Pose {
-            position_m: [f32::NAN, 0.0, 0.0],
-            orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
-        },
-        intrinsics: Intrinsics {
-            fx: 1450.0,
-            fy: 1450.0,
-            cx: 960.0,
-            cy: 720.0,
-            width_px: 1920,
-            height_px: 1440,
-        },
+        world_from_camera: Pose { position_m: [f32::NAN, 0.0, 0.0], orientation_xyzw: [0.0, 0.0, 0.0, 1.0] },
+        intrinsics: Intrinsics { fx: 1450.0, fy: 1450.0, cx: 960.0, cy: 720.0, width_px: 1920, height_px: 1440 },
         tracking: TrackingState::Normal,
         depth_size: None,
         depth_m: vec![],

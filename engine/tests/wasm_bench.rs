@@ -57,21 +57,13 @@ struct Clock {
 impl Clock {
     fn new() -> Clock {
         let global = js_sys::global();
-        let performance: js_sys::Object = js_sys::Reflect::get(&global, &"performance".into())
-            .expect("performance")
-            .unchecked_into();
-        let now: js_sys::Function = js_sys::Reflect::get(&performance, &"now".into())
-            .expect("performance.now")
-            .unchecked_into();
+        let performance: js_sys::Object = js_sys::Reflect::get(&global, &"performance".into()).expect("performance").unchecked_into();
+        let now: js_sys::Function = js_sys::Reflect::get(&performance, &"now".into()).expect("performance.now").unchecked_into();
         Clock { performance, now }
     }
 
     fn ms(&self) -> f64 {
-        self.now
-            .call0(&self.performance)
-            .expect("performance.now()")
-            .as_f64()
-            .expect("a number")
+        self.now.call0(&self.performance).expect("performance.now()").as_f64().expect("a number")
     }
 
     /// The smallest step `performance.now()` makes, in microseconds.
@@ -98,9 +90,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn clock_line(clock: &Clock) -> f64 {
-    let isolated = js_sys::Reflect::get(&js_sys::global(), &"crossOriginIsolated".into())
-        .ok()
-        .and_then(|v| v.as_bool());
+    let isolated = js_sys::Reflect::get(&js_sys::global(), &"crossOriginIsolated".into()).ok().and_then(|v| v.as_bool());
     let resolution = clock.resolution_us();
     console_log!("wasm bench: performance.now() resolution {resolution:.1} us (crossOriginIsolated {isolated:?})");
     resolution
@@ -116,11 +106,7 @@ fn bench_1_depth_fusion_and_grid_update() {
     let (mut fuse_total_ms, mut grid_total_ms, mut frames) = (0.0, 0.0, 0usize);
     let mut size = None;
     for _ in 0..REPEATS {
-        let (mut voxels, mut floor, mut grid) = (
-            VoxelMap::new(),
-            FloorEstimate::default(),
-            TraversabilityGrid::default(),
-        );
+        let (mut voxels, mut floor, mut grid) = (VoxelMap::new(), FloorEstimate::default(), TraversabilityGrid::default());
         for (_, input) in &session.inputs {
             let Input::Frame(f) = input else { continue };
             if f.depth_size.is_none() || f.tracking != TrackingState::Normal {
@@ -130,17 +116,9 @@ fn bench_1_depth_fusion_and_grid_update() {
             let t0 = clock.ms();
             voxels.integrate(f);
             let t1 = clock.ms();
-            let moved = floor.add(
-                voxels.last_endpoints(),
-                f.world_from_camera.position_m[1],
-                height_m,
-            );
+            let moved = floor.add(voxels.last_endpoints(), f.world_from_camera.position_m[1], height_m);
             if let Some(floor_y_m) = floor.floor_y_m() {
-                let columns = if moved {
-                    voxels.columns()
-                } else {
-                    voxels.take_changed_columns()
-                };
+                let columns = if moved { voxels.columns() } else { voxels.take_changed_columns() };
                 grid.update_columns(&voxels, &columns, floor_y_m, height_m);
             }
             let t2 = clock.ms();
@@ -163,16 +141,7 @@ fn bench_1_depth_fusion_and_grid_update() {
     );
 }
 
-const MOVES: [(i32, i32); 8] = [
-    (1, 0),
-    (-1, 0),
-    (0, 1),
-    (0, -1),
-    (1, 1),
-    (1, -1),
-    (-1, 1),
-    (-1, -1),
-];
+const MOVES: [(i32, i32); 8] = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)];
 
 fn octile(a: (i32, i32), b: (i32, i32)) -> u64 {
     let dx = (a.0 - b.0).unsigned_abs() as u64;
@@ -207,16 +176,7 @@ fn pathfinding_astar(grid: &Grid, start: Cell, goal: Cell) -> Option<(f64, u64)>
         |&p| octile(p, goal),
         |&p| p == goal,
     )?;
-    let length = path
-        .windows(2)
-        .map(|w| {
-            if w[0].0 != w[1].0 && w[0].1 != w[1].1 {
-                std::f64::consts::SQRT_2
-            } else {
-                1.0
-            }
-        })
-        .sum();
+    let length = path.windows(2).map(|w| if w[0].0 != w[1].0 && w[0].1 != w[1].1 { std::f64::consts::SQRT_2 } else { 1.0 }).sum();
     Some((length, cost))
 }
 
@@ -226,18 +186,7 @@ fn bench_2_moving_ai_astar_vs_pathfinding() {
     let resolution_us = clock_line(&clock);
     console_log!("wasm Moving AI: batches of a file's scenarios, ours then pathfinding alternating, {REPEATS} repeats; us = median over repeats of the mean per query");
     console_log!("(med ours/pf: median of single interleaved queries, at the timer's resolution)");
-    console_log!(
-        "{:<28} {:>5} {:>10} {:>10} {:>7} {:>9} {:>9} {:>7} {:>9}",
-        "scenario file",
-        "scen",
-        "ours us",
-        "pf us",
-        "ratio",
-        "med ours",
-        "med pf",
-        "ratio",
-        "pull us"
-    );
+    console_log!("{:<28} {:>5} {:>10} {:>10} {:>7} {:>9} {:>9} {:>7} {:>9}", "scenario file", "scen", "ours us", "pf us", "ratio", "med ours", "med pf", "ratio", "pull us");
     let mut astar = AStar::new();
     let (mut total_ours, mut total_pf, mut total_n) = (0.0, 0.0, 0usize);
     for (name, map, scen) in MOVING_AI {
@@ -246,19 +195,9 @@ fn bench_2_moving_ai_astar_vs_pathfinding() {
         let mut paths = Vec::new();
         for s in &scenarios {
             let ours = astar.find_path(&grid, s.start, s.goal).expect("ours");
-            let (pf_length, pf_cost) =
-                pathfinding_astar(&grid, s.start, s.goal).expect("pathfinding");
-            assert!(
-                (ours.length_cells - s.optimal_length).abs() < 1e-3,
-                "{name}: ours {} vs {}",
-                ours.length_cells,
-                s.optimal_length
-            );
-            assert!(
-                (pf_length - s.optimal_length).abs() < 1e-3,
-                "{name}: pathfinding {pf_length} vs {}",
-                s.optimal_length
-            );
+            let (pf_length, pf_cost) = pathfinding_astar(&grid, s.start, s.goal).expect("pathfinding");
+            assert!((ours.length_cells - s.optimal_length).abs() < 1e-3, "{name}: ours {} vs {}", ours.length_cells, s.optimal_length);
+            assert!((pf_length - s.optimal_length).abs() < 1e-3, "{name}: pathfinding {pf_length} vs {}", s.optimal_length);
             assert_eq!(ours.cost, pf_cost);
             paths.push(ours.cells);
         }
@@ -319,18 +258,7 @@ fn bench_2_moving_ai_astar_vs_pathfinding() {
         total_pf += pf.iter().sum::<f64>() * n;
         total_n += scenarios.len();
         let (o, p) = (median(ours), median(pf));
-        console_log!(
-            "{:<28} {:>5} {:>10.2} {:>10.2} {:>6.2}x {:>9.1} {:>9.1} {:>6.2}x {:>9.2}",
-            name,
-            scenarios.len(),
-            o,
-            p,
-            p / o,
-            so,
-            sp,
-            sp / so,
-            median(pull)
-        );
+        console_log!("{:<28} {:>5} {:>10.2} {:>10.2} {:>6.2}x {:>9.1} {:>9.1} {:>6.2}x {:>9.2}", name, scenarios.len(), o, p, p / o, so, sp, sp / so, median(pull));
     }
     console_log!(
         "{:<28} {:>5} {:>10.2} {:>10.2} {:>6.2}x   (all lengths equal the published optimum within 1e-3; timer resolution {resolution_us:.0} us)",
@@ -384,14 +312,8 @@ fn bench_3_l2_plan() {
     }
     let grid = Grid::from_passable(gw, gh, passable).expect("grid");
     assert!(free.len() >= 2, "no free cells mapped");
-    let (min_x, max_x) = (
-        free.iter().map(|c| c.x).min().unwrap(),
-        free.iter().map(|c| c.x).max().unwrap(),
-    );
-    let (min_y, max_y) = (
-        free.iter().map(|c| c.y).min().unwrap(),
-        free.iter().map(|c| c.y).max().unwrap(),
-    );
+    let (min_x, max_x) = (free.iter().map(|c| c.x).min().unwrap(), free.iter().map(|c| c.x).max().unwrap());
+    let (min_y, max_y) = (free.iter().map(|c| c.y).min().unwrap(), free.iter().map(|c| c.y).max().unwrap());
     let span = octile((min_x as i32, min_y as i32), (max_x as i32, max_y as i32));
     let mut rng = SplitMix(0x12);
     let mut astar = AStar::new();
@@ -494,9 +416,7 @@ fn bench_5_engine_start() {
         new_us.push((clock.ms() - t) * 1e3 / BATCH as f64);
         let t = clock.ms();
         for _ in 0..BATCH {
-            let _ = std::hint::black_box(touvigation::wasm::WasmEngine::new(
-                wasm_bindgen::JsValue::UNDEFINED,
-            ));
+            let _ = std::hint::black_box(touvigation::wasm::WasmEngine::new(wasm_bindgen::JsValue::UNDEFINED));
         }
         wasm_new_us.push((clock.ms() - t) * 1e3 / BATCH as f64);
     }
@@ -558,8 +478,7 @@ extern "C" {
 }
 
 /// A settled promise's value and the task waiting for it.
-type Settled =
-    std::rc::Rc<std::cell::RefCell<(Option<wasm_bindgen::JsValue>, Option<std::task::Waker>)>>;
+type Settled = std::rc::Rc<std::cell::RefCell<(Option<wasm_bindgen::JsValue>, Option<std::task::Waker>)>>;
 type OnSettle = wasm_bindgen::closure::Closure<dyn FnMut(wasm_bindgen::JsValue)>;
 
 /// A promise's value, fulfilled or rejected (this crate does not depend on wasm-bindgen-futures).
@@ -571,11 +490,7 @@ struct Awaited {
 
 impl Awaited {
     fn new(promise: js_sys::Promise) -> Awaited {
-        Awaited {
-            promise,
-            state: Default::default(),
-            hooked: None,
-        }
+        Awaited { promise, state: Default::default(), hooked: None }
     }
 }
 
@@ -595,10 +510,7 @@ fn on_settle(state: Settled) -> OnSettle {
 impl std::future::Future for Awaited {
     type Output = wasm_bindgen::JsValue;
 
-    fn poll(
-        mut self: std::pin::Pin<&mut Self>,
-        cx: &mut std::task::Context<'_>,
-    ) -> std::task::Poll<wasm_bindgen::JsValue> {
+    fn poll(mut self: std::pin::Pin<&mut Self>, cx: &mut std::task::Context<'_>) -> std::task::Poll<wasm_bindgen::JsValue> {
         if let Some(value) = self.state.borrow_mut().0.take() {
             return std::task::Poll::Ready(value);
         }
@@ -615,10 +527,7 @@ impl std::future::Future for Awaited {
 #[wasm_bindgen_test]
 async fn bench_5b_module_start() {
     let line = Awaited::new(module_start_times(5)).await;
-    console_log!(
-        "{}",
-        line.as_string().unwrap_or_else(|| format!("{line:?}"))
-    );
+    console_log!("{}", line.as_string().unwrap_or_else(|| format!("{line:?}")));
 }
 
 #[wasm_bindgen_test]
@@ -631,12 +540,5 @@ fn bench_6_soak() {
     let clock = Clock::new();
     let now_us = || clock.ms() * 1e3;
     let log = |line: &str| console_log!("{line}");
-    shared::soak::run(
-        &now_us,
-        &log,
-        "wasm",
-        minutes,
-        &memory_bytes,
-        "WebAssembly.Memory",
-    );
+    shared::soak::run(&now_us, &log, "wasm", minutes, &memory_bytes, "WebAssembly.Memory");
 }

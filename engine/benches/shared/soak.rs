@@ -56,14 +56,7 @@ fn parts(engine: &Engine) -> String {
 }
 
 fn sample(engine: &Engine, t_s: f64, extra: &dyn Fn() -> Option<u64>) -> Sample {
-    Sample {
-        t_s,
-        engine_bytes: heap::engine_bytes(),
-        engine_big_bytes: heap::engine_big_bytes(),
-        live_bytes: heap::live_bytes(),
-        extra_bytes: extra(),
-        parts: parts(engine),
-    }
+    Sample { t_s, engine_bytes: heap::engine_bytes(), engine_big_bytes: heap::engine_big_bytes(), live_bytes: heap::live_bytes(), extra_bytes: extra(), parts: parts(engine) }
 }
 
 fn mb(bytes: i64) -> f64 {
@@ -71,9 +64,7 @@ fn mb(bytes: i64) -> f64 {
 }
 
 fn print_sample(log: Log, label: &str, s: &Sample, extra_name: &str) {
-    let extra = s.extra_bytes.map_or(String::new(), |b| {
-        format!(", {extra_name} {:.2} MB ({b} B)", b as f64 / 1e6)
-    });
+    let extra = s.extra_bytes.map_or(String::new(), |b| format!(", {extra_name} {:.2} MB ({b} B)", b as f64 / 1e6));
     log(&format!(
         "{label} soak t={:>6.1} min: engine {:.2} MB ({} B; {:.2} MB of it in allocations of 1 MiB or more), live heap {:.2} MB{extra}; {}",
         s.t_s / 60.0,
@@ -87,14 +78,7 @@ fn print_sample(log: Log, label: &str, s: &Sample, extra_name: &str) {
 
 /// Run the soak for `minutes` of session time. `extra` probes one more memory figure, named
 /// `extra_name` in the printout.
-pub fn run(
-    clock: Clock,
-    log: Log,
-    label: &str,
-    minutes: f64,
-    extra: &dyn Fn() -> Option<u64>,
-    extra_name: &str,
-) -> Vec<Sample> {
+pub fn run(clock: Clock, log: Log, label: &str, minutes: f64, extra: &dyn Fn() -> Option<u64>, extra_name: &str) -> Vec<Sample> {
     let rooms = rooms();
     let end_s = minutes * 60.0;
     let mut walks = Walks::new(&rooms, FIRST_SEED, end_s, usize::MAX);
@@ -209,9 +193,7 @@ fn print_window(log: Log, label: &str, until_s: f64, window: &Samples) {
 
 /// Growth from the sample at 5 minutes to the last one.
 fn print_growth(log: Log, label: &str, samples: &[Sample], extra_name: &str) {
-    let (Some(from), Some(to)) = (samples.get(1), samples.last()) else {
-        return;
-    };
+    let (Some(from), Some(to)) = (samples.get(1), samples.last()) else { return };
     if samples.len() < 3 {
         log(&format!("{label} soak: too short for a growth figure (needs more than one {SAMPLE_EVERY_S} s window)"));
         return;
@@ -220,16 +202,8 @@ fn print_growth(log: Log, label: &str, samples: &[Sample], extra_name: &str) {
         (Some(a), Some(b)) => format!(", {extra_name} {:+} B", b as i64 - a as i64),
         _ => String::new(),
     };
-    let max_engine = samples[1..]
-        .iter()
-        .map(|s| s.engine_bytes)
-        .max()
-        .unwrap_or(0);
-    let min_engine = samples[1..]
-        .iter()
-        .map(|s| s.engine_bytes)
-        .min()
-        .unwrap_or(0);
+    let max_engine = samples[1..].iter().map(|s| s.engine_bytes).max().unwrap_or(0);
+    let min_engine = samples[1..].iter().map(|s| s.engine_bytes).min().unwrap_or(0);
     log(&format!(
         "{label} soak growth from {:.0} to {:.1} min: engine {:+} B ({:+.2}%; {:+} B in allocations of 1 MiB or more), live heap {:+} B{extra}; engine from {:.0} min on between {:.2} and {:.2} MB",
         from.t_s / 60.0,

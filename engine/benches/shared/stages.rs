@@ -66,10 +66,7 @@ pub struct MotorLoop {
 
 impl MotorLoop {
     pub fn new() -> MotorLoop {
-        MotorLoop {
-            engine: Engine::new(Config::default()),
-            tick_us: None,
-        }
+        MotorLoop { engine: Engine::new(Config::default()), tick_us: None }
     }
 
     /// Feed one input (already cloned by the caller: cloning is not the engine's work). Returns
@@ -217,11 +214,7 @@ impl Stages {
         let t0 = clock();
         self.voxels.integrate(frame);
         let t1 = clock();
-        let moved = self.floor.add(
-            self.voxels.last_endpoints(),
-            frame.world_from_camera.position_m[1],
-            self.height_m,
-        );
+        let moved = self.floor.add(self.voxels.last_endpoints(), frame.world_from_camera.position_m[1], self.height_m);
         if let Some(floor_y_m) = self.floor.floor_y_m() {
             let columns = if moved {
                 let _ = self.voxels.take_changed_columns();
@@ -229,8 +222,7 @@ impl Stages {
             } else {
                 self.voxels.take_changed_columns()
             };
-            self.grid
-                .update_columns(&self.voxels, &columns, floor_y_m, self.height_m);
+            self.grid.update_columns(&self.voxels, &columns, floor_y_m, self.height_m);
         }
         let t2 = clock();
         times.fusion.push(t1 - t0);
@@ -260,14 +252,7 @@ impl Stages {
         }
     }
 
-    fn guide_and_say(
-        &mut self,
-        clock: Clock,
-        times: &mut Times,
-        t_s: f64,
-        frame: &CameraFrame,
-        position_m: Vec2,
-    ) {
+    fn guide_and_say(&mut self, clock: Clock, times: &mut Times, t_s: f64, frame: &CameraFrame, position_m: Vec2) {
         let (Some(target), Some(route)) = (self.target.as_ref(), self.planner.route()) else {
             return;
         };
@@ -337,10 +322,7 @@ pub fn report(log: Log, label: &str, times: &Times) {
         ("depth fusion (per depth frame)", &times.fusion),
         ("grid update (per depth frame)", &times.grid),
         ("replan (per depth frame)", &times.replan),
-        (
-            "replan again, same grid (search only)",
-            &times.replan_search,
-        ),
+        ("replan again, same grid (search only)", &times.replan_search),
         ("guidance (per tracked frame)", &times.guidance),
         ("phrasing offer+poll (per frame)", &times.phrasing),
         ("Phrase::text (per phrase said)", &times.phrase_text),
@@ -357,11 +339,7 @@ pub fn report(log: Log, label: &str, times: &Times) {
     }
     let all = times.tick.summary();
     let depth = times.tick_depth.summary();
-    let verdict = if all.median_us < BUDGET_MS * 1e3 {
-        "PASS"
-    } else {
-        "FAIL"
-    };
+    let verdict = if all.median_us < BUDGET_MS * 1e3 { "PASS" } else { "FAIL" };
     log(&format!(
         "{label} budget: whole motor loop per 60 Hz frame median {:.3} ms (p99 {:.3} ms) against {BUDGET_MS} ms: {verdict}; frames with depth median {:.3} ms (p99 {:.3} ms): {}",
         all.median_us / 1e3,

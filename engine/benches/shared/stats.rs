@@ -41,11 +41,7 @@ impl Samples {
             n,
             median_us: percentile(&sorted, 0.5),
             p99_us: percentile(&sorted, 0.99),
-            mean_us: if n == 0 {
-                f64::NAN
-            } else {
-                sorted.iter().sum::<f64>() / n as f64
-            },
+            mean_us: if n == 0 { f64::NAN } else { sorted.iter().sum::<f64>() / n as f64 },
             max_us: sorted.last().copied().unwrap_or(f64::NAN),
         }
     }

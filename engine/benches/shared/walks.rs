@@ -35,10 +35,7 @@ pub const TARGETS_PER_ROOM: usize = 6;
 
 /// Both study rooms, L1 then L2.
 pub fn rooms() -> [Room; 2] {
-    [
-        Room::from_json(L1_JSON).expect("L1.json parses"),
-        Room::from_json(L2_JSON).expect("L2.json parses"),
-    ]
+    [Room::from_json(L1_JSON).expect("L1.json parses"), Room::from_json(L2_JSON).expect("L2.json parses")]
 }
 
 /// The simulator's defaults: 60 Hz frames, depth 10 Hz (256 x 192), detector 10 Hz, hand
@@ -113,24 +110,14 @@ impl<'r> Walks<'r> {
         let (room, target, seed) = walk_plan(self.next_walk, self.first_seed);
         let offset_s = self.next_offset_s;
         let opts = walk_options(seed, offset_s);
-        let (sim, _) =
-            sim::simulator(&self.rooms[room], target, &opts).expect("the scripted walk plans");
+        let (sim, _) = sim::simulator(&self.rooms[room], target, &opts).expect("the scripted walk plans");
         if self.next_walk > 0 {
-            let stop = UserCommand {
-                text: "stop".to_string(),
-                source: CommandSource::Voice,
-            };
+            let stop = UserCommand { text: "stop".to_string(), source: CommandSource::Voice };
             self.queued.push_back((offset_s, Input::UserCommand(stop)));
         }
-        self.log
-            .push((self.rooms[room].name.clone(), target, seed, offset_s));
+        self.log.push((self.rooms[room].name.clone(), target, seed, offset_s));
         let offset_x_m = if room == 1 { L2_OFFSET_X_M } else { 0.0 };
-        self.current = Some(Current {
-            sim,
-            offset_s,
-            offset_x_m,
-            last_t_s: 0.0,
-        });
+        self.current = Some(Current { sim, offset_s, offset_x_m, last_t_s: 0.0 });
         self.steps_base = self.last_steps;
         self.next_walk += 1;
         true

@@ -16,8 +16,8 @@ use glam::{Quat, Vec3};
 use super::{Tally, Violation};
 use crate::engine::MAX_QUEUED_OUTPUTS;
 use crate::input::{
-    CommandSource, DepthSize, Detection, Detections, HandJoint, HandPose, ImageOrigin, Input,
-    LlmError, LlmErrorKind, LlmReply, SettingsPatch, Steps, TargetBox, TrackingState, UserCommand,
+    CommandSource, DepthSize, Detection, Detections, HandJoint, HandPose, ImageOrigin, Input, LlmError, LlmErrorKind, LlmReply, SettingsPatch, Steps,
+    TargetBox, TrackingState, UserCommand,
 };
 use crate::output::Output;
 use crate::rng::Rng;
@@ -45,16 +45,7 @@ const COMMANDS: [&str; 16] = [
     "find the find the find the",
 ];
 
-const LABELS: [&str; 8] = [
-    "cup",
-    "bottle",
-    "thermos cup",
-    "chair",
-    "person",
-    "dining table",
-    "",
-    "a very long label that goes on and on",
-];
+const LABELS: [&str; 8] = ["cup", "bottle", "thermos cup", "chair", "person", "dining table", "", "a very long label that goes on and on"];
 
 /// What one case does to the engine.
 #[derive(Debug, Clone)]
@@ -80,15 +71,7 @@ pub struct Generator {
 
 impl Generator {
     pub fn new(seed: u64) -> Generator {
-        Generator {
-            rng: Rng::new(seed),
-            t_s: 0.0,
-            frame_ts: 100.0,
-            position_m: Vec3::new(0.0, 1.2, 0.0),
-            yaw_rad: 0.0,
-            steps: 0,
-            next_llm_id: 0,
-        }
+        Generator { rng: Rng::new(seed), t_s: 0.0, frame_ts: 100.0, position_m: Vec3::new(0.0, 1.2, 0.0), yaw_rad: 0.0, steps: 0, next_llm_id: 0 }
     }
 
     fn pick<'a, T>(&mut self, items: &'a [T]) -> &'a T {
@@ -101,22 +84,7 @@ impl Generator {
 
     /// A number that breaks things, or an ordinary one.
     fn weird_f32(&mut self, ordinary: f32) -> f32 {
-        *self.pick(&[
-            ordinary,
-            f32::NAN,
-            f32::INFINITY,
-            f32::NEG_INFINITY,
-            0.0,
-            -0.0,
-            -1.0,
-            1e30,
-            -1e30,
-            1e-30,
-            9_999.0,
-            10_001.0,
-            f32::MAX,
-            f32::MIN_POSITIVE,
-        ])
+        *self.pick(&[ordinary, f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 0.0, -0.0, -1.0, 1e30, -1e30, 1e-30, 9_999.0, 10_001.0, f32::MAX, f32::MIN_POSITIVE])
     }
 
     fn next_time(&mut self) -> f64 {
@@ -144,22 +112,8 @@ impl Generator {
 
     pub fn next_case(&mut self) -> Case {
         match self.rng.below(200) {
-            0..=3 => {
-                return Case::Timeout(self.t_s + *self.pick(&[0.0, 0.3, 2.0, -1.0, f64::NAN, 1e9]))
-            }
-            4 => {
-                return Case::Malformed(
-                    self.t_s,
-                    self.pick(&[
-                        "{",
-                        "null",
-                        "[1,2]",
-                        "\u{0}\u{ffff}",
-                        "{\"type\":\"frame\"}",
-                    ])
-                    .to_string(),
-                )
-            }
+            0..=3 => return Case::Timeout(self.t_s + *self.pick(&[0.0, 0.3, 2.0, -1.0, f64::NAN, 1e9])),
+            4 => return Case::Malformed(self.t_s, self.pick(&["{", "null", "[1,2]", "\u{0}\u{ffff}", "{\"type\":\"frame\"}"]).to_string()),
             5 => return Case::Snapshot,
             6..=9 => return Case::Drain,
             _ => {}
@@ -171,39 +125,17 @@ impl Generator {
             65..=71 => self.hand_pose(),
             72..=75 => {
                 self.steps += self.rng.below(3);
-                let cumulative = if self.chance(0.05) {
-                    self.steps.saturating_sub(5)
-                } else {
-                    self.steps
-                };
+                let cumulative = if self.chance(0.05) { self.steps.saturating_sub(5) } else { self.steps };
                 Input::Steps(Steps { cumulative })
             }
             76..=83 => {
-                let text = if self.chance(0.02) {
-                    "find the ".repeat(8000)
-                } else {
-                    self.pick(&COMMANDS).to_string()
-                };
-                Input::UserCommand(UserCommand {
-                    text,
-                    source: *self.pick(&[
-                        CommandSource::Voice,
-                        CommandSource::Button,
-                        CommandSource::Typed,
-                    ]),
-                })
+                let text = if self.chance(0.02) { "find the ".repeat(8000) } else { self.pick(&COMMANDS).to_string() };
+                Input::UserCommand(UserCommand { text, source: *self.pick(&[CommandSource::Voice, CommandSource::Button, CommandSource::Typed]) })
             }
             84..=88 => self.llm_reply(),
             89..=90 => Input::LlmError(LlmError {
                 id: self.rng.below(self.next_llm_id + 2),
-                kind: *self.pick(&[
-                    LlmErrorKind::Timeout,
-                    LlmErrorKind::Network,
-                    LlmErrorKind::Http,
-                    LlmErrorKind::Disabled,
-                    LlmErrorKind::Invalid,
-                    LlmErrorKind::Refused,
-                ]),
+                kind: *self.pick(&[LlmErrorKind::Timeout, LlmErrorKind::Network, LlmErrorKind::Http, LlmErrorKind::Disabled, LlmErrorKind::Invalid, LlmErrorKind::Refused]),
                 message: self.pick(&["timeout", "", "HTTP 500"]).to_string(),
             }),
             91..=95 => self.settings(),
@@ -218,76 +150,36 @@ impl Generator {
         let forward = Vec3::new(-self.yaw_rad.sin(), 0.0, -self.yaw_rad.cos());
         self.position_m += forward * self.rng.range(0.0, 0.02) as f32;
         if self.chance(0.0005) {
-            self.position_m = Vec3::new(
-                self.rng.range(-9_000.0, 9_000.0) as f32,
-                1.2,
-                self.rng.range(-9_000.0, 9_000.0) as f32,
-            );
+            self.position_m = Vec3::new(self.rng.range(-9_000.0, 9_000.0) as f32, 1.2, self.rng.range(-9_000.0, 9_000.0) as f32);
         }
         let pitch = Quat::from_rotation_x(-0.3);
         let rotation = Quat::from_rotation_y(self.yaw_rad) * pitch;
         self.frame_ts += 1.0 / 60.0;
         let with_depth = self.chance(0.2);
-        let mut f =
-            super::session::small_frame(self.frame_ts, self.position_m.to_array(), with_depth);
+        let mut f = super::session::small_frame(self.frame_ts, self.position_m.to_array(), with_depth);
         f.world_from_camera.orientation_xyzw = rotation.to_array();
         if with_depth {
             let (w, h) = (1 + self.rng.below(16) as u32, 1 + self.rng.below(12) as u32);
-            f.depth_size = Some(DepthSize {
-                width_px: w,
-                height_px: h,
-            });
-            f.depth_m = (0..w * h)
-                .map(|_| self.rng.range(0.2, 6.0) as f32)
-                .collect();
-            f.confidence = if self.chance(0.5) {
-                (0..w * h).map(|_| self.rng.below(3) as u8).collect()
-            } else {
-                Vec::new()
-            };
+            f.depth_size = Some(DepthSize { width_px: w, height_px: h });
+            f.depth_m = (0..w * h).map(|_| self.rng.range(0.2, 6.0) as f32).collect();
+            f.confidence = if self.chance(0.5) { (0..w * h).map(|_| self.rng.below(3) as u8).collect() } else { Vec::new() };
         }
-        f.tracking = *self.pick(&[
-            TrackingState::Normal,
-            TrackingState::Normal,
-            TrackingState::Normal,
-            TrackingState::Normal,
-            TrackingState::Limited,
-            TrackingState::NotAvailable,
-        ]);
+        f.tracking = *self.pick(&[TrackingState::Normal, TrackingState::Normal, TrackingState::Normal, TrackingState::Normal, TrackingState::Limited, TrackingState::NotAvailable]);
         if self.chance(0.25) {
             match self.rng.below(12) {
-                0 => {
-                    f.world_from_camera.position_m[self.rng.below(3) as usize] = self.weird_f32(0.0)
-                }
-                1 => {
-                    f.world_from_camera.orientation_xyzw[self.rng.below(4) as usize] =
-                        self.weird_f32(0.5)
-                }
+                0 => f.world_from_camera.position_m[self.rng.below(3) as usize] = self.weird_f32(0.0),
+                1 => f.world_from_camera.orientation_xyzw[self.rng.below(4) as usize] = self.weird_f32(0.5),
                 2 => f.world_from_camera.orientation_xyzw = [0.0; 4],
                 3 => f.intrinsics.fx = self.weird_f32(200.0),
                 4 => f.intrinsics.width_px = *self.pick(&[0, 1, 16_385, u32::MAX]),
                 5 => f.intrinsics.cx = self.weird_f32(128.0),
-                6 => {
-                    f.timestamp_s = *self.pick(&[
-                        self.frame_ts - 1.0,
-                        f64::NAN,
-                        0.0,
-                        self.frame_ts - 1.0 / 60.0,
-                    ])
-                }
-                7 => f
-                    .depth_m
-                    .truncate(self.rng.below(f.depth_m.len() as u64 + 1) as usize),
+                6 => f.timestamp_s = *self.pick(&[self.frame_ts - 1.0, f64::NAN, 0.0, self.frame_ts - 1.0 / 60.0]),
+                7 => f.depth_m.truncate(self.rng.below(f.depth_m.len() as u64 + 1) as usize),
                 8 => {
                     let v = self.weird_f32(2.0);
                     f.depth_m.iter_mut().for_each(|d| *d = v);
                 }
-                9 => {
-                    f.depth_size = Some(DepthSize {
-                        width_px: *self.pick(&[0, 1025, 65_535, u32::MAX]),
-                        height_px: *self.pick(&[0, 1, 1025, u32::MAX]),
-                    })
-                }
+                9 => f.depth_size = Some(DepthSize { width_px: *self.pick(&[0, 1025, 65_535, u32::MAX]), height_px: *self.pick(&[0, 1, 1025, u32::MAX]) }),
                 10 => f.confidence = vec![255; self.rng.below(200) as usize],
                 _ => f.depth_size = None,
             }
@@ -296,77 +188,35 @@ impl Generator {
     }
 
     fn detections(&mut self) -> Input {
-        let n = if self.chance(0.01) {
-            300
-        } else {
-            self.rng.below(6) as usize
-        };
+        let n = if self.chance(0.01) { 300 } else { self.rng.below(6) as usize };
         let items = (0..n)
             .map(|_| {
-                let (x0, y0) = (
-                    self.rng.range(-0.05, 1.0) as f32,
-                    self.rng.range(-0.05, 1.0) as f32,
-                );
-                let (x1, y1) = (
-                    x0 + self.rng.range(-0.05, 0.5) as f32,
-                    y0 + self.rng.range(-0.05, 0.5) as f32,
-                );
+                let (x0, y0) = (self.rng.range(-0.05, 1.0) as f32, self.rng.range(-0.05, 1.0) as f32);
+                let (x1, y1) = (x0 + self.rng.range(-0.05, 0.5) as f32, y0 + self.rng.range(-0.05, 0.5) as f32);
                 let mut b = [x0, y0, x1, y1];
                 if self.chance(0.05) {
                     b[self.rng.below(4) as usize] = self.weird_f32(0.5);
                 }
-                let score = if self.chance(0.05) {
-                    self.weird_f32(0.5)
-                } else {
-                    self.rng.range(0.0, 1.0) as f32
-                };
-                Detection {
-                    label: self.pick(&LABELS).to_string(),
-                    score,
-                    box_norm: b,
-                }
+                let score = if self.chance(0.05) { self.weird_f32(0.5) } else { self.rng.range(0.0, 1.0) as f32 };
+                Detection { label: self.pick(&LABELS).to_string(), score, box_norm: b }
             })
             .collect();
-        let frame_timestamp_s = if self.chance(0.1) {
-            self.frame_ts - self.rng.range(0.0, 5.0)
-        } else {
-            self.frame_ts
-        };
-        Input::Detections(Detections {
-            frame_timestamp_s,
-            items,
-        })
+        let frame_timestamp_s = if self.chance(0.1) { self.frame_ts - self.rng.range(0.0, 5.0) } else { self.frame_ts };
+        Input::Detections(Detections { frame_timestamp_s, items })
     }
 
     fn hand_pose(&mut self) -> Input {
-        let n = if self.chance(0.1) {
-            self.rng.below(30) as usize
-        } else {
-            21
-        };
+        let n = if self.chance(0.1) { self.rng.below(30) as usize } else { 21 };
         let joints = (0..n)
             .map(|_| HandJoint {
-                x: if self.chance(0.02) {
-                    self.weird_f32(0.5)
-                } else {
-                    self.rng.range(0.0, 1.0) as f32
-                },
+                x: if self.chance(0.02) { self.weird_f32(0.5) } else { self.rng.range(0.0, 1.0) as f32 },
                 y: self.rng.range(0.0, 1.0) as f32,
-                confidence: if self.chance(0.02) {
-                    self.weird_f32(0.9)
-                } else {
-                    self.rng.range(0.0, 1.0) as f32
-                },
+                confidence: if self.chance(0.02) { self.weird_f32(0.9) } else { self.rng.range(0.0, 1.0) as f32 },
                 name: None,
             })
             .collect();
         let origin = *self.pick(&[ImageOrigin::BottomLeft, ImageOrigin::TopLeft]);
-        Input::HandPose(HandPose {
-            frame_timestamp_s: self.frame_ts,
-            chirality: None,
-            origin,
-            joints,
-        })
+        Input::HandPose(HandPose { frame_timestamp_s: self.frame_ts, chirality: None, origin, joints })
     }
 
     fn llm_reply(&mut self) -> Input {
@@ -374,12 +224,8 @@ impl Generator {
         self.next_llm_id += 1;
         let label = self.pick(&LABELS).to_string();
         let text = match self.rng.below(6) {
-            0 => format!(
-                r#"{{"label":"{label}","confidence":{},"material":"steel","sits_on":"table"}}"#,
-                self.rng.range(-1.0, 2.0)
-            ),
-            1 => r#"{"anchors":["the table edge","the cup"],"material":"","tactile_features":[]}"#
-                .to_string(),
+            0 => format!(r#"{{"label":"{label}","confidence":{},"material":"steel","sits_on":"table"}}"#, self.rng.range(-1.0, 2.0)),
+            1 => r#"{"anchors":["the table edge","the cup"],"material":"","tactile_features":[]}"#.to_string(),
             2 => "I think this is a thermos cup.".to_string(),
             3 => "{\"label\": ".to_string(),
             4 => format!("{{\"label\":{}}}", "[".repeat(200)),
@@ -391,34 +237,17 @@ impl Generator {
     fn settings(&mut self) -> Input {
         Input::Settings(SettingsPatch {
             user_height_m: self.chance(0.3).then(|| self.weird_f32(1.7)),
-            language: self
-                .chance(0.2)
-                .then(|| *self.pick(&[crate::Language::English, crate::Language::Mandarin])),
+            language: self.chance(0.2).then(|| *self.pick(&[crate::Language::English, crate::Language::Mandarin])),
             speech_rate: self.chance(0.2).then(|| self.weird_f32(1.0)),
             llm_enabled: self.chance(0.3).then(|| self.chance(0.5)),
-            verbosity: self.chance(0.2).then(|| {
-                *self.pick(&[
-                    crate::config::Verbosity::Brief,
-                    crate::config::Verbosity::Normal,
-                    crate::config::Verbosity::Detailed,
-                ])
-            }),
+            verbosity: self.chance(0.2).then(|| *self.pick(&[crate::config::Verbosity::Brief, crate::config::Verbosity::Normal, crate::config::Verbosity::Detailed])),
         })
     }
 
     fn target(&mut self) -> Input {
-        let c = self.position_m
-            + Vec3::new(
-                self.rng.range(-3.0, 3.0) as f32,
-                -0.4,
-                self.rng.range(-3.0, 3.0) as f32,
-            );
+        let c = self.position_m + Vec3::new(self.rng.range(-3.0, 3.0) as f32, -0.4, self.rng.range(-3.0, 3.0) as f32);
         let half = Vec3::splat(if self.chance(0.1) { 2.0 } else { 0.05 });
-        let mut b = TargetBox {
-            label: self.pick(&LABELS).to_string(),
-            min_m: (c - half).to_array(),
-            max_m: (c + half).to_array(),
-        };
+        let mut b = TargetBox { label: self.pick(&LABELS).to_string(), min_m: (c - half).to_array(), max_m: (c + half).to_array() };
         if self.chance(0.1) {
             b.min_m[self.rng.below(3) as usize] = self.weird_f32(0.0);
         }
@@ -438,13 +267,7 @@ pub struct Run {
 /// Feed `cases` generated cases from `seed` to engines that live `episode` cases each (0: one
 /// engine for the whole run). `checkpoint` is called every `every` cases with the case number
 /// (the CLI measures memory there). Returns what happened, or the first broken property.
-pub fn run(
-    seed: u64,
-    cases: u64,
-    episode: u64,
-    every: u64,
-    mut checkpoint: impl FnMut(u64, &Engine),
-) -> Result<Run, Violation> {
+pub fn run(seed: u64, cases: u64, episode: u64, every: u64, mut checkpoint: impl FnMut(u64, &Engine)) -> Result<Run, Violation> {
     let mut gen = Generator::new(seed);
     let mut engine = Engine::new(Config::default());
     let mut out = Run::default();
@@ -452,10 +275,7 @@ pub fn run(
     let mut undrained = 0usize;
     for case in 0..cases {
         if episode > 0 && case > 0 && case % episode == 0 {
-            engine = Engine::new(Config {
-                seed: case,
-                ..Config::default()
-            });
+            engine = Engine::new(Config { seed: case, ..Config::default() });
             last_t_s = f64::NEG_INFINITY;
             undrained = 0;
         }
@@ -479,8 +299,7 @@ pub fn run(
             }
             Case::Snapshot => {
                 let s = engine.snapshot();
-                let finite = s.trail_world_m.iter().flatten().all(|v| v.is_finite())
-                    && s.points_world_m.iter().flatten().all(|v| v.is_finite());
+                let finite = s.trail_world_m.iter().flatten().all(|v| v.is_finite()) && s.points_world_m.iter().flatten().all(|v| v.is_finite());
                 if finite && s.points_world_m.len() <= crate::frames::MAX_SAMPLE_POINTS {
                     "snapshot".to_string()
                 } else {
@@ -491,9 +310,7 @@ pub fn run(
         }))
         .map_err(|p| fail(format!("panicked: {}", panic_text(&p))))?;
         if step == "snapshot:BAD" {
-            return Err(fail(
-                "the snapshot holds non-finite or too many points".into(),
-            ));
+            return Err(fail("the snapshot holds non-finite or too many points".into()));
         }
         out.tally.add(step.clone());
         let drain = step == "drain" || undrained > 2 * MAX_QUEUED_OUTPUTS;
@@ -503,26 +320,17 @@ pub fn run(
                 n += 1;
                 out.outputs += 1;
                 if !(e.t_s.is_finite() && e.t_s >= last_t_s) {
-                    return Err(fail(format!(
-                        "output at {} after one at {last_t_s}: {:?}",
-                        e.t_s, e.output
-                    )));
+                    return Err(fail(format!("output at {} after one at {last_t_s}: {:?}", e.t_s, e.output)));
                 }
                 last_t_s = e.t_s;
                 if let Output::Utterance(u) = &e.output {
                     if u.text.trim().is_empty() || u.text.chars().count() > MAX_UTTERANCE_CHARS {
-                        return Err(fail(format!(
-                            "utterance of {} chars: {:?}",
-                            u.text.chars().count(),
-                            u.text.chars().take(80).collect::<String>()
-                        )));
+                        return Err(fail(format!("utterance of {} chars: {:?}", u.text.chars().count(), u.text.chars().take(80).collect::<String>())));
                     }
                 }
             }
             if n > MAX_QUEUED_OUTPUTS {
-                return Err(fail(format!(
-                    "{n} outputs were queued, over {MAX_QUEUED_OUTPUTS}"
-                )));
+                return Err(fail(format!("{n} outputs were queued, over {MAX_QUEUED_OUTPUTS}")));
             }
             undrained = 0;
         } else {
@@ -530,16 +338,11 @@ pub fn run(
         }
         let voxels = engine.mapper().voxels().block_count();
         if voxels > crate::map::MAX_BLOCKS {
-            return Err(fail(format!(
-                "{voxels} voxel blocks, over {}",
-                crate::map::MAX_BLOCKS
-            )));
+            return Err(fail(format!("{voxels} voxel blocks, over {}", crate::map::MAX_BLOCKS)));
         }
         out.max_voxel_blocks = out.max_voxel_blocks.max(voxels);
         let g = engine.mapper().grid();
-        out.max_grid_cells = out
-            .max_grid_cells
-            .max(g.width() as usize * g.height() as usize);
+        out.max_grid_cells = out.max_grid_cells.max(g.width() as usize * g.height() as usize);
         if every > 0 && (case + 1) % every == 0 {
             checkpoint(case + 1, &engine);
         }
@@ -548,8 +351,5 @@ pub fn run(
 }
 
 fn panic_text(p: &Box<dyn std::any::Any + Send>) -> String {
-    p.downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| p.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "(no message)".into())
+    p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_else(|| "(no message)".into())
 }

@@ -62,21 +62,14 @@ pub fn box_corners(min_m: Vec3, max_m: Vec3) -> [Vec3; 8] {
 }
 
 /// Project a world box into `frame` (its full-image intrinsics). `None` when it is behind the camera.
-pub fn project_box(
-    camera_from_world: &Affine3A,
-    frame: &CameraFrame,
-    min_m: Vec3,
-    max_m: Vec3,
-) -> Option<Projected> {
+pub fn project_box(camera_from_world: &Affine3A, frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Option<Projected> {
     let k = &frame.intrinsics;
     let (w, h) = (k.width_px.max(1) as f32, k.height_px.max(1) as f32);
     let mut lo = glam::Vec2::splat(f32::INFINITY);
     let mut hi = glam::Vec2::splat(f32::NEG_INFINITY);
     let mut in_front = 0;
     for corner in box_corners(min_m, max_m) {
-        let Some(px) = k.project(camera_from_world.transform_point3(corner)) else {
-            continue;
-        };
+        let Some(px) = k.project(camera_from_world.transform_point3(corner)) else { continue };
         in_front += 1;
         lo = lo.min(px);
         hi = hi.max(px);
@@ -86,18 +79,8 @@ pub fn project_box(
     }
     let box_norm = [lo.x / w, lo.y / h, hi.x / w, hi.y / h];
     let centre = camera_from_world.transform_point3((min_m + max_m) * 0.5);
-    let fully_in_view = in_front == 8
-        && box_norm[0] >= 0.0
-        && box_norm[1] >= 0.0
-        && box_norm[2] <= 1.0
-        && box_norm[3] <= 1.0;
-    Some(Projected {
-        box_norm,
-        range_m: centre.length(),
-        fully_in_view,
-        centre_m: (min_m + max_m) * 0.5,
-        half_m: (max_m - min_m) * 0.5,
-    })
+    let fully_in_view = in_front == 8 && box_norm[0] >= 0.0 && box_norm[1] >= 0.0 && box_norm[2] <= 1.0 && box_norm[3] <= 1.0;
+    Some(Projected { box_norm, range_m: centre.length(), fully_in_view, centre_m: (min_m + max_m) * 0.5, half_m: (max_m - min_m) * 0.5 })
 }
 
 /// Overlap of two normalised boxes.
@@ -105,9 +88,7 @@ pub fn iou(a: [f32; 4], b: [f32; 4]) -> f32 {
     let ix = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
     let iy = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
     let inter = ix * iy;
-    let union = (a[2] - a[0]).max(0.0) * (a[3] - a[1]).max(0.0)
-        + (b[2] - b[0]).max(0.0) * (b[3] - b[1]).max(0.0)
-        - inter;
+    let union = (a[2] - a[0]).max(0.0) * (a[3] - a[1]).max(0.0) + (b[2] - b[0]).max(0.0) * (b[3] - b[1]).max(0.0) - inter;
     if union > 0.0 {
         inter / union
     } else {
@@ -121,26 +102,15 @@ fn centre_in(a: [f32; 4], b: [f32; 4]) -> bool {
 }
 
 /// How well a detection matches a projected entity; `None` below the threshold.
-pub fn match_score(
-    det: &Detection,
-    proj: &Projected,
-    measured: Option<&BoxMeasurement>,
-) -> Option<f32> {
+pub fn match_score(det: &Detection, proj: &Projected, measured: Option<&BoxMeasurement>) -> Option<f32> {
     if let Some(m) = measured {
         // The measurement is the front surface; the entity's range is to its centre.
         if (m.range_m - proj.range_m).abs() > RANGE_GATE_M + RANGE_GATE_FRAC * proj.range_m {
             return None;
         }
-        let apart_m = glam::Vec2::new(
-            m.centre_m.x - proj.centre_m.x,
-            m.centre_m.z - proj.centre_m.z,
-        )
-        .length();
-        let (entity_half_m, box_half_m) =
-            (proj.half_m.x.max(proj.half_m.z), m.half_m.x.max(m.half_m.z));
-        if apart_m > entity_half_m + box_half_m + PLACE_GATE_M + PLACE_GATE_FRAC * m.range_m
-            || !footprints_compatible(2.0 * entity_half_m, 2.0 * box_half_m)
-        {
+        let apart_m = glam::Vec2::new(m.centre_m.x - proj.centre_m.x, m.centre_m.z - proj.centre_m.z).length();
+        let (entity_half_m, box_half_m) = (proj.half_m.x.max(proj.half_m.z), m.half_m.x.max(m.half_m.z));
+        if apart_m > entity_half_m + box_half_m + PLACE_GATE_M + PLACE_GATE_FRAC * m.range_m || !footprints_compatible(2.0 * entity_half_m, 2.0 * box_half_m) {
             return None;
         }
     }
@@ -157,11 +127,8 @@ pub fn match_score(
 /// Greedy one-to-one assignment: `(detection index, entity index)` pairs, best overlap first.
 /// `scores[d]` lists `(entity index, score)` for detection `d`.
 pub fn assign(scores: &[Vec<(usize, f32)>], entities: usize) -> Vec<(usize, usize)> {
-    let mut pairs: Vec<(f32, usize, usize)> = scores
-        .iter()
-        .enumerate()
-        .flat_map(|(d, row)| row.iter().map(move |(e, s)| (*s, d, *e)))
-        .collect();
+    let mut pairs: Vec<(f32, usize, usize)> =
+        scores.iter().enumerate().flat_map(|(d, row)| row.iter().map(move |(e, s)| (*s, d, *e))).collect();
     // Ties broken by indices, so the result never depends on sort stability.
     pairs.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
     let mut det_used = vec![false; scores.len()];
@@ -197,11 +164,7 @@ mod tests {
     use super::*;
 
     fn det(b: [f32; 4]) -> Detection {
-        Detection {
-            label: "cup".into(),
-            score: 0.8,
-            box_norm: b,
-        }
+        Detection { label: "cup".into(), score: 0.8, box_norm: b }
     }
 
     #[test]
@@ -216,73 +179,21 @@ mod tests {
 
     #[test]
     fn scores_need_overlap_and_a_consistent_range() {
-        let proj = Projected {
-            box_norm: [0.4, 0.4, 0.5, 0.6],
-            range_m: 3.0,
-            fully_in_view: true,
-            centre_m: Vec3::new(0.0, 0.0, -3.0),
-            half_m: Vec3::splat(0.04),
-        };
+        let proj = Projected { box_norm: [0.4, 0.4, 0.5, 0.6], range_m: 3.0, fully_in_view: true, centre_m: Vec3::new(0.0, 0.0, -3.0), half_m: Vec3::splat(0.04) };
         assert!(match_score(&det([0.41, 0.41, 0.5, 0.6]), &proj, None).is_some_and(|s| s > 0.8));
         assert_eq!(match_score(&det([0.7, 0.7, 0.8, 0.8]), &proj, None), None);
         // A tiny box inside: matched through containment.
-        let tiny = Projected {
-            box_norm: [0.45, 0.45, 0.46, 0.47],
-            range_m: 3.0,
-            fully_in_view: true,
-            centre_m: Vec3::new(0.0, 0.0, -3.0),
-            half_m: Vec3::splat(0.01),
-        };
-        assert_eq!(
-            match_score(&det([0.44, 0.44, 0.48, 0.50]), &tiny, None),
-            Some(CONTAINED_SCORE)
-        );
-        let far = BoxMeasurement {
-            centre_m: Vec3::new(0.0, 0.0, -4.5),
-            half_m: Vec3::splat(0.04),
-            range_m: 4.5,
-            depth_reliability: 1.0,
-            pixels: 50,
-            truncated: false,
-        };
-        assert_eq!(
-            match_score(&det([0.41, 0.41, 0.5, 0.6]), &proj, Some(&far)),
-            None,
-            "a cup 1.5 m behind is another cup"
-        );
-        let on_it = BoxMeasurement {
-            centre_m: Vec3::new(0.03, 0.0, -2.98),
-            range_m: 2.95,
-            ..far
-        };
-        assert!(
-            match_score(&det([0.41, 0.41, 0.5, 0.6]), &proj, Some(&on_it)).is_some(),
-            "3 cm of placement noise is the same cup"
-        );
-        let beside = BoxMeasurement {
-            centre_m: Vec3::new(0.18, 0.0, -3.0),
-            range_m: 2.96,
-            ..far
-        };
-        assert_eq!(
-            match_score(&det([0.41, 0.41, 0.5, 0.6]), &proj, Some(&beside)),
-            None,
-            "a bottle 18 cm to the side is another bottle"
-        );
-        let bench = Projected {
-            half_m: Vec3::new(0.22, 0.1, 0.22),
-            ..proj
-        };
-        assert_eq!(
-            match_score(&det([0.41, 0.41, 0.5, 0.6]), &bench, Some(&on_it)),
-            None,
-            "a bottle on a bench is not the bench"
-        );
-        assert!(
-            footprints_compatible(0.3, 0.6)
-                && footprints_compatible(0.05, 0.2)
-                && !footprints_compatible(0.07, 0.44)
-        );
+        let tiny = Projected { box_norm: [0.45, 0.45, 0.46, 0.47], range_m: 3.0, fully_in_view: true, centre_m: Vec3::new(0.0, 0.0, -3.0), half_m: Vec3::splat(0.01) };
+        assert_eq!(match_score(&det([0.44, 0.44, 0.48, 0.50]), &tiny, None), Some(CONTAINED_SCORE));
+        let far = BoxMeasurement { centre_m: Vec3::new(0.0, 0.0, -4.5), half_m: Vec3::splat(0.04), range_m: 4.5, depth_reliability: 1.0, pixels: 50, truncated: false };
+        assert_eq!(match_score(&det([0.41, 0.41, 0.5, 0.6]), &proj, Some(&far)), None, "a cup 1.5 m behind is another cup");
+        let on_it = BoxMeasurement { centre_m: Vec3::new(0.03, 0.0, -2.98), range_m: 2.95, ..far };
+        assert!(match_score(&det([0.41, 0.41, 0.5, 0.6]), &proj, Some(&on_it)).is_some(), "3 cm of placement noise is the same cup");
+        let beside = BoxMeasurement { centre_m: Vec3::new(0.18, 0.0, -3.0), range_m: 2.96, ..far };
+        assert_eq!(match_score(&det([0.41, 0.41, 0.5, 0.6]), &proj, Some(&beside)), None, "a bottle 18 cm to the side is another bottle");
+        let bench = Projected { half_m: Vec3::new(0.22, 0.1, 0.22), ..proj };
+        assert_eq!(match_score(&det([0.41, 0.41, 0.5, 0.6]), &bench, Some(&on_it)), None, "a bottle on a bench is not the bench");
+        assert!(footprints_compatible(0.3, 0.6) && footprints_compatible(0.05, 0.2) && !footprints_compatible(0.07, 0.44));
     }
 
     #[test]

@@ -135,14 +135,7 @@ impl Entity {
     }
 
     /// A detector box matched to this entity, with its view for the vote.
-    pub fn observe(
-        &mut self,
-        t_s: f64,
-        label_key: &str,
-        score: f32,
-        range_m: Option<f32>,
-        view: View,
-    ) {
+    pub fn observe(&mut self, t_s: f64, label_key: &str, score: f32, range_m: Option<f32>, view: View) {
         self.hits += 1;
         self.misses = self.misses.saturating_sub(1);
         self.last_seen_s = t_s;
@@ -151,30 +144,21 @@ impl Entity {
                 self.labels[i].score_sum += score;
                 self.labels[i].count += 1;
             }
-            None if self.labels.len() < MAX_LABELS => self.labels.push(LabelEvidence {
-                key: label_key.to_string(),
-                score_sum: score,
-                count: 1,
-            }),
+            None if self.labels.len() < MAX_LABELS => {
+                self.labels.push(LabelEvidence { key: label_key.to_string(), score_sum: score, count: 1 })
+            }
             None => {}
         }
         self.views.insert(view);
         if self.history.len() >= MAX_HISTORY {
             self.history.pop_front();
         }
-        self.history.push_back(Observation {
-            t_s,
-            label: label_key.to_string(),
-            score,
-            range_m,
-        });
+        self.history.push_back(Observation { t_s, label: label_key.to_string(), score, range_m });
     }
 
     /// `P_det(L)`: the detector's mean score for label `key` over every matched box.
     pub fn p_det(&self, key: &str) -> f32 {
-        let Some(l) = self.labels.iter().find(|l| l.key == key) else {
-            return 0.0;
-        };
+        let Some(l) = self.labels.iter().find(|l| l.key == key) else { return 0.0 };
         l.score_sum / self.hits.max(1) as f32
     }
 
@@ -183,12 +167,7 @@ impl Entity {
         if self.opinions.is_empty() {
             return 0.0;
         }
-        self.opinions
-            .iter()
-            .filter(|o| o.key == key)
-            .map(|o| o.confidence)
-            .sum::<f32>()
-            / self.opinions.len() as f32
+        self.opinions.iter().filter(|o| o.key == key).map(|o| o.confidence).sum::<f32>() / self.opinions.len() as f32
     }
 
     /// Every label any source gave, detector first (deterministic order).

@@ -99,24 +99,11 @@ pub fn measure_box(frame: &CameraFrame, box_norm: [f32; 4]) -> Option<BoxMeasure
         hist[b] += s.3;
     }
     // The mode of the 3-bin smoothed histogram; ties go to the nearer bin (the object in front).
-    let smoothed = |b: usize| {
-        hist[b] + if b > 0 { hist[b - 1] } else { 0.0 } + hist.get(b + 1).copied().unwrap_or(0.0)
-    };
-    let mode = (0..bins)
-        .fold((0usize, f32::MIN), |best, b| {
-            if smoothed(b) > best.1 {
-                (b, smoothed(b))
-            } else {
-                best
-            }
-        })
-        .0;
+    let smoothed = |b: usize| hist[b] + if b > 0 { hist[b - 1] } else { 0.0 } + hist.get(b + 1).copied().unwrap_or(0.0);
+    let mode = (0..bins).fold((0usize, f32::MIN), |best, b| if smoothed(b) > best.1 { (b, smoothed(b)) } else { best }).0;
     let lo = d_min + mode.saturating_sub(1) as f32 * BIN_M;
     let hi = d_min + (mode + 2) as f32 * BIN_M;
-    let (sum_wd, sum_w) = samples
-        .iter()
-        .filter(|s| s.2 >= lo && s.2 < hi)
-        .fold((0.0, 0.0), |(a, b), s| (a + s.2 * s.3, b + s.3));
+    let (sum_wd, sum_w) = samples.iter().filter(|s| s.2 >= lo && s.2 < hi).fold((0.0, 0.0), |(a, b), s| (a + s.2 * s.3, b + s.3));
     if sum_w <= 0.0 {
         return None;
     }
@@ -128,13 +115,8 @@ pub fn measure_box(frame: &CameraFrame, box_norm: [f32; 4]) -> Option<BoxMeasure
     // nearer the camera than its base by its height times the sine of the pitch: keep that
     // spread too, or only the top of a bottle is measured and it looks like a cap.
     let height_m = (v1 - v0) as f32 / k.fy.max(1e-3) * d0;
-    let axis_world = world_from_camera
-        .transform_vector3(Vec3::NEG_Z)
-        .normalize_or_zero();
-    let tolerance_m = (0.06 + 0.02 * d0)
-        .max(0.5 * width_m)
-        .max(0.6 * height_m * axis_world.y.abs())
-        .min(1.0);
+    let axis_world = world_from_camera.transform_vector3(Vec3::NEG_Z).normalize_or_zero();
+    let tolerance_m = (0.06 + 0.02 * d0).max(0.5 * width_m).max(0.6 * height_m * axis_world.y.abs()).min(1.0);
     let camera_pos = world_from_camera.translation;
     let points: Vec<Vec3> = samples
         .iter()
@@ -148,9 +130,7 @@ pub fn measure_box(frame: &CameraFrame, box_norm: [f32; 4]) -> Option<BoxMeasure
     // vertical, and the horizontal viewing direction.
     let centroid = points.iter().copied().sum::<Vec3>() / points.len() as f32;
     let view = centroid - Vec3::from(camera_pos);
-    let view_h = Vec2::new(view.x, view.z)
-        .try_normalize()
-        .unwrap_or(Vec2::new(0.0, -1.0));
+    let view_h = Vec2::new(view.x, view.z).try_normalize().unwrap_or(Vec2::new(0.0, -1.0));
     let right_h = Vec2::new(-view_h.y, view_h.x);
     let along = |p: &Vec3, axis: Vec2| p.x * axis.x + p.z * axis.y;
     let (r_lo, r_hi) = percentiles(points.iter().map(|p| along(p, right_h)).collect());
@@ -172,10 +152,7 @@ pub fn measure_box(frame: &CameraFrame, box_norm: [f32; 4]) -> Option<BoxMeasure
         range_m: d0,
         depth_reliability: confident as f32 / examined.max(1) as f32,
         pixels: points.len(),
-        truncated: x0 <= EDGE_NORM
-            || y0 <= EDGE_NORM
-            || x1 >= 1.0 - EDGE_NORM
-            || y1 >= 1.0 - EDGE_NORM,
+        truncated: x0 <= EDGE_NORM || y0 <= EDGE_NORM || x1 >= 1.0 - EDGE_NORM || y1 >= 1.0 - EDGE_NORM,
     })
 }
 
@@ -196,14 +173,7 @@ pub(crate) mod tests {
 
     /// A camera at the origin looking down -z, 256 x 192 depth at ~ 60 degrees horizontal field of view.
     pub fn intrinsics() -> Intrinsics {
-        Intrinsics {
-            fx: 1440.0,
-            fy: 1440.0,
-            cx: 960.0,
-            cy: 720.0,
-            width_px: 1920,
-            height_px: 1440,
-        }
+        Intrinsics { fx: 1440.0, fy: 1440.0, cx: 960.0, cy: 720.0, width_px: 1920, height_px: 1440 }
     }
 
     /// A frame whose depth sees a wall at `wall_m` and upright boxes (centre, half extents, camera frame).
@@ -217,10 +187,7 @@ pub(crate) mod tests {
                     // The ray meets the box's front face (z = c.z + h.z) at this depth.
                     let d = -(c.z + h.z);
                     let p = ray * d;
-                    if (p.x - c.x).abs() <= h.x
-                        && (p.y - c.y).abs() <= h.y
-                        && d < depth[(v * W + u) as usize]
-                    {
+                    if (p.x - c.x).abs() <= h.x && (p.y - c.y).abs() <= h.y && d < depth[(v * W + u) as usize] {
                         depth[(v * W + u) as usize] = d;
                     }
                 }
@@ -231,10 +198,7 @@ pub(crate) mod tests {
             world_from_camera: Pose::IDENTITY,
             intrinsics: intrinsics(),
             tracking: TrackingState::Normal,
-            depth_size: Some(DepthSize {
-                width_px: W,
-                height_px: H,
-            }),
+            depth_size: Some(DepthSize { width_px: W, height_px: H }),
             depth_m: depth,
             confidence: vec![2; (W * H) as usize],
         }
@@ -244,12 +208,8 @@ pub(crate) mod tests {
     pub fn image_box(c: Vec3, h: Vec3) -> [f32; 4] {
         let k = intrinsics();
         let front = -(c.z + h.z);
-        let p0 = k
-            .project(Vec3::new(c.x - h.x, c.y + h.y, -front))
-            .unwrap_or_default();
-        let p1 = k
-            .project(Vec3::new(c.x + h.x, c.y - h.y, -front))
-            .unwrap_or_default();
+        let p0 = k.project(Vec3::new(c.x - h.x, c.y + h.y, -front)).unwrap_or_default();
+        let p1 = k.project(Vec3::new(c.x + h.x, c.y - h.y, -front)).unwrap_or_default();
         [p0.x / 1920.0, p0.y / 1440.0, p1.x / 1920.0, p1.y / 1440.0]
     }
 
@@ -260,12 +220,7 @@ pub(crate) mod tests {
         // The detector's box is 30 % larger than the object: wall pixels around it.
         let b = image_box(c, h);
         let grow = [(b[2] - b[0]) * 0.3, (b[3] - b[1]) * 0.3];
-        let loose = [
-            b[0] - grow[0],
-            b[1] - grow[1],
-            b[2] + grow[0],
-            b[3] + grow[1],
-        ];
+        let loose = [b[0] - grow[0], b[1] - grow[1], b[2] + grow[0], b[3] + grow[1]];
         let m = measure_box(&frame, loose).expect("placed");
         assert!((m.range_m - 2.46).abs() < 0.05, "range {}", m.range_m);
         let (width, height) = m.size_m();

@@ -82,10 +82,7 @@ pub enum ReplyError {
     #[error("the answer is not the JSON object asked for: {0}")]
     NotJson(String),
     #[error("field {field}: {problem}")]
-    Field {
-        field: &'static str,
-        problem: String,
-    },
+    Field { field: &'static str, problem: String },
 }
 
 /// The JSON schema of the answer (strict: every field required, nothing else allowed).
@@ -114,9 +111,7 @@ pub fn object_schema() -> serde_json::Value {
 pub fn schema_json(name: &str) -> Option<String> {
     match name {
         OBJECT_SCHEMA_NAME => Some(object_schema().to_string()),
-        crate::reach::tactile::TOUCH_ROUTE_SCHEMA_NAME => {
-            Some(crate::reach::tactile::touch_route_schema().to_string())
-        }
+        crate::reach::tactile::TOUCH_ROUTE_SCHEMA_NAME => Some(crate::reach::tactile::touch_route_schema().to_string()),
         _ => None,
     }
 }
@@ -127,14 +122,8 @@ pub fn parse_report(text: &str) -> Result<ObjectReport, ReplyError> {
     if text.len() > MAX_REPLY_BYTES {
         return Err(ReplyError::TooLong(text.len()));
     }
-    let report: ObjectReport =
-        serde_json::from_str(text.trim()).map_err(|e| ReplyError::NotJson(e.to_string()))?;
-    let field = |field: &'static str, problem: &str| {
-        Err(ReplyError::Field {
-            field,
-            problem: problem.to_string(),
-        })
-    };
+    let report: ObjectReport = serde_json::from_str(text.trim()).map_err(|e| ReplyError::NotJson(e.to_string()))?;
+    let field = |field: &'static str, problem: &str| Err(ReplyError::Field { field, problem: problem.to_string() });
     if report.label.trim().is_empty() {
         return field("label", "empty");
     }
@@ -156,10 +145,7 @@ pub fn parse_report(text: &str) -> Result<ObjectReport, ReplyError> {
             return field(name, "too long");
         }
     }
-    for (name, list) in [
-        ("tactile_features", &report.tactile_features),
-        ("nearby_objects", &report.nearby_objects),
-    ] {
+    for (name, list) in [("tactile_features", &report.tactile_features), ("nearby_objects", &report.nearby_objects)] {
         if list.len() > MAX_LIST_ITEMS || list.iter().any(|s| s.chars().count() > MAX_TEXT_CHARS) {
             return field(name, "too many or too long items");
         }
@@ -183,13 +169,7 @@ label and how confident you are. Describe the object as a hand would find it. \
 Answer with only the JSON object the schema asks for.";
 
 /// The system and user texts for identifying `entity`.
-pub fn identify_prompt(
-    entity: &Entity,
-    wanted: Option<&Wanted>,
-    floor_y_m: Option<f32>,
-    neighbours: &[Neighbour],
-    views: &[View],
-) -> (String, String) {
+pub fn identify_prompt(entity: &Entity, wanted: Option<&Wanted>, floor_y_m: Option<f32>, neighbours: &[Neighbour], views: &[View]) -> (String, String) {
     let mut lines = Vec::new();
     lines.push(format!("Object #{}.", entity.id));
     let mut labels: Vec<_> = entity.labels.iter().collect();
@@ -197,40 +177,20 @@ pub fn identify_prompt(
     let det: Vec<String> = labels
         .iter()
         .take(4)
-        .map(|l| {
-            format!(
-                "\"{}\" in {} of {} boxes (mean score {:.2})",
-                l.key,
-                l.count,
-                entity.hits,
-                l.score_sum / l.count.max(1) as f32
-            )
-        })
+        .map(|l| format!("\"{}\" in {} of {} boxes (mean score {:.2})", l.key, l.count, entity.hits, l.score_sum / l.count.max(1) as f32))
         .collect();
     if !det.is_empty() {
-        lines.push(format!(
-            "The phone's object detector called it {}.",
-            det.join(", ")
-        ));
+        lines.push(format!("The phone's object detector called it {}.", det.join(", ")));
     }
     let (width_m, height_m) = entity.size_m();
-    lines.push(format!(
-        "Measured size: about {:.2} m wide and {:.2} m tall.",
-        width_m, height_m
-    ));
+    lines.push(format!("Measured size: about {:.2} m wide and {:.2} m tall.", width_m, height_m));
     if let Some(floor) = floor_y_m {
         let base = entity.min_m().y - floor;
-        lines.push(format!(
-            "Its base is {:.2} m above the floor.",
-            base.max(0.0)
-        ));
+        lines.push(format!("Its base is {:.2} m above the floor.", base.max(0.0)));
     }
     lines.push(format!("It was {:.1} m from the camera.", entity.range_m));
     if !neighbours.is_empty() {
-        let n: Vec<String> = neighbours
-            .iter()
-            .map(|n| format!("{} ({:.1} m away)", n.label, n.distance_m))
-            .collect();
+        let n: Vec<String> = neighbours.iter().map(|n| format!("{} ({:.1} m away)", n.label, n.distance_m)).collect();
         lines.push(format!("Other objects seen near it: {}.", n.join(", ")));
     }
     if let Some(w) = wanted {
@@ -239,30 +199,17 @@ pub fn identify_prompt(
             w.concept.map_or(w.spoken.as_str(), |c| c.key)
         ));
     }
-    lines.push(format!(
-        "Views: {} crops, from azimuths {} degrees around the object.",
-        views.len(),
-        azimuths(views)
-    ));
+    lines.push(format!("Views: {} crops, from azimuths {} degrees around the object.", views.len(), azimuths(views)));
     (SYSTEM_PROMPT.to_string(), lines.join("\n"))
 }
 
 fn azimuths(views: &[View]) -> String {
-    views
-        .iter()
-        .map(|v| format!("{:.0}", v.azimuth_deg))
-        .collect::<Vec<_>>()
-        .join(", ")
+    views.iter().map(|v| format!("{:.0}", v.azimuth_deg)).collect::<Vec<_>>().join(", ")
 }
 
 impl From<&View> for ViewRef {
     fn from(v: &View) -> ViewRef {
-        ViewRef {
-            frame_timestamp_s: v.frame_timestamp_s,
-            box_norm: v.box_norm,
-            azimuth_deg: v.azimuth_deg,
-            quality: v.quality,
-        }
+        ViewRef { frame_timestamp_s: v.frame_timestamp_s, box_norm: v.box_norm, azimuth_deg: v.azimuth_deg, quality: v.quality }
     }
 }
 
@@ -305,30 +252,16 @@ mod tests {
             " ".repeat(MAX_REPLY_BYTES + 1),
         ];
         for text in &bad {
-            assert!(
-                parse_report(text).is_err(),
-                "accepted {:?}",
-                &text[..text.len().min(80)]
-            );
+            assert!(parse_report(text).is_err(), "accepted {:?}", &text[..text.len().min(80)]);
         }
     }
 
     #[test]
     fn the_schema_requires_every_field_the_parser_requires() {
         let schema = object_schema();
-        let required: Vec<&str> = schema["required"]
-            .as_array()
-            .into_iter()
-            .flatten()
-            .filter_map(|v| v.as_str())
-            .collect();
-        let sample: serde_json::Value =
-            serde_json::from_str(&reply("cup", 0.5)).unwrap_or_default();
-        let fields: Vec<&str> = sample
-            .as_object()
-            .into_iter()
-            .flat_map(|o| o.keys().map(String::as_str))
-            .collect();
+        let required: Vec<&str> = schema["required"].as_array().into_iter().flatten().filter_map(|v| v.as_str()).collect();
+        let sample: serde_json::Value = serde_json::from_str(&reply("cup", 0.5)).unwrap_or_default();
+        let fields: Vec<&str> = sample.as_object().into_iter().flat_map(|o| o.keys().map(String::as_str)).collect();
         assert_eq!(required.len(), fields.len());
         for f in fields {
             assert!(required.contains(&f), "{f}");

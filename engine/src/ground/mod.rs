@@ -23,9 +23,7 @@ pub mod vocab;
 pub mod vote;
 
 pub use entity::{Entity, EntityStatus};
-pub use llm::{
-    object_schema, parse_report, schema_json, LlmRequest, ObjectReport, OBJECT_SCHEMA_NAME,
-};
+pub use llm::{object_schema, parse_report, schema_json, LlmRequest, ObjectReport, OBJECT_SCHEMA_NAME};
 pub use stage::{Confirmation, EntitySnapshot, GroundEvent, GroundSnapshot, GroundStage, Support};
 pub use vocab::{Match, Wanted};
 

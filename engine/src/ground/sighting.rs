@@ -72,13 +72,7 @@ pub struct Lead {
 
 impl Lead {
     fn new(ray: Ray) -> Lead {
-        Lead {
-            point_m: ray.guess_m(),
-            hits: 1,
-            first_s: ray.t_s,
-            last_s: ray.t_s,
-            rays: vec![ray],
-        }
+        Lead { point_m: ray.guess_m(), hits: 1, first_s: ray.t_s, last_s: ray.t_s, rays: vec![ray] }
     }
 
     fn add(&mut self, ray: Ray) {
@@ -101,15 +95,9 @@ pub fn nearest_point(rays: &[Ray]) -> Option<Vec2> {
     for r in rays {
         let (ux, uy) = (r.direction.x, r.direction.y);
         // I - u u^T projects onto the ray's normal; the prior adds w I.
-        let p = [
-            [1.0 - ux * ux + RANGE_PRIOR_WEIGHT, -ux * uy],
-            [-ux * uy, 1.0 - uy * uy + RANGE_PRIOR_WEIGHT],
-        ];
+        let p = [[1.0 - ux * ux + RANGE_PRIOR_WEIGHT, -ux * uy], [-ux * uy, 1.0 - uy * uy + RANGE_PRIOR_WEIGHT]];
         let (o, g) = (r.origin_m, r.guess_m());
-        let n = [
-            (1.0 - ux * ux) * o.x - ux * uy * o.y,
-            -ux * uy * o.x + (1.0 - uy * uy) * o.y,
-        ];
+        let n = [(1.0 - ux * ux) * o.x - ux * uy * o.y, -ux * uy * o.x + (1.0 - uy * uy) * o.y];
         for i in 0..2 {
             for j in 0..2 {
                 a[i][j] += p[i][j];
@@ -122,32 +110,21 @@ pub fn nearest_point(rays: &[Ray]) -> Option<Vec2> {
     if !(det.abs() > 1e-6) {
         return None;
     }
-    let p = Vec2::new(
-        (b[0] * a[1][1] - a[0][1] * b[1]) / det,
-        (a[0][0] * b[1] - a[1][0] * b[0]) / det,
-    );
+    let p = Vec2::new((b[0] * a[1][1] - a[0][1] * b[1]) / det, (a[0][0] * b[1] - a[1][0] * b[0]) / det);
     p.is_finite().then_some(p)
 }
 
 /// The ray of a box in the frame taken from `world_from_camera` with `intrinsics` (full image),
 /// with the range guessed from the wanted object's size prior. `None` for a box that gives no
 /// usable bearing (degenerate, looking straight up or down, not finite).
-pub fn ray_of(
-    det: &Detection,
-    world_from_camera: &Pose,
-    intrinsics: &Intrinsics,
-    wanted: &Wanted,
-    t_s: f64,
-) -> Option<Ray> {
+pub fn ray_of(det: &Detection, world_from_camera: &Pose, intrinsics: &Intrinsics, wanted: &Wanted, t_s: f64) -> Option<Ray> {
     let [x0, y0, x1, y1] = det.box_norm;
     let (w, h) = (intrinsics.width_px as f32, intrinsics.height_px as f32);
     let (box_w_px, box_h_px) = ((x1 - x0) * w, (y1 - y0) * h);
     if !(box_w_px > 0.5 && box_h_px > 0.5) || intrinsics.fx <= 0.0 || intrinsics.fy <= 0.0 {
         return None;
     }
-    let camera_dir = intrinsics
-        .unproject(0.5 * (x0 + x1) * w, 0.5 * (y0 + y1) * h, 1.0)
-        .try_normalize()?;
+    let camera_dir = intrinsics.unproject(0.5 * (x0 + x1) * w, 0.5 * (y0 + y1) * h, 1.0).try_normalize()?;
     let world_dir: Vec3 = world_from_camera.rotation() * camera_dir;
     let horizontal = Vec2::new(world_dir.x, world_dir.z);
     let cos_elevation = horizontal.length();
@@ -159,22 +136,14 @@ pub fn ray_of(
         Some(c) => {
             // Geometric means of the prior's ranges, and of the two guesses: the box's height
             // and width each err, in their own ways (a lid cut off, a jittering edge).
-            let (h_m, w_m) = (
-                (c.height_m.0 * c.height_m.1).sqrt(),
-                (c.width_m.0 * c.width_m.1).sqrt(),
-            );
+            let (h_m, w_m) = ((c.height_m.0 * c.height_m.1).sqrt(), (c.width_m.0 * c.width_m.1).sqrt());
             (intrinsics.fy * h_m / box_h_px * (intrinsics.fx * w_m / box_w_px)).sqrt()
         }
         None => UNKNOWN_RANGE_M,
     };
     let range_m = (range_m * cos_elevation).clamp(MIN_RANGE_M, MAX_RANGE_M);
     let origin = world_from_camera.translation();
-    let ray = Ray {
-        origin_m: Vec2::new(origin.x, origin.z),
-        direction: horizontal / cos_elevation,
-        range_m,
-        t_s,
-    };
+    let ray = Ray { origin_m: Vec2::new(origin.x, origin.z), direction: horizontal / cos_elevation, range_m, t_s };
     (ray.origin_m.is_finite() && ray.direction.is_finite() && range_m.is_finite()).then_some(ray)
 }
 
@@ -203,9 +172,7 @@ impl FarSightings {
                 let along = to.dot(ray.direction);
                 let off = ray.direction.perp_dot(to).abs();
                 let distance = to.length();
-                let fits = along > 0.0
-                    && off <= JOIN_GATE_M + JOIN_GATE_FRAC * distance
-                    && (ray.range_m - distance).abs() <= JOIN_RANGE_FRAC * distance;
+                let fits = along > 0.0 && off <= JOIN_GATE_M + JOIN_GATE_FRAC * distance && (ray.range_m - distance).abs() <= JOIN_RANGE_FRAC * distance;
                 fits.then_some((off, l))
             })
             .min_by(|a, b| a.0.total_cmp(&b.0));
@@ -213,13 +180,7 @@ impl FarSightings {
             Some((_, lead)) => lead.add(ray),
             None => {
                 if self.leads.len() >= MAX_LEADS {
-                    if let Some(stalest) = self
-                        .leads
-                        .iter()
-                        .enumerate()
-                        .min_by(|a, b| a.1.last_s.total_cmp(&b.1.last_s))
-                        .map(|(i, _)| i)
-                    {
+                    if let Some(stalest) = self.leads.iter().enumerate().min_by(|a, b| a.1.last_s.total_cmp(&b.1.last_s)).map(|(i, _)| i) {
                         self.leads.remove(stalest);
                     }
                 }
@@ -232,9 +193,7 @@ impl FarSightings {
     /// there the depth can place the object, so the usual entity takes over (or there was
     /// nothing).
     pub fn prune(&mut self, t_s: f64, position_m: Vec2, reached_m: f32) {
-        self.leads.retain(|l| {
-            t_s - l.last_s <= LEAD_MEMORY_S && l.point_m.distance(position_m) > reached_m
-        });
+        self.leads.retain(|l| t_s - l.last_s <= LEAD_MEMORY_S && l.point_m.distance(position_m) > reached_m);
     }
 
     /// Forget leads an entity now accounts for: an object placed (and judged by the usual
@@ -247,22 +206,15 @@ impl FarSightings {
             !placed_m.iter().any(|p| {
                 let to = *p - last.origin_m;
                 let distance = to.length();
-                let on_ray = to.dot(last.direction) > 0.0
-                    && last.direction.perp_dot(to).abs() <= JOIN_GATE_M + JOIN_GATE_FRAC * distance;
-                on_ray
-                    && (distance - l.point_m.distance(last.origin_m)).abs()
-                        <= JOIN_RANGE_FRAC * distance
+                let on_ray = to.dot(last.direction) > 0.0 && last.direction.perp_dot(to).abs() <= JOIN_GATE_M + JOIN_GATE_FRAC * distance;
+                on_ray && (distance - l.point_m.distance(last.origin_m)).abs() <= JOIN_RANGE_FRAC * distance
             })
         });
     }
 
     /// Lead points enough boxes agree on, most boxes first.
     pub fn agreed(&self) -> Vec<Vec2> {
-        let mut list: Vec<&Lead> = self
-            .leads
-            .iter()
-            .filter(|l| l.hits >= MIN_LEAD_HITS)
-            .collect();
+        let mut list: Vec<&Lead> = self.leads.iter().filter(|l| l.hits >= MIN_LEAD_HITS).collect();
         list.sort_by(|a, b| b.hits.cmp(&a.hits).then(a.first_s.total_cmp(&b.first_s)));
         list.into_iter().map(|l| l.point_m).collect()
     }
@@ -275,22 +227,14 @@ mod tests {
 
     fn ray(origin: (f32, f32), towards: (f32, f32), range_m: f32, t_s: f64) -> Ray {
         let o = Vec2::new(origin.0, origin.1);
-        Ray {
-            origin_m: o,
-            direction: (Vec2::new(towards.0, towards.1) - o).normalize(),
-            range_m,
-            t_s,
-        }
+        Ray { origin_m: o, direction: (Vec2::new(towards.0, towards.1) - o).normalize(), range_m, t_s }
     }
 
     #[test]
     fn crossing_rays_find_the_object_despite_wrong_range_guesses() {
         let object = (4.0, -6.0);
         // Both guesses 40 % too far; the bearings cross at the object.
-        let rays = [
-            ray((0.0, 0.0), object, 1.4 * 7.21, 0.0),
-            ray((2.0, 0.0), object, 1.4 * 6.32, 1.0),
-        ];
+        let rays = [ray((0.0, 0.0), object, 1.4 * 7.21, 0.0), ray((2.0, 0.0), object, 1.4 * 6.32, 1.0)];
         let p = nearest_point(&rays).expect("well posed");
         assert!(p.distance(Vec2::new(object.0, object.1)) < 0.5, "{p}");
         // One ray alone: on the ray, at its guess.
@@ -303,22 +247,14 @@ mod tests {
         let mut far = FarSightings::default();
         for k in 0..4 {
             // Walking toward it while it stays in view.
-            far.add(ray(
-                (0.2 * k as f32, 0.0),
-                (4.0, -6.0),
-                7.0 - 0.2 * k as f32,
-                k as f64 * 0.1,
-            ));
+            far.add(ray((0.2 * k as f32, 0.0), (4.0, -6.0), 7.0 - 0.2 * k as f32, k as f64 * 0.1));
         }
         far.add(ray((0.0, 0.0), (-5.0, 2.0), 5.0, 0.5)); // a false positive elsewhere
         assert_eq!(far.leads().len(), 2);
         assert_eq!(far.agreed().len(), 1, "one box is not a lead");
         assert!(far.agreed()[0].distance(Vec2::new(4.0, -6.0)) < 1.0);
         far.prune(100.0, Vec2::ZERO, 2.0);
-        assert!(
-            far.leads().is_empty(),
-            "leads not seen for a minute are forgotten"
-        );
+        assert!(far.leads().is_empty(), "leads not seen for a minute are forgotten");
     }
 
     #[test]
@@ -328,11 +264,7 @@ mod tests {
             far.add(ray((0.0, 0.0), (0.0, -8.0), 8.0, k as f64));
         }
         far.covered_by(&[Vec2::new(3.0, -5.0)]);
-        assert_eq!(
-            far.agreed().len(),
-            1,
-            "an object off the ray is another one"
-        );
+        assert_eq!(far.agreed().len(), 1, "an object off the ray is another one");
         // The range guess was 2 m long: the object placed on the ray at 6 m is it.
         far.covered_by(&[Vec2::new(0.1, -6.0)]);
         assert!(far.agreed().is_empty());
@@ -353,45 +285,18 @@ mod tests {
     #[test]
     fn a_box_gives_its_bearing_and_a_size_prior_range() {
         // A 1920 x 1440 camera, fx = fy = 1400 px, level, facing -z (north) from (1, 1.3, 2).
-        let k = Intrinsics {
-            fx: 1400.0,
-            fy: 1400.0,
-            cx: 960.0,
-            cy: 720.0,
-            width_px: 1920,
-            height_px: 1440,
-        };
+        let k = Intrinsics { fx: 1400.0, fy: 1400.0, cx: 960.0, cy: 720.0, width_px: 1920, height_px: 1440 };
         let pose = Pose::from_rotation_translation(Quat::IDENTITY, Vec3::new(1.0, 1.3, 2.0));
         let thermos = Wanted::new("thermos");
         // A 7.5 x 20 cm thermos 6 m ahead: 17.5 x 46.7 px, centred.
         let (w, h) = (1400.0 * 0.075 / 6.0 / 1920.0, 1400.0 * 0.20 / 6.0 / 1440.0);
-        let det = Detection {
-            label: "bottle".into(),
-            score: 0.5,
-            box_norm: [0.5 - w / 2.0, 0.5 - h / 2.0, 0.5 + w / 2.0, 0.5 + h / 2.0],
-        };
+        let det = Detection { label: "bottle".into(), score: 0.5, box_norm: [0.5 - w / 2.0, 0.5 - h / 2.0, 0.5 + w / 2.0, 0.5 + h / 2.0] };
         let r = ray_of(&det, &pose, &k, &thermos, 3.0).expect("a usable box");
-        assert!(
-            r.direction.distance(Vec2::new(0.0, -1.0)) < 1e-3 && r.origin_m == Vec2::new(1.0, 2.0)
-        );
-        assert!(
-            (4.5..9.0).contains(&r.range_m),
-            "the size prior guesses 6 m within its spread: {}",
-            r.range_m
-        );
-        let flat = Detection {
-            box_norm: [0.5, 0.5, 0.5, 0.6],
-            ..det.clone()
-        };
-        assert_eq!(
-            ray_of(&flat, &pose, &k, &thermos, 3.0),
-            None,
-            "a zero-width box has no bearing"
-        );
-        let nan = Detection {
-            box_norm: [f32::NAN, 0.5, 0.6, 0.6],
-            ..det
-        };
+        assert!(r.direction.distance(Vec2::new(0.0, -1.0)) < 1e-3 && r.origin_m == Vec2::new(1.0, 2.0));
+        assert!((4.5..9.0).contains(&r.range_m), "the size prior guesses 6 m within its spread: {}", r.range_m);
+        let flat = Detection { box_norm: [0.5, 0.5, 0.5, 0.6], ..det.clone() };
+        assert_eq!(ray_of(&flat, &pose, &k, &thermos, 3.0), None, "a zero-width box has no bearing");
+        let nan = Detection { box_norm: [f32::NAN, 0.5, 0.6, 0.6], ..det };
         assert_eq!(ray_of(&nan, &pose, &k, &thermos, 3.0), None);
     }
 }

@@ -23,17 +23,12 @@ use serde::{Deserialize, Serialize};
 use super::associate::{assign, footprints_compatible, match_score, overlap_3d, project_box};
 use super::entity::{Entity, EntityStatus, Opinion};
 use super::extract::{measure_box, BoxMeasurement};
-use super::llm::{
-    identify_prompt, parse_report, LlmPurpose, LlmRequest, Neighbour, ViewRef,
-    LLM_ATTEMPT_TIMEOUT_S, LLM_DEADLINE_S, OBJECT_SCHEMA_NAME,
-};
+use super::llm::{identify_prompt, parse_report, LlmPurpose, LlmRequest, Neighbour, ViewRef, LLM_ATTEMPT_TIMEOUT_S, LLM_DEADLINE_S, OBJECT_SCHEMA_NAME};
 use super::sighting::{ray_of, FarSightings};
 use super::verify::{judge, LockCheck};
 use super::vocab::{label_key, Match, Wanted};
 use super::vote::{bin_of, centre_proximity, fuse, view_quality, View, ViewTerms};
-use crate::input::{
-    CameraFrame, Detections, LlmError, LlmErrorKind, LlmReply, TargetBox, TrackingState,
-};
+use crate::input::{CameraFrame, Detections, LlmError, LlmErrorKind, LlmReply, TargetBox, TrackingState};
 
 /// A detection is placed with a depth frame at most this far from its own frame in time.
 const DEPTH_MATCH_S: f64 = 0.06;
@@ -239,10 +234,7 @@ impl GroundStage {
         }
         self.requests_sent.clear();
         self.far.clear();
-        self.pending
-            .drain(..)
-            .map(|p| GroundEvent::LlmCancel { id: p.id })
-            .collect()
+        self.pending.drain(..).map(|p| GroundEvent::LlmCancel { id: p.id }).collect()
     }
 
     /// A target pinned by the host: the lock is watched the same way.
@@ -273,11 +265,7 @@ impl GroundStage {
             return Vec::new();
         };
         let mut views: Vec<&View> = e.views.all().collect();
-        views.sort_by(|a, b| {
-            b.quality
-                .total_cmp(&a.quality)
-                .then(b.frame_timestamp_s.total_cmp(&a.frame_timestamp_s))
-        });
+        views.sort_by(|a, b| b.quality.total_cmp(&a.quality).then(b.frame_timestamp_s.total_cmp(&a.frame_timestamp_s)));
         views.into_iter().take(k).map(ViewRef::from).collect()
     }
 
@@ -285,23 +273,11 @@ impl GroundStage {
     /// still tracked, else (a pinned target) the nearest recently seen entity within
     /// `radius_m` of the box centre whose label could be the wanted object. Its box carries the
     /// tracking drift the user's pose carries, which a box fixed long ago does not.
-    pub fn current_box_of_target(
-        &self,
-        target: &TargetBox,
-        locked_entity: Option<u32>,
-        now_s: f64,
-        radius_m: f32,
-    ) -> Option<(u32, Vec3, Vec3)> {
+    pub fn current_box_of_target(&self, target: &TargetBox, locked_entity: Option<u32>, now_s: f64, radius_m: f32) -> Option<(u32, Vec3, Vec3)> {
         const RECENT_S: f64 = 1.0;
-        let recent =
-            |e: &&Entity| now_s - e.last_seen_s <= RECENT_S && e.hits >= MIN_CANDIDATE_HITS;
+        let recent = |e: &&Entity| now_s - e.last_seen_s <= RECENT_S && e.hits >= MIN_CANDIDATE_HITS;
         if let Some(id) = locked_entity {
-            return self
-                .entities
-                .iter()
-                .filter(recent)
-                .find(|e| e.id == id)
-                .map(|e| (e.id, e.min_m(), e.max_m()));
+            return self.entities.iter().filter(recent).find(|e| e.id == id).map(|e| (e.id, e.min_m(), e.max_m()));
         }
         let wanted = self.wanted.as_ref()?;
         let c = target.centre_m();
@@ -309,34 +285,19 @@ impl GroundStage {
             .iter()
             .filter(recent)
             .filter(|e| e.centre_m.distance(c) <= radius_m)
-            .filter(|e| {
-                fuse(e, false)
-                    .iter()
-                    .take(2)
-                    .any(|f| wanted.matches(&f.key) >= Match::Proxy)
-            })
+            .filter(|e| fuse(e, false).iter().take(2).any(|f| wanted.matches(&f.key) >= Match::Proxy))
             .min_by(|a, b| a.centre_m.distance(c).total_cmp(&b.centre_m.distance(c)))
             .map(|e| (e.id, e.min_m(), e.max_m()))
     }
 
     /// The earliest LLM deadline.
     pub fn next_deadline_s(&self) -> Option<f64> {
-        self.pending
-            .iter()
-            .map(|p| p.deadline_s)
-            .min_by(f64::total_cmp)
+        self.pending.iter().map(|p| p.deadline_s).min_by(f64::total_cmp)
     }
 
     /// One set of detector boxes. `locked` tells whether a target is locked (then no new
     /// candidates are sought, but entities are still tracked for "what is around me").
-    pub fn on_detections(
-        &mut self,
-        t_s: f64,
-        dets: &Detections,
-        frames: &crate::frames::FrameStore,
-        floor_y_m: Option<f32>,
-        locked: bool,
-    ) -> Vec<GroundEvent> {
+    pub fn on_detections(&mut self, t_s: f64, dets: &Detections, frames: &crate::frames::FrameStore, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
         self.counts.detection_sets += 1;
         self.counts.boxes += dets.items.len() as u64;
         let mut events = Vec::new();
@@ -351,32 +312,14 @@ impl GroundStage {
         let camera_from_world = frame.world_from_camera.to_affine().inverse();
         let camera_m = frame.world_from_camera.translation();
 
-        let measured: Vec<Option<BoxMeasurement>> = dets
-            .items
-            .iter()
-            .map(|d| depth.and_then(|f| measure_box(f, d.box_norm)))
-            .collect();
+        let measured: Vec<Option<BoxMeasurement>> = dets.items.iter().map(|d| depth.and_then(|f| measure_box(f, d.box_norm))).collect();
         self.counts.boxes_placed += measured.iter().filter(|m| m.is_some()).count() as u64;
-        let projected: Vec<_> = self
-            .entities
-            .iter()
-            .map(|e| project_box(&camera_from_world, frame, e.min_m(), e.max_m()))
-            .collect();
+        let projected: Vec<_> = self.entities.iter().map(|e| project_box(&camera_from_world, frame, e.min_m(), e.max_m())).collect();
         let scores: Vec<Vec<(usize, f32)>> = dets
             .items
             .iter()
             .zip(&measured)
-            .map(|(d, m)| {
-                projected
-                    .iter()
-                    .enumerate()
-                    .filter_map(|(i, p)| {
-                        p.as_ref()
-                            .and_then(|p| match_score(d, p, m.as_ref()))
-                            .map(|s| (i, s))
-                    })
-                    .collect()
-            })
+            .map(|(d, m)| projected.iter().enumerate().filter_map(|(i, p)| p.as_ref().and_then(|p| match_score(d, p, m.as_ref())).map(|s| (i, s))).collect())
             .collect();
         let pairs = assign(&scores, self.entities.len());
         let mut matched_entity = vec![false; self.entities.len()];
@@ -394,10 +337,7 @@ impl GroundStage {
             }
             let Some(m) = m else { continue };
             let (width_m, _) = m.size_m();
-            if let Some(e) = self.entities.iter().position(|e| {
-                e.contains(m.centre_m, SAME_OBJECT_MARGIN_M)
-                    && footprints_compatible(e.size_m().0, width_m)
-            }) {
+            if let Some(e) = self.entities.iter().position(|e| e.contains(m.centre_m, SAME_OBJECT_MARGIN_M) && footprints_compatible(e.size_m().0, width_m)) {
                 if !matched_entity[e] {
                     matched_entity[e] = true;
                     matched_det[d] = Some(e);
@@ -418,21 +358,8 @@ impl GroundStage {
                 Some(m) => entity.add_measurement(m),
                 None => {}
             }
-            let view = make_view(
-                dets.frame_timestamp_s,
-                det,
-                measured[d].as_ref(),
-                entity.centre_m,
-                camera_m,
-                angular_speed,
-            );
-            entity.observe(
-                t_s,
-                &label_key(&det.label),
-                det.score,
-                measured[d].map(|m| m.range_m),
-                view,
-            );
+            let view = make_view(dets.frame_timestamp_s, det, measured[d].as_ref(), entity.centre_m, camera_m, angular_speed);
+            entity.observe(t_s, &label_key(&det.label), det.score, measured[d].map(|m| m.range_m), view);
         }
         self.far_sightings(t_s, dets, frame, &measured, &matched_det);
         for d in new_entities {
@@ -442,21 +369,8 @@ impl GroundStage {
             let id = self.next_entity_id;
             self.next_entity_id = self.next_entity_id.wrapping_add(1);
             let mut entity = Entity::new(id, t_s, m);
-            let view = make_view(
-                dets.frame_timestamp_s,
-                det,
-                Some(m),
-                entity.centre_m,
-                camera_m,
-                angular_speed,
-            );
-            entity.observe(
-                t_s,
-                &label_key(&det.label),
-                det.score,
-                Some(m.range_m),
-                view,
-            );
+            let view = make_view(dets.frame_timestamp_s, det, Some(m), entity.centre_m, camera_m, angular_speed);
+            entity.observe(t_s, &label_key(&det.label), det.score, Some(m.range_m), view);
             self.entities.push(entity);
             self.counts.entities_created += 1;
         }
@@ -470,31 +384,18 @@ impl GroundStage {
 
     /// Boxes no entity took and the depth could not place, of a class that is or stands in for
     /// the wanted object: far sightings, to walk toward (`sighting.rs`).
-    fn far_sightings(
-        &mut self,
-        t_s: f64,
-        dets: &Detections,
-        frame: &CameraFrame,
-        measured: &[Option<BoxMeasurement>],
-        matched: &[Option<usize>],
-    ) {
+    fn far_sightings(&mut self, t_s: f64, dets: &Detections, frame: &CameraFrame, measured: &[Option<BoxMeasurement>], matched: &[Option<usize>]) {
         let Some(wanted) = self.wanted.as_ref() else {
             return;
         };
         let camera_m = frame.world_from_camera.translation();
-        self.far
-            .prune(t_s, Vec2::new(camera_m.x, camera_m.z), FAR_LEAD_REACHED_M);
+        self.far.prune(t_s, Vec2::new(camera_m.x, camera_m.z), FAR_LEAD_REACHED_M);
         // Placed objects of the wanted kind (or its stand-ins) are judged as entities; a lead
         // toward one of them adds nothing.
         let placed: Vec<Vec2> = self
             .entities
             .iter()
-            .filter(|e| {
-                e.hits >= MIN_CANDIDATE_HITS
-                    && e.labels
-                        .iter()
-                        .any(|l| wanted.matches(&l.key) >= Match::Proxy)
-            })
+            .filter(|e| e.hits >= MIN_CANDIDATE_HITS && e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
             .map(|e| Vec2::new(e.centre_m.x, e.centre_m.z))
             .collect();
         self.far.covered_by(&placed);
@@ -505,13 +406,7 @@ impl GroundStage {
             {
                 continue;
             }
-            if let Some(ray) = ray_of(
-                det,
-                &frame.world_from_camera,
-                &frame.intrinsics,
-                wanted,
-                t_s,
-            ) {
+            if let Some(ray) = ray_of(det, &frame.world_from_camera, &frame.intrinsics, wanted, t_s) {
                 self.far.add(ray);
                 self.counts.far_sightings += 1;
             }
@@ -519,12 +414,7 @@ impl GroundStage {
     }
 
     /// Entities that should have been seen and were not.
-    fn count_misses(
-        &mut self,
-        matched: &[bool],
-        projected: &[Option<super::associate::Projected>],
-        depth: Option<&CameraFrame>,
-    ) {
+    fn count_misses(&mut self, matched: &[bool], projected: &[Option<super::associate::Projected>], depth: Option<&CameraFrame>) {
         let Some(depth) = depth else { return };
         for (i, p) in projected.iter().enumerate() {
             let (Some(p), false) = (p, matched.get(i).copied().unwrap_or(true)) else {
@@ -534,10 +424,7 @@ impl GroundStage {
                 continue;
             }
             // Unoccluded: the depth at the box centre reaches the entity.
-            let c = [
-                (p.box_norm[0] + p.box_norm[2]) * 0.5,
-                (p.box_norm[1] + p.box_norm[3]) * 0.5,
-            ];
+            let c = [(p.box_norm[0] + p.box_norm[2]) * 0.5, (p.box_norm[1] + p.box_norm[3]) * 0.5];
             let Some(d) = crate::reach::hand::median_depth_3x3(depth, glam::Vec2::from(c)) else {
                 continue;
             };
@@ -550,30 +437,12 @@ impl GroundStage {
     }
 
     fn forget(&mut self) -> Vec<GroundEvent> {
-        let mut gone: Vec<u32> = self
-            .entities
-            .iter()
-            .filter(|e| e.status != EntityStatus::Target && e.misses > MISS_ALLOWANCE + 2 * e.hits)
-            .map(|e| e.id)
-            .collect();
+        let mut gone: Vec<u32> =
+            self.entities.iter().filter(|e| e.status != EntityStatus::Target && e.misses > MISS_ALLOWANCE + 2 * e.hits).map(|e| e.id).collect();
         if self.entities.len() > MAX_ENTITIES {
-            let mut by_weakness: Vec<&Entity> = self
-                .entities
-                .iter()
-                .filter(|e| e.status != EntityStatus::Target)
-                .collect();
-            by_weakness.sort_by(|a, b| {
-                a.hits
-                    .cmp(&b.hits)
-                    .then(a.last_seen_s.total_cmp(&b.last_seen_s))
-                    .then(a.id.cmp(&b.id))
-            });
-            gone.extend(
-                by_weakness
-                    .iter()
-                    .take(self.entities.len() - MAX_ENTITIES)
-                    .map(|e| e.id),
-            );
+            let mut by_weakness: Vec<&Entity> = self.entities.iter().filter(|e| e.status != EntityStatus::Target).collect();
+            by_weakness.sort_by(|a, b| a.hits.cmp(&b.hits).then(a.last_seen_s.total_cmp(&b.last_seen_s)).then(a.id.cmp(&b.id)));
+            gone.extend(by_weakness.iter().take(self.entities.len() - MAX_ENTITIES).map(|e| e.id));
         }
         if gone.is_empty() {
             return Vec::new();
@@ -593,10 +462,7 @@ impl GroundStage {
     }
 
     fn llm_active(&self, t_s: f64) -> bool {
-        self.llm_enabled
-            && self
-                .llm_unavailable_until_s
-                .is_none_or(|until| t_s >= until)
+        self.llm_enabled && self.llm_unavailable_until_s.is_none_or(|until| t_s >= until)
     }
 
     /// Candidates, requests and the gate.
@@ -609,42 +475,25 @@ impl GroundStage {
         // Most promising first, so the in-flight cap goes to them.
         // The local fusion of each entity, computed once per detector frame: it orders the
         // entities and judges each (only statuses change below, which it does not read).
-        let mut order: Vec<(usize, Vec<super::vote::Fused>)> = self
-            .entities
-            .iter()
-            .enumerate()
-            .map(|(i, e)| (i, fuse(e, false)))
-            .collect();
+        let mut order: Vec<(usize, Vec<super::vote::Fused>)> = self.entities.iter().enumerate().map(|(i, e)| (i, fuse(e, false))).collect();
         let best = |f: &[super::vote::Fused]| f.first().map_or(0.0, |f| f.score);
         order.sort_by(|a, b| best(&b.1).total_cmp(&best(&a.1)).then(a.0.cmp(&b.0)));
         for (i, local) in order {
             let e = &self.entities[i];
-            if matches!(e.status, EntityStatus::Rejected | EntityStatus::Target)
-                || e.hits < MIN_CANDIDATE_HITS
-            {
+            if matches!(e.status, EntityStatus::Rejected | EntityStatus::Target) || e.hits < MIN_CANDIDATE_HITS {
                 continue;
             }
-            let level = local
-                .iter()
-                .take(2)
-                .filter(|f| f.score >= 0.2)
-                .map(|f| wanted.matches(&f.key))
-                .max()
-                .unwrap_or(Match::None);
+            let level = local.iter().take(2).filter(|f| f.score >= 0.2).map(|f| wanted.matches(&f.key)).max().unwrap_or(Match::None);
             let (width, height) = e.size_m();
             // A thing only ever seen cut by the picture's edge may be taller than it measures.
-            let size_ok = wanted.size_fits(width, height, SIZE_SLACK)
-                || e.seen_cut && wanted.size_fits_cut(width, height, SIZE_SLACK);
+            let size_ok = wanted.size_fits(width, height, SIZE_SLACK) || e.seen_cut && wanted.size_fits_cut(width, height, SIZE_SLACK);
             if level == Match::None || !size_ok {
-                if e.status == EntityStatus::Candidate
-                    && !self.pending.iter().any(|p| p.entity_id == e.id)
-                {
+                if e.status == EntityStatus::Candidate && !self.pending.iter().any(|p| p.entity_id == e.id) {
                     self.entities[i].status = EntityStatus::Tracking;
                 }
                 continue;
             }
-            let offline =
-                !llm || e.llm_failures >= ENTITY_FAILURES_OFFLINE && e.opinions.is_empty();
+            let offline = !llm || e.llm_failures >= ENTITY_FAILURES_OFFLINE && e.opinions.is_empty();
             let Some(best) = local.first() else { continue };
             if offline {
                 let passes = e.hits >= OFFLINE_MIN_HITS
@@ -667,33 +516,18 @@ impl GroundStage {
                 let fused = fuse(&self.entities[i], true);
                 let Some(top) = fused.first() else { continue };
                 let margin = top.score - fused.get(1).map_or(0.0, |f| f.score);
-                let agree = self.entities[i]
-                    .opinions
-                    .iter()
-                    .filter(|o| wanted.matches(&o.key) == Match::Exact)
-                    .count();
+                let agree = self.entities[i].opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
                 let dissent = self.entities[i].opinions.len() - agree;
                 let gate = top.score >= LLM_GATE && margin >= GATE_MARGIN;
                 let is_wanted = wanted.matches(&top.key) == Match::Exact;
-                if gate
-                    && is_wanted
-                    && agree >= dissent + CONFIRM_VOTE_MARGIN
-                    && !self.contradicted_in_place(i, &wanted)
-                {
+                if gate && is_wanted && agree >= dissent + CONFIRM_VOTE_MARGIN && !self.contradicted_in_place(i, &wanted) {
                     events.push(self.confirm(i, &wanted, true, floor_y_m));
                     return events;
                 }
                 if gate && !is_wanted && dissent >= agree + REJECT_VOTE_MARGIN {
-                    let label = self.entities[i]
-                        .opinions
-                        .iter()
-                        .find(|o| o.key == top.key)
-                        .map_or(top.key.clone(), |o| o.report.label.clone());
+                    let label = self.entities[i].opinions.iter().find(|o| o.key == top.key).map_or(top.key.clone(), |o| o.report.label.clone());
                     self.entities[i].status = EntityStatus::Rejected;
-                    events.push(GroundEvent::Rejected {
-                        entity_id: self.entities[i].id,
-                        label,
-                    });
+                    events.push(GroundEvent::Rejected { entity_id: self.entities[i].id, label });
                     let id = self.entities[i].id;
                     events.extend(self.cancel_for(id));
                     continue;
@@ -716,31 +550,18 @@ impl GroundStage {
             j != i
                 && overlap_3d(e, other) >= SAME_PLACE_OVERLAP
                 && footprints_compatible(e.size_m().0, other.size_m().0)
-                && other
-                    .opinions
-                    .iter()
-                    .any(|o| wanted.matches(&o.key) != Match::Exact)
+                && other.opinions.iter().any(|o| wanted.matches(&o.key) != Match::Exact)
         })
     }
 
     /// Send the requests a candidate still needs, if views and the in-flight cap allow.
-    fn maybe_request(
-        &mut self,
-        i: usize,
-        t_s: f64,
-        wanted: &Wanted,
-        floor_y_m: Option<f32>,
-    ) -> Vec<GroundEvent> {
+    fn maybe_request(&mut self, i: usize, t_s: f64, wanted: &Wanted, floor_y_m: Option<f32>) -> Vec<GroundEvent> {
         let mut events = Vec::new();
         let id = self.entities[i].id;
         loop {
             let e = &self.entities[i];
             let in_flight = self.pending.iter().filter(|p| p.entity_id == id).count();
-            let sent = self
-                .requests_sent
-                .iter()
-                .find(|(eid, _)| *eid == id)
-                .map_or(0, |(_, n)| *n);
+            let sent = self.requests_sent.iter().find(|(eid, _)| *eid == id).map_or(0, |(_, n)| *n);
             let wanted_total = OPINIONS_NEEDED.max(e.opinions.len() + 1);
             let enough = e.opinions.len() + in_flight >= wanted_total;
             if enough || sent >= MAX_REQUESTS_PER_ENTITY || self.pending.len() >= MAX_IN_FLIGHT {
@@ -748,11 +569,7 @@ impl GroundStage {
             }
             let unsent = e.views.unsent();
             let waited = t_s - e.first_seen_s >= FIRST_REQUEST_WAIT_S;
-            let ready = if sent == 0 {
-                unsent >= FIRST_REQUEST_VIEWS || (waited && unsent >= 1)
-            } else {
-                unsent >= 2 || (waited && unsent >= 1)
-            };
+            let ready = if sent == 0 { unsent >= FIRST_REQUEST_VIEWS || (waited && unsent >= 1) } else { unsent >= 2 || (waited && unsent >= 1) };
             if !ready {
                 return events;
             }
@@ -762,11 +579,7 @@ impl GroundStage {
             let (system, prompt) = identify_prompt(e, Some(wanted), floor_y_m, &neighbours, &views);
             let request_id = self.next_request_id;
             self.next_request_id += 1;
-            self.pending.push(Pending {
-                id: request_id,
-                entity_id: id,
-                deadline_s: t_s + LLM_DEADLINE_S,
-            });
+            self.pending.push(Pending { id: request_id, entity_id: id, deadline_s: t_s + LLM_DEADLINE_S });
             match self.requests_sent.iter_mut().find(|(eid, _)| *eid == id) {
                 Some((_, n)) => *n += 1,
                 None => self.requests_sent.push((id, 1)),
@@ -793,21 +606,10 @@ impl GroundStage {
             .entities
             .iter()
             .enumerate()
-            .filter(|(j, e)| {
-                *j != i
-                    && e.hits >= MIN_CANDIDATE_HITS
-                    && e.centre_m.distance(c) <= NEIGHBOUR_RADIUS_M
-            })
-            .map(|(_, e)| Neighbour {
-                label: display_label(e),
-                distance_m: e.centre_m.distance(c),
-            })
+            .filter(|(j, e)| *j != i && e.hits >= MIN_CANDIDATE_HITS && e.centre_m.distance(c) <= NEIGHBOUR_RADIUS_M)
+            .map(|(_, e)| Neighbour { label: display_label(e), distance_m: e.centre_m.distance(c) })
             .collect();
-        n.sort_by(|a, b| {
-            a.distance_m
-                .total_cmp(&b.distance_m)
-                .then(a.label.cmp(&b.label))
-        });
+        n.sort_by(|a, b| a.distance_m.total_cmp(&b.distance_m).then(a.label.cmp(&b.label)));
         n.truncate(PROMPT_NEIGHBOURS);
         n
     }
@@ -824,67 +626,31 @@ impl GroundStage {
         events
     }
 
-    fn confirm(
-        &mut self,
-        i: usize,
-        wanted: &Wanted,
-        certain: bool,
-        floor_y_m: Option<f32>,
-    ) -> GroundEvent {
+    fn confirm(&mut self, i: usize, wanted: &Wanted, certain: bool, floor_y_m: Option<f32>) -> GroundEvent {
         let support = self.support_of(i, floor_y_m);
         let e = &mut self.entities[i];
         e.status = EntityStatus::Target;
-        let report = e
-            .opinions
-            .iter()
-            .filter(|o| wanted.matches(&o.key) == Match::Exact)
-            .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
-            .map(|o| o.report.clone());
+        let report =
+            e.opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).max_by(|a, b| a.confidence.total_cmp(&b.confidence)).map(|o| o.report.clone());
         let margin = Vec3::splat(LOCK_MARGIN_M);
-        let target = TargetBox {
-            label: wanted.spoken.clone(),
-            min_m: (e.min_m() - margin).to_array(),
-            max_m: (e.max_m() + margin).to_array(),
-        };
+        let target = TargetBox { label: wanted.spoken.clone(), min_m: (e.min_m() - margin).to_array(), max_m: (e.max_m() + margin).to_array() };
         self.lock_check = LockCheck::default();
-        GroundEvent::Confirmed(Confirmation {
-            entity_id: e.id,
-            target,
-            certain,
-            support,
-            report,
-        })
+        GroundEvent::Confirmed(Confirmation { entity_id: e.id, target, certain, support, report })
     }
 
     /// What the entity stands on: the LLM's word, an entity right under it, the floor, or its height.
     fn support_of(&self, i: usize, floor_y_m: Option<f32>) -> Support {
         let e = &self.entities[i];
-        let said = e
-            .opinions
-            .iter()
-            .map(|o| o.report.sits_on.trim())
-            .find(|s| !s.is_empty());
+        let said = e.opinions.iter().map(|o| o.report.sits_on.trim()).find(|s| !s.is_empty());
         if let Some(s) = said {
             let s = s.to_lowercase();
-            return if matches!(
-                s.as_str(),
-                "floor" | "the floor" | "ground" | "地上" | "地板"
-            ) {
-                Support::Floor
-            } else {
-                Support::On(s)
-            };
+            return if matches!(s.as_str(), "floor" | "the floor" | "ground" | "地上" | "地板") { Support::Floor } else { Support::On(s) };
         }
         let base = e.min_m();
-        let under = self
-            .entities
-            .iter()
-            .filter(|o| o.id != e.id && o.hits >= MIN_CANDIDATE_HITS)
-            .find(|o| {
-                let top = o.max_m().y;
-                (base.y - top).abs() < 0.08
-                    && o.contains(Vec3::new(e.centre_m.x, o.centre_m.y, e.centre_m.z), 0.02)
-            });
+        let under = self.entities.iter().filter(|o| o.id != e.id && o.hits >= MIN_CANDIDATE_HITS).find(|o| {
+            let top = o.max_m().y;
+            (base.y - top).abs() < 0.08 && o.contains(Vec3::new(e.centre_m.x, o.centre_m.y, e.centre_m.z), 0.02)
+        });
         if let Some(o) = under {
             return Support::On(display_label(o));
         }
@@ -897,13 +663,7 @@ impl GroundStage {
 
     /// An answer arrived. Answers to requests no longer pending (cancelled, timed out, for an
     /// entity that is gone) are dropped.
-    pub fn on_llm_reply(
-        &mut self,
-        t_s: f64,
-        reply: &LlmReply,
-        floor_y_m: Option<f32>,
-        locked: bool,
-    ) -> Vec<GroundEvent> {
+    pub fn on_llm_reply(&mut self, t_s: f64, reply: &LlmReply, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
         let Some(at) = self.pending.iter().position(|p| p.id == reply.id) else {
             self.counts.llm_late += 1;
             return Vec::new();
@@ -916,18 +676,11 @@ impl GroundStage {
                 self.consecutive_failures = 0;
                 self.llm_unavailable_until_s = None;
                 if let Some(e) = self.entities.iter_mut().find(|e| e.id == p.entity_id) {
-                    e.opinions.push(Opinion {
-                        key: label_key(&report.label),
-                        confidence: report.confidence,
-                        report,
-                    });
+                    e.opinions.push(Opinion { key: label_key(&report.label), confidence: report.confidence, report });
                 }
             }
             Err(err) => {
-                events.push(GroundEvent::LlmReplyInvalid {
-                    id: reply.id,
-                    problem: err.to_string(),
-                });
+                events.push(GroundEvent::LlmReplyInvalid { id: reply.id, problem: err.to_string() });
                 events.extend(self.failed(t_s, p.entity_id));
             }
         }
@@ -937,13 +690,7 @@ impl GroundStage {
         events
     }
 
-    pub fn on_llm_error(
-        &mut self,
-        t_s: f64,
-        err: &LlmError,
-        floor_y_m: Option<f32>,
-        locked: bool,
-    ) -> Vec<GroundEvent> {
+    pub fn on_llm_error(&mut self, t_s: f64, err: &LlmError, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
         let Some(at) = self.pending.iter().position(|p| p.id == err.id) else {
             self.counts.llm_late += 1;
             return Vec::new();
@@ -953,11 +700,7 @@ impl GroundStage {
         if err.kind == LlmErrorKind::Disabled {
             // The host has no LLM configured: stop asking until it says otherwise.
             self.llm_enabled = false;
-            events.extend(
-                self.pending
-                    .drain(..)
-                    .map(|p| GroundEvent::LlmCancel { id: p.id }),
-            );
+            events.extend(self.pending.drain(..).map(|p| GroundEvent::LlmCancel { id: p.id }));
             events.push(GroundEvent::LlmUnavailable);
         } else {
             events.extend(self.failed(t_s, p.entity_id));
@@ -974,9 +717,7 @@ impl GroundStage {
         if let Some(e) = self.entities.iter_mut().find(|e| e.id == entity_id) {
             e.llm_failures += 1;
         }
-        if self.consecutive_failures >= FAILURES_UNAVAILABLE
-            && self.llm_unavailable_until_s.is_none_or(|u| t_s >= u)
-        {
+        if self.consecutive_failures >= FAILURES_UNAVAILABLE && self.llm_unavailable_until_s.is_none_or(|u| t_s >= u) {
             self.llm_unavailable_until_s = Some(t_s + UNAVAILABLE_FOR_S);
             return vec![GroundEvent::LlmUnavailable];
         }
@@ -984,18 +725,8 @@ impl GroundStage {
     }
 
     /// LLM deadlines: a request unanswered by its deadline failed (and is cancelled at the host).
-    pub fn on_timeout(
-        &mut self,
-        t_s: f64,
-        floor_y_m: Option<f32>,
-        locked: bool,
-    ) -> Vec<GroundEvent> {
-        let expired: Vec<Pending> = self
-            .pending
-            .iter()
-            .filter(|p| p.deadline_s <= t_s)
-            .cloned()
-            .collect();
+    pub fn on_timeout(&mut self, t_s: f64, floor_y_m: Option<f32>, locked: bool) -> Vec<GroundEvent> {
+        let expired: Vec<Pending> = self.pending.iter().filter(|p| p.deadline_s <= t_s).cloned().collect();
         if expired.is_empty() {
             return Vec::new();
         }
@@ -1012,26 +743,16 @@ impl GroundStage {
     }
 
     /// A depth frame while a target is locked: does the depth camera still see it?
-    pub fn check_lock(
-        &mut self,
-        t_s: f64,
-        frame: &CameraFrame,
-        target: &TargetBox,
-    ) -> Option<GroundEvent> {
+    pub fn check_lock(&mut self, t_s: f64, frame: &CameraFrame, target: &TargetBox) -> Option<GroundEvent> {
         if frame.tracking != TrackingState::Normal {
             return None;
         }
-        let evidence = judge(
-            frame,
-            Vec3::from_array(target.min_m),
-            Vec3::from_array(target.max_m),
-        );
+        let evidence = judge(frame, Vec3::from_array(target.min_m), Vec3::from_array(target.max_m));
         if self.lock_check.add(t_s, evidence) {
             self.lock_check = LockCheck::default();
             // The entity is gone too: it would otherwise be matched again where nothing is.
             let centre = target.centre_m();
-            self.entities
-                .retain(|e| !(e.status == EntityStatus::Target || e.contains(centre, 0.0)));
+            self.entities.retain(|e| !(e.status == EntityStatus::Target || e.contains(centre, 0.0)));
             return Some(GroundEvent::TargetGone);
         }
         None
@@ -1057,27 +778,14 @@ impl GroundStage {
             .entities
             .iter()
             .filter(|e| !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
-            .filter(|e| {
-                e.labels
-                    .iter()
-                    .any(|l| wanted.matches(&l.key) >= Match::Proxy)
-            })
+            .filter(|e| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
             .filter(|e| wanted.size_fits_cut(e.size_m().0, 0.0, SIZE_SLACK))
-            .map(|e| {
-                (
-                    Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m),
-                    e.hits,
-                    Vec2::new(e.centre_m.x, e.centre_m.z),
-                )
-            })
+            .map(|e| (Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m), e.hits, Vec2::new(e.centre_m.x, e.centre_m.z)))
             .filter(|(d, _, _)| *d >= min_range_m)
             .collect();
         list.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.total_cmp(&b.0)));
         let placed = list.into_iter().map(|(_, _, c)| c);
-        let far = self
-            .far_leads()
-            .into_iter()
-            .filter(|p| p.distance(position_m) >= min_range_m);
+        let far = self.far_leads().into_iter().filter(|p| p.distance(position_m) >= min_range_m);
         placed.chain(far).collect()
     }
 
@@ -1095,19 +803,10 @@ impl GroundStage {
             .entities
             .iter()
             .filter(|e| e.hits >= MIN_CANDIDATE_HITS)
-            .map(|e| {
-                (
-                    Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m),
-                    display_label(e),
-                    e.centre_m,
-                )
-            })
+            .map(|e| (Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m), display_label(e), e.centre_m))
             .collect();
         list.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        list.into_iter()
-            .take(limit)
-            .map(|(_, l, c)| (l, c))
-            .collect()
+        list.into_iter().take(limit).map(|(_, l, c)| (l, c)).collect()
     }
 
     pub fn snapshot(&self) -> GroundSnapshot {
@@ -1137,26 +836,13 @@ impl GroundStage {
 
 /// The name to say for an entity: the LLM's label when it answered, else the best local label.
 pub fn display_label(e: &Entity) -> String {
-    if let Some(o) = e
-        .opinions
-        .iter()
-        .max_by(|a, b| a.confidence.total_cmp(&b.confidence))
-    {
+    if let Some(o) = e.opinions.iter().max_by(|a, b| a.confidence.total_cmp(&b.confidence)) {
         return o.report.label.trim().to_lowercase();
     }
-    fuse(e, false)
-        .first()
-        .map_or_else(|| "object".to_string(), |f| f.key.clone())
+    fuse(e, false).first().map_or_else(|| "object".to_string(), |f| f.key.clone())
 }
 
-fn make_view(
-    frame_timestamp_s: f64,
-    det: &crate::input::Detection,
-    m: Option<&BoxMeasurement>,
-    centre_m: Vec3,
-    camera_m: Vec3,
-    angular_speed: f32,
-) -> View {
+fn make_view(frame_timestamp_s: f64, det: &crate::input::Detection, m: Option<&BoxMeasurement>, centre_m: Vec3, camera_m: Vec3, angular_speed: f32) -> View {
     let b = det.box_norm;
     let d = camera_m - centre_m;
     let azimuth_deg = libm::atan2f(d.x, d.z).to_degrees().rem_euclid(360.0);
@@ -1167,19 +853,7 @@ fn make_view(
         centre_proximity: centre_proximity(b),
         angular_speed_rad_s: angular_speed,
     });
-    let azimuth_deg = if azimuth_deg.is_finite() {
-        azimuth_deg
-    } else {
-        0.0
-    };
+    let azimuth_deg = if azimuth_deg.is_finite() { azimuth_deg } else { 0.0 };
     debug_assert!(bin_of(azimuth_deg) < super::vote::BINS);
-    View {
-        frame_timestamp_s,
-        box_norm: b,
-        label: label_key(&det.label),
-        score: det.score,
-        azimuth_deg,
-        quality,
-        sent: false,
-    }
+    View { frame_timestamp_s, box_norm: b, label: label_key(&det.label), score: det.score, azimuth_deg, quality, sent: false }
 }

@@ -4,9 +4,7 @@
 use glam::Vec3;
 
 use super::extract::tests::{frame_with_boxes, image_box};
-use crate::input::{
-    Detection, Detections, Input, LlmError, LlmErrorKind, LlmReply, SettingsPatch, UserCommand,
-};
+use crate::input::{Detection, Detections, Input, LlmError, LlmErrorKind, LlmReply, SettingsPatch, UserCommand};
 use crate::output::{Output, ReleaseReason, Stage};
 use crate::{Config, Engine};
 
@@ -23,18 +21,8 @@ struct Rig {
 impl Rig {
     fn new(llm: bool) -> Rig {
         let mut engine = Engine::new(Config::default());
-        let _ = engine.handle_input(
-            0.0,
-            Input::Settings(SettingsPatch {
-                llm_enabled: Some(llm),
-                ..SettingsPatch::default()
-            }),
-        );
-        let mut rig = Rig {
-            engine,
-            t_s: 0.0,
-            outputs: Vec::new(),
-        };
+        let _ = engine.handle_input(0.0, Input::Settings(SettingsPatch { llm_enabled: Some(llm), ..SettingsPatch::default() }));
+        let mut rig = Rig { engine, t_s: 0.0, outputs: Vec::new() };
         rig.drain();
         rig
     }
@@ -46,13 +34,7 @@ impl Rig {
     }
 
     fn say(&mut self, text: &str) {
-        let _ = self.engine.handle_input(
-            self.t_s,
-            Input::UserCommand(UserCommand {
-                text: text.into(),
-                source: Default::default(),
-            }),
-        );
+        let _ = self.engine.handle_input(self.t_s, Input::UserCommand(UserCommand { text: text.into(), source: Default::default() }));
         self.drain();
     }
 
@@ -62,32 +44,14 @@ impl Rig {
     }
 
     /// As `frame`, in a room whose far wall is `wall_m` ahead.
-    fn frame_in(
-        &mut self,
-        wall_m: f32,
-        scene: &[(Vec3, Vec3)],
-        boxes: &[(&str, f32, (Vec3, Vec3))],
-    ) {
+    fn frame_in(&mut self, wall_m: f32, scene: &[(Vec3, Vec3)], boxes: &[(&str, f32, (Vec3, Vec3))]) {
         self.t_s += 0.1;
         let mut f = frame_with_boxes(wall_m, scene);
         f.timestamp_s = 100.0 + self.t_s;
         let ts = f.timestamp_s;
         let _ = self.engine.handle_input(self.t_s, Input::Frame(f));
-        let items = boxes
-            .iter()
-            .map(|(label, score, (c, h))| Detection {
-                label: label.to_string(),
-                score: *score,
-                box_norm: image_box(*c, *h),
-            })
-            .collect();
-        let _ = self.engine.handle_input(
-            self.t_s,
-            Input::Detections(Detections {
-                frame_timestamp_s: ts,
-                items,
-            }),
-        );
+        let items = boxes.iter().map(|(label, score, (c, h))| Detection { label: label.to_string(), score: *score, box_norm: image_box(*c, *h) }).collect();
+        let _ = self.engine.handle_input(self.t_s, Input::Detections(Detections { frame_timestamp_s: ts, items }));
         while let Some(at) = self.engine.next_timeout().filter(|at| *at <= self.t_s) {
             self.engine.handle_timeout(at);
         }
@@ -95,55 +59,19 @@ impl Rig {
     }
 
     fn requests(&self) -> Vec<crate::ground::LlmRequest> {
-        self.outputs
-            .iter()
-            .filter_map(|(_, o)| {
-                if let Output::LlmRequest(r) = o {
-                    Some(r.clone())
-                } else {
-                    None
-                }
-            })
-            .collect()
+        self.outputs.iter().filter_map(|(_, o)| if let Output::LlmRequest(r) = o { Some(r.clone()) } else { None }).collect()
     }
 
     fn spoken(&self) -> Vec<String> {
-        self.outputs
-            .iter()
-            .filter_map(|(_, o)| {
-                if let Output::Utterance(u) = o {
-                    Some(u.text.clone())
-                } else {
-                    None
-                }
-            })
-            .collect()
+        self.outputs.iter().filter_map(|(_, o)| if let Output::Utterance(u) = o { Some(u.text.clone()) } else { None }).collect()
     }
 
     fn locks(&self) -> Vec<crate::output::TargetLock> {
-        self.outputs
-            .iter()
-            .filter_map(|(_, o)| {
-                if let Output::TargetLocked(l) = o {
-                    Some(l.clone())
-                } else {
-                    None
-                }
-            })
-            .collect()
+        self.outputs.iter().filter_map(|(_, o)| if let Output::TargetLocked(l) = o { Some(l.clone()) } else { None }).collect()
     }
 
     fn cancelled(&self) -> Vec<u64> {
-        self.outputs
-            .iter()
-            .filter_map(|(_, o)| {
-                if let Output::LlmCancel { id } = o {
-                    Some(*id)
-                } else {
-                    None
-                }
-            })
-            .collect()
+        self.outputs.iter().filter_map(|(_, o)| if let Output::LlmCancel { id } = o { Some(*id) } else { None }).collect()
     }
 
     fn answer(&mut self, id: u64, label: &str, confidence: f32) {
@@ -152,9 +80,7 @@ impl Rig {
             "size": "20 cm", "tactile_features": [], "sits_on": "table", "nearby_objects": []
         })
         .to_string();
-        let _ = self
-            .engine
-            .handle_input(self.t_s, Input::LlmReply(LlmReply { id, text }));
+        let _ = self.engine.handle_input(self.t_s, Input::LlmReply(LlmReply { id, text }));
         self.drain();
     }
 }
@@ -187,10 +113,7 @@ fn two_cups_side_by_side_are_two_entities() {
     assert!(entities.iter().all(|e| e.hits == 10));
     let mut heights: Vec<f32> = entities.iter().map(|e| e.size_m().1).collect();
     heights.sort_by(f32::total_cmp);
-    assert!(
-        (heights[0] - 0.12).abs() < 0.05 && (heights[1] - 0.20).abs() < 0.05,
-        "{heights:?}"
-    );
+    assert!((heights[0] - 0.12).abs() < 0.05 && (heights[1] - 0.20).abs() < 0.05, "{heights:?}");
 }
 
 #[test]
@@ -202,32 +125,12 @@ fn with_the_llm_three_agreeing_answers_lock_the_target_and_it_is_announced() {
     }
     let requests = rig.requests();
     // Three requests per candidate, with different views.
-    let thermos_id = rig
-        .engine
-        .ground()
-        .entities()
-        .iter()
-        .find(|e| e.size_m().1 > 0.16)
-        .map(|e| e.id)
-        .expect("thermos entity");
-    let for_thermos: Vec<_> = requests
-        .iter()
-        .filter(|r| r.entity_id == thermos_id)
-        .collect();
+    let thermos_id = rig.engine.ground().entities().iter().find(|e| e.size_m().1 > 0.16).map(|e| e.id).expect("thermos entity");
+    let for_thermos: Vec<_> = requests.iter().filter(|r| r.entity_id == thermos_id).collect();
     assert_eq!(for_thermos.len(), 3, "{requests:?}");
     let (a, b, c) = (&for_thermos[0], &for_thermos[1], &for_thermos[2]);
-    assert!(a.views.iter().all(|v| b
-        .views
-        .iter()
-        .chain(&c.views)
-        .all(|w| w.frame_timestamp_s != v.frame_timestamp_s)));
-    let tall: f32 = a
-        .prompt
-        .split(" m tall")
-        .next()
-        .and_then(|head| head.rsplit(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or(0.0);
+    assert!(a.views.iter().all(|v| b.views.iter().chain(&c.views).all(|w| w.frame_timestamp_s != v.frame_timestamp_s)));
+    let tall: f32 = a.prompt.split(" m tall").next().and_then(|head| head.rsplit(' ').next()).and_then(|n| n.parse().ok()).unwrap_or(0.0);
     assert!((tall - 0.2).abs() < 0.04, "{}", a.prompt);
     assert!(a.prompt.contains("thermos cup"));
     assert!(rig.locks().is_empty(), "no lock before the LLM answered");
@@ -249,10 +152,7 @@ fn with_the_llm_three_agreeing_answers_lock_the_target_and_it_is_announced() {
     rig.frame(&both(), &[]);
     rig.frame(&both(), &[]);
     let spoken = rig.spoken().join(" | ");
-    assert!(
-        spoken.contains("Thermos cup found, on a table, straight ahead, about "),
-        "{spoken}"
-    );
+    assert!(spoken.contains("Thermos cup found, on a table, straight ahead, about "), "{spoken}");
     assert!(!spoken.contains("less certain"), "{spoken}");
 }
 
@@ -267,30 +167,16 @@ fn disagreeing_answers_ask_again_and_a_wrong_object_is_rejected() {
         rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
     }
     let all = rig.requests();
-    assert_eq!(
-        all.len(),
-        4,
-        "two against one is not decided: a fourth opinion"
-    );
+    assert_eq!(all.len(), 4, "two against one is not decided: a fourth opinion");
     rig.answer(all[3].id, "water bottle", 0.9);
     assert!(rig.locks().is_empty());
     for _ in 0..100 {
         rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
     }
-    assert_eq!(
-        rig.requests().len(),
-        4,
-        "a rejected entity is not asked about again"
-    );
+    assert_eq!(rig.requests().len(), 4, "a rejected entity is not asked about again");
     let spoken = rig.spoken().join(" | ");
-    assert!(
-        spoken.contains("I may see the thermos. Checking."),
-        "{spoken}"
-    );
-    assert!(
-        spoken.contains("That is a water bottle, not the thermos"),
-        "{spoken}"
-    );
+    assert!(spoken.contains("I may see the thermos. Checking."), "{spoken}");
+    assert!(spoken.contains("That is a water bottle, not the thermos"), "{spoken}");
     assert_eq!(rig.engine.stage(), Stage::Searching);
 }
 
@@ -302,27 +188,11 @@ fn late_invalid_and_failed_answers_never_lock_and_offline_takes_over_with_a_warn
     assert!(rig.locks().is_empty());
     assert_eq!(rig.engine.ground().counts().llm_late, 1);
     // Not JSON: an error and a warning, never a guess.
-    let _ = rig.engine.handle_input(
-        rig.t_s,
-        Input::LlmReply(LlmReply {
-            id: r[0].id,
-            text: "It is a thermos cup.".into(),
-        }),
-    );
+    let _ = rig.engine.handle_input(rig.t_s, Input::LlmReply(LlmReply { id: r[0].id, text: "It is a thermos cup.".into() }));
     rig.drain();
-    assert!(rig
-        .outputs
-        .iter()
-        .any(|(_, o)| matches!(o, Output::Warning(w) if w.code == "llm_reply_invalid")));
+    assert!(rig.outputs.iter().any(|(_, o)| matches!(o, Output::Warning(w) if w.code == "llm_reply_invalid")));
     assert!(rig.locks().is_empty());
-    let _ = rig.engine.handle_input(
-        rig.t_s,
-        Input::LlmError(LlmError {
-            id: r[1].id,
-            kind: LlmErrorKind::Http,
-            message: "500".into(),
-        }),
-    );
+    let _ = rig.engine.handle_input(rig.t_s, Input::LlmError(LlmError { id: r[1].id, kind: LlmErrorKind::Http, message: "500".into() }));
     rig.drain();
     // Two failures for this entity: it is judged offline, locked, and the user is told it is less certain.
     for _ in 0..12 {
@@ -331,21 +201,14 @@ fn late_invalid_and_failed_answers_never_lock_and_offline_takes_over_with_a_warn
     let locks = rig.locks();
     assert_eq!(locks.len(), 1, "{:?}", rig.spoken());
     assert!(!locks[0].certain);
-    assert!(
-        rig.spoken().iter().any(|s| s.contains("less certain")),
-        "{:?}",
-        rig.spoken()
-    );
+    assert!(rig.spoken().iter().any(|s| s.contains("less certain")), "{:?}", rig.spoken());
 }
 
 #[test]
 fn unanswered_requests_time_out_and_are_cancelled() {
     let (mut rig, r) = candidate("find the thermos cup", "cup");
     let deadline = rig.engine.ground().next_deadline_s().expect("a deadline");
-    assert!(
-        deadline > rig.t_s + 10.0,
-        "the host's own timeout and retry come first"
-    );
+    assert!(deadline > rig.t_s + 10.0, "the host's own timeout and retry come first");
     // Keep the camera on the scene without boxes until past the deadline.
     let steps = ((deadline - rig.t_s) / 0.1).ceil() as usize + 1;
     for _ in 0..steps {
@@ -369,13 +232,7 @@ fn offline_needs_more_evidence_and_rejects_implausible_sizes() {
     assert!(rig.locks().is_empty());
     assert!(rig.requests().is_empty(), "no LLM requests offline");
     let mut rig = Rig::new(false);
-    let _ = rig.engine.handle_input(
-        0.0,
-        Input::Settings(SettingsPatch {
-            language: Some(crate::Language::Mandarin),
-            ..SettingsPatch::default()
-        }),
-    );
+    let _ = rig.engine.handle_input(0.0, Input::Settings(SettingsPatch { language: Some(crate::Language::Mandarin), ..SettingsPatch::default() }));
     rig.say("帮我找保温杯");
     for i in 0..20 {
         rig.frame(&[THERMOS], &[("cup", 0.9, THERMOS)]);
@@ -386,13 +243,7 @@ fn offline_needs_more_evidence_and_rejects_implausible_sizes() {
     let locks = rig.locks();
     assert_eq!(locks.len(), 1);
     assert_eq!(locks[0].label, "保温杯");
-    assert!(
-        rig.spoken()
-            .iter()
-            .any(|s| s.contains("找到保温杯了") && s.contains("不太确定")),
-        "{:?}",
-        rig.spoken()
-    );
+    assert!(rig.spoken().iter().any(|s| s.contains("找到保温杯了") && s.contains("不太确定")), "{:?}", rig.spoken());
 }
 
 #[test]
@@ -419,33 +270,16 @@ fn a_target_that_is_no_longer_there_is_released_and_searched_again() {
         rig.frame(&[], &[]);
     }
     assert!(rig.engine.target().is_none());
-    assert!(rig.outputs.iter().any(|(_, o)| matches!(
-        o,
-        Output::TargetReleased {
-            reason: ReleaseReason::Contradicted
-        }
-    )));
+    assert!(rig.outputs.iter().any(|(_, o)| matches!(o, Output::TargetReleased { reason: ReleaseReason::Contradicted })));
     assert_eq!(rig.engine.stage(), Stage::Searching);
-    assert!(
-        rig.spoken()
-            .iter()
-            .any(|s| s.contains("no longer where it was")),
-        "{:?}",
-        rig.spoken()
-    );
+    assert!(rig.spoken().iter().any(|s| s.contains("no longer where it was")), "{:?}", rig.spoken());
 }
 
 #[test]
 fn what_is_around_me_names_the_nearest_things_by_clock_and_steps() {
     let mut rig = Rig::new(false);
     rig.say("what is around me");
-    assert!(
-        rig.spoken()
-            .iter()
-            .any(|s| s.contains("not recognised anything")),
-        "{:?}",
-        rig.spoken()
-    );
+    assert!(rig.spoken().iter().any(|s| s.contains("not recognised anything")), "{:?}", rig.spoken());
     for _ in 0..6 {
         rig.frame(&both(), &[("cup", 0.8, THERMOS), ("cup", 0.7, PAPER_CUP)]);
     }
@@ -453,10 +287,7 @@ fn what_is_around_me_names_the_nearest_things_by_clock_and_steps() {
     rig.frame(&both(), &[]);
     let spoken = rig.spoken();
     let last = spoken.last().cloned().unwrap_or_default();
-    assert!(
-        last.starts_with("Around you: a cup straight ahead, 4 steps; a cup straight ahead, "),
-        "{last}"
-    );
+    assert!(last.starts_with("Around you: a cup straight ahead, 4 steps; a cup straight ahead, "), "{last}");
     assert_eq!(last.matches("a cup").count(), 2, "{last}");
 }
 
@@ -468,24 +299,14 @@ fn a_new_request_cancels_requests_in_flight() {
     assert_eq!(cancelled.len(), 3);
     rig.answer(r[0].id, "thermos cup", 0.9);
     rig.answer(r[1].id, "thermos cup", 0.9);
-    assert!(
-        rig.locks().is_empty(),
-        "answers to cancelled requests are dropped"
-    );
+    assert!(rig.locks().is_empty(), "answers to cancelled requests are dropped");
 }
 
 #[test]
 fn random_boxes_answers_and_commands_never_panic_and_stay_bounded() {
     let mut rng = crate::rng::Rng::fork(7, "ground-chaos");
     let mut rig = Rig::new(true);
-    let commands = [
-        "find the thermos cup",
-        "帮我找保温杯",
-        "what is around me",
-        "stop",
-        "find my keys",
-        "where is the red widget",
-    ];
+    let commands = ["find the thermos cup", "帮我找保温杯", "what is around me", "stop", "find my keys", "where is the red widget"];
     for i in 0..400 {
         if i % 37 == 0 {
             let c = commands[rng.below(commands.len() as u64) as usize];
@@ -495,16 +316,9 @@ fn random_boxes_answers_and_commands_never_panic_and_stay_bounded() {
         let mut items = Vec::new();
         for _ in 0..n {
             let (x0, y0) = (rng.range(0.0, 1.0) as f32, rng.range(0.0, 1.0) as f32);
-            let (x1, y1) = (
-                (x0 + rng.range(0.0, 0.5) as f32).min(1.0),
-                (y0 + rng.range(0.0, 0.5) as f32).min(1.0),
-            );
+            let (x1, y1) = ((x0 + rng.range(0.0, 0.5) as f32).min(1.0), (y0 + rng.range(0.0, 0.5) as f32).min(1.0));
             let label = ["cup", "bottle", "chair", "vase", "", "tv"][rng.below(6) as usize];
-            items.push(Detection {
-                label: label.into(),
-                score: rng.range(0.0, 1.0) as f32,
-                box_norm: [x0, y0, x1, y1],
-            });
+            items.push(Detection { label: label.into(), score: rng.range(0.0, 1.0) as f32, box_norm: [x0, y0, x1, y1] });
         }
         rig.t_s += 0.1;
         let mut f = frame_with_boxes(rng.range(0.5, 7.0) as f32, &[THERMOS, PAPER_CUP]);
@@ -513,28 +327,12 @@ fn random_boxes_answers_and_commands_never_panic_and_stay_bounded() {
         let _ = rig.engine.handle_input(rig.t_s, Input::Frame(f));
         // Detections for frames that exist, that are too old, and from the future.
         let frame_ts = ts + [0.0, -5.0, 3.0][rng.below(3) as usize];
-        let _ = rig.engine.handle_input(
-            rig.t_s,
-            Input::Detections(Detections {
-                frame_timestamp_s: frame_ts,
-                items,
-            }),
-        );
+        let _ = rig.engine.handle_input(rig.t_s, Input::Detections(Detections { frame_timestamp_s: frame_ts, items }));
         if i % 5 == 0 {
             let id = rng.below(40);
-            let text = ["{}", "null", "{\"label\":\"cup\"}", "thermos", ""][rng.below(5) as usize]
-                .to_string();
-            let _ = rig
-                .engine
-                .handle_input(rig.t_s, Input::LlmReply(LlmReply { id, text }));
-            let _ = rig.engine.handle_input(
-                rig.t_s,
-                Input::LlmError(LlmError {
-                    id: rng.below(40),
-                    kind: LlmErrorKind::Timeout,
-                    message: String::new(),
-                }),
-            );
+            let text = ["{}", "null", "{\"label\":\"cup\"}", "thermos", ""][rng.below(5) as usize].to_string();
+            let _ = rig.engine.handle_input(rig.t_s, Input::LlmReply(LlmReply { id, text }));
+            let _ = rig.engine.handle_input(rig.t_s, Input::LlmError(LlmError { id: rng.below(40), kind: LlmErrorKind::Timeout, message: String::new() }));
         }
         for r in rig.requests().iter().filter(|r| r.id % 3 == 0) {
             rig.answer(r.id, "thermos cup", 0.9);
@@ -557,37 +355,17 @@ fn a_thermos_beyond_the_depths_range_becomes_a_far_lead_not_an_entity() {
         rig.frame_in(12.0, &[far], &[("bottle", 0.5, far)]);
         let leads = rig.engine.ground().far_leads();
         // One or two boxes may be the detector's false positives: not yet a lead.
-        assert_eq!(
-            leads.is_empty(),
-            k + 1 < super::sighting::MIN_LEAD_HITS as usize,
-            "after {} boxes: {leads:?}",
-            k + 1
-        );
+        assert_eq!(leads.is_empty(), k + 1 < super::sighting::MIN_LEAD_HITS as usize, "after {} boxes: {leads:?}", k + 1);
     }
     let leads = rig.engine.ground().far_leads();
     assert_eq!(leads.len(), 1, "{leads:?}");
     // The bearing is exact; the range is the size prior's guess (the thermos prior is wide).
     let lead = leads[0];
-    assert!(
-        (lead.x / lead.y - (-1.0 / -9.0)).abs() < 0.02,
-        "on the bearing: {lead}"
-    );
-    assert!(
-        (5.0..13.0).contains(&-lead.y),
-        "a range guess of the right order: {lead}"
-    );
+    assert!((lead.x / lead.y - (-1.0 / -9.0)).abs() < 0.02, "on the bearing: {lead}");
+    assert!((5.0..13.0).contains(&-lead.y), "a range guess of the right order: {lead}");
     assert!(rig.engine.ground().entities().is_empty(), "nothing placed");
-    assert!(
-        rig.requests().is_empty() && rig.locks().is_empty(),
-        "a lead is never checked or locked from afar"
-    );
-    assert!(
-        rig.engine
-            .ground()
-            .leads(glam::Vec2::ZERO, 2.0)
-            .contains(&lead),
-        "the search walks toward it"
-    );
+    assert!(rig.requests().is_empty() && rig.locks().is_empty(), "a lead is never checked or locked from afar");
+    assert!(rig.engine.ground().leads(glam::Vec2::ZERO, 2.0).contains(&lead), "the search walks toward it");
     // A chair there is not what was asked for, and a new request forgets the lead.
     rig.say("find my keys");
     assert!(rig.engine.ground().far_leads().is_empty());

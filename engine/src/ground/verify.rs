@@ -43,9 +43,7 @@ pub enum Evidence {
 
 /// Judge the world box `[min_m, max_m]` against one depth frame.
 pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
-    let Some(size) = frame.depth_size else {
-        return Evidence::None;
-    };
+    let Some(size) = frame.depth_size else { return Evidence::None };
     let (w, h) = (size.width_px as usize, size.height_px as usize);
     if w == 0 || h == 0 || frame.depth_m.len() < w * h {
         return Evidence::None;
@@ -53,14 +51,8 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
     let camera_from_world = frame.world_from_camera.to_affine().inverse();
     let grow = Vec3::new(DRIFT_TOLERANCE_M, 0.0, DRIFT_TOLERANCE_M);
     let (min_m, max_m) = (min_m - grow, max_m + grow);
-    let lifted_min = Vec3::new(
-        min_m.x,
-        min_m.y + IGNORE_BOTTOM_FRAC * (max_m.y - min_m.y),
-        min_m.z,
-    );
-    let Some(p) = project_box(&camera_from_world, frame, lifted_min, max_m) else {
-        return Evidence::None;
-    };
+    let lifted_min = Vec3::new(min_m.x, min_m.y + IGNORE_BOTTOM_FRAC * (max_m.y - min_m.y), min_m.z);
+    let Some(p) = project_box(&camera_from_world, frame, lifted_min, max_m) else { return Evidence::None };
     if !p.fully_in_view || p.range_m < MIN_RANGE_M || p.range_m > MAX_RANGE_M {
         return Evidence::None;
     }
@@ -84,14 +76,8 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
             // holds pixels beside the box, which at close range are most of it and see the
             // room behind; counted as seeing through, they dropped a lock on an object that was
             // there.
-            let ray = world_from_camera.transform_vector3(k.unproject(
-                u as f32 + 0.5,
-                v as f32 + 0.5,
-                1.0,
-            ));
-            let Some((enter, exit)) = ray_box_depths(origin_m, ray, lifted_min, max_m) else {
-                continue;
-            };
+            let ray = world_from_camera.transform_vector3(k.unproject(u as f32 + 0.5, v as f32 + 0.5, 1.0));
+            let Some((enter, exit)) = ray_box_depths(origin_m, ray, lifted_min, max_m) else { continue };
             if d > exit + THROUGH_MARGIN_M {
                 valid += 1;
                 through += 1;
@@ -130,10 +116,7 @@ fn ray_box_depths(origin: Vec3, dir: Vec3, min_m: Vec3, max_m: Vec3) -> Option<(
             }
             continue;
         }
-        let (a, b) = (
-            (min_m[k] - origin[k]) / dir[k],
-            (max_m[k] - origin[k]) / dir[k],
-        );
+        let (a, b) = ((min_m[k] - origin[k]) / dir[k], (max_m[k] - origin[k]) / dir[k]);
         enter = enter.max(a.min(b));
         exit = exit.min(a.max(b));
     }
@@ -158,10 +141,7 @@ impl LockCheck {
             }
             Evidence::None => {}
         }
-        self.absent_frames >= CONTRADICTIONS_NEEDED
-            && self
-                .first_absent_s
-                .is_some_and(|t0| t_s - t0 >= CONTRADICTION_SPAN_S)
+        self.absent_frames >= CONTRADICTIONS_NEEDED && self.first_absent_s.is_some_and(|t0| t_s - t0 >= CONTRADICTION_SPAN_S)
     }
 }
 
@@ -174,34 +154,14 @@ mod tests {
     fn present_absent_and_occluded_boxes() {
         let (c, h) = (Vec3::new(0.1, -0.2, -2.0), Vec3::new(0.05, 0.1, 0.05));
         let (lo, hi) = (c - h, c + h);
-        assert_eq!(
-            judge(&frame_with_boxes(4.0, &[(c, h)]), lo, hi),
-            Evidence::Present
-        );
+        assert_eq!(judge(&frame_with_boxes(4.0, &[(c, h)]), lo, hi), Evidence::Present);
         assert_eq!(judge(&frame_with_boxes(4.0, &[]), lo, hi), Evidence::Absent);
         // A hand in front of it hides it: no evidence either way.
         let hand = (Vec3::new(0.1, -0.2, -1.0), Vec3::new(0.2, 0.2, 0.02));
-        assert_eq!(
-            judge(&frame_with_boxes(4.0, &[hand]), lo, hi),
-            Evidence::None
-        );
+        assert_eq!(judge(&frame_with_boxes(4.0, &[hand]), lo, hi), Evidence::None);
         // Behind the camera or too far: not judged.
-        assert_eq!(
-            judge(
-                &frame_with_boxes(4.0, &[]),
-                lo + Vec3::Z * 5.0,
-                hi + Vec3::Z * 5.0
-            ),
-            Evidence::None
-        );
-        assert_eq!(
-            judge(
-                &frame_with_boxes(9.0, &[]),
-                lo - Vec3::Z * 5.0,
-                hi - Vec3::Z * 5.0
-            ),
-            Evidence::None
-        );
+        assert_eq!(judge(&frame_with_boxes(4.0, &[]), lo + Vec3::Z * 5.0, hi + Vec3::Z * 5.0), Evidence::None);
+        assert_eq!(judge(&frame_with_boxes(9.0, &[]), lo - Vec3::Z * 5.0, hi - Vec3::Z * 5.0), Evidence::None);
     }
 
     #[test]
@@ -210,10 +170,7 @@ mod tests {
         for i in 0..5 {
             assert!(!check.add(i as f64 * 0.1, Evidence::Absent));
         }
-        assert!(
-            !check.add(0.5, Evidence::Present),
-            "a supporting frame resets it"
-        );
+        assert!(!check.add(0.5, Evidence::Present), "a supporting frame resets it");
         let mut gone_at = None;
         for i in 0..30 {
             let t = 1.0 + i as f64 * 0.1;

@@ -108,11 +108,7 @@ impl ViewBins {
         let bin = &mut self.bins[bin_of(view.azimuth_deg)];
         bin.push(view);
         // Best first; equal quality keeps the newer view (it reflects where the object is now).
-        bin.sort_by(|a, b| {
-            b.quality
-                .total_cmp(&a.quality)
-                .then(b.frame_timestamp_s.total_cmp(&a.frame_timestamp_s))
-        });
+        bin.sort_by(|a, b| b.quality.total_cmp(&a.quality).then(b.frame_timestamp_s.total_cmp(&a.frame_timestamp_s)));
         bin.truncate(VIEWS_PER_BIN);
     }
 
@@ -138,15 +134,9 @@ impl ViewBins {
     pub fn take_unsent(&mut self, k: usize) -> Vec<View> {
         let mut order: Vec<(usize, usize)> = Vec::new();
         for rank in 0..VIEWS_PER_BIN {
-            let mut tier: Vec<(usize, usize)> = (0..BINS)
-                .filter(|b| self.bins[*b].get(rank).is_some_and(|v| !v.sent))
-                .map(|b| (b, rank))
-                .collect();
-            tier.sort_by(|a, b| {
-                self.bins[b.0][b.1]
-                    .quality
-                    .total_cmp(&self.bins[a.0][a.1].quality)
-            });
+            let mut tier: Vec<(usize, usize)> =
+                (0..BINS).filter(|b| self.bins[*b].get(rank).is_some_and(|v| !v.sent)).map(|b| (b, rank)).collect();
+            tier.sort_by(|a, b| self.bins[b.0][b.1].quality.total_cmp(&self.bins[a.0][a.1].quality));
             order.extend(tier);
         }
         order.truncate(k);
@@ -176,11 +166,7 @@ impl ViewBins {
         if total <= 0.0 {
             return 0.0;
         }
-        self.all()
-            .filter(|v| v.label == key)
-            .map(|v| v.quality * v.score)
-            .sum::<f32>()
-            / total
+        self.all().filter(|v| v.label == key).map(|v| v.quality * v.score).sum::<f32>() / total
     }
 }
 
@@ -201,42 +187,27 @@ pub struct Fused {
 /// label neither outvotes the fine one nor takes sides between two fine ones.
 pub fn fuse(entity: &Entity, with_llm: bool) -> Vec<Fused> {
     let with_llm = with_llm && !entity.opinions.is_empty();
-    let local =
-        |key: &str| ALPHA_DET * entity.p_det(key) + BETA_VIEWS * entity.views.agreement(key);
+    let local = |key: &str| ALPHA_DET * entity.p_det(key) + BETA_VIEWS * entity.views.agreement(key);
     let keys = entity.candidate_labels();
     let mut out: Vec<Fused> = if with_llm {
-        let llm_keys: Vec<&String> = keys
-            .iter()
-            .filter(|k| entity.opinions.iter().any(|o| &o.key == *k))
-            .collect();
+        let llm_keys: Vec<&String> = keys.iter().filter(|k| entity.opinions.iter().any(|o| &o.key == *k)).collect();
         keys.iter()
             .filter(|k| llm_keys.contains(k) || !llm_keys.iter().any(|l| covers(l, k)))
             .map(|key| {
                 let support: f32 = if llm_keys.contains(&key) {
-                    keys.iter()
-                        .filter(|k| *k == key || covers(key, k))
-                        .map(|k| local(k))
-                        .sum()
+                    keys.iter().filter(|k| *k == key || covers(key, k)).map(|k| local(k)).sum()
                 } else {
                     local(key)
                 };
                 let score = support + GAMMA_LLM * entity.p_llm(key);
-                Fused {
-                    key: key.clone(),
-                    score: if score.is_finite() { score } else { 0.0 },
-                    with_llm,
-                }
+                Fused { key: key.clone(), score: if score.is_finite() { score } else { 0.0 }, with_llm }
             })
             .collect()
     } else {
         keys.into_iter()
             .map(|key| {
                 let score = local(&key) / (ALPHA_DET + BETA_VIEWS);
-                Fused {
-                    key,
-                    score: if score.is_finite() { score } else { 0.0 },
-                    with_llm,
-                }
+                Fused { key, score: if score.is_finite() { score } else { 0.0 }, with_llm }
             })
             .collect()
     };
@@ -247,10 +218,7 @@ pub fn fuse(entity: &Entity, with_llm: bool) -> Vec<Fused> {
 /// Whether detector class `coarse` stands in for label `fine` (its proxy, or a broader concept).
 fn covers(fine: &str, coarse: &str) -> bool {
     fine != coarse
-        && super::vocab::CONCEPTS
-            .iter()
-            .find(|c| c.key == fine)
-            .is_some_and(|c| c.proxies.contains(&coarse) || c.is_a.contains(&coarse))
+        && super::vocab::CONCEPTS.iter().find(|c| c.key == fine).is_some_and(|c| c.proxies.contains(&coarse) || c.is_a.contains(&coarse))
 }
 
 #[cfg(test)]
@@ -258,49 +226,21 @@ mod tests {
     use super::*;
 
     fn view(t: f64, label: &str, score: f32, az: f32, q: f32) -> View {
-        View {
-            frame_timestamp_s: t,
-            box_norm: [0.4, 0.4, 0.5, 0.5],
-            label: label.into(),
-            score,
-            azimuth_deg: az,
-            quality: q,
-            sent: false,
-        }
+        View { frame_timestamp_s: t, box_norm: [0.4, 0.4, 0.5, 0.5], label: label.into(), score, azimuth_deg: az, quality: q, sent: false }
     }
 
     #[test]
     fn quality_rewards_clear_central_views_and_penalises_motion() {
-        let still = ViewTerms {
-            score: 0.8,
-            area_norm: 0.02,
-            depth_reliability: 1.0,
-            centre_proximity: 1.0,
-            angular_speed_rad_s: 0.0,
-        };
+        let still = ViewTerms { score: 0.8, area_norm: 0.02, depth_reliability: 1.0, centre_proximity: 1.0, angular_speed_rad_s: 0.0 };
         let q = view_quality(still);
         assert!((q - (0.24 + 0.2 + 0.2 + 0.15)).abs() < 1e-6);
-        let turning = ViewTerms {
-            angular_speed_rad_s: 2.0,
-            ..still
-        };
+        let turning = ViewTerms { angular_speed_rad_s: 2.0, ..still };
         assert!((q - view_quality(turning) - 0.30).abs() < 1e-6);
-        let small = ViewTerms {
-            area_norm: 0.001,
-            ..still
-        };
+        let small = ViewTerms { area_norm: 0.001, ..still };
         assert!(view_quality(small) < q);
-        let nan = ViewTerms {
-            score: f32::NAN,
-            ..still
-        };
+        let nan = ViewTerms { score: f32::NAN, ..still };
         assert!(view_quality(nan).is_finite());
-        assert!(
-            view_quality(ViewTerms {
-                angular_speed_rad_s: 100.0,
-                ..still
-            }) >= MIN_Q
-        );
+        assert!(view_quality(ViewTerms { angular_speed_rad_s: 100.0, ..still }) >= MIN_Q);
         assert_eq!(centre_proximity([0.45, 0.45, 0.55, 0.55]), 1.0);
         assert!(centre_proximity([0.0, 0.0, 0.1, 0.1]) < 0.2);
     }

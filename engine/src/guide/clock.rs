@@ -49,12 +49,7 @@ pub fn clock_hour(angle_deg: f32) -> u8 {
 
 /// Whether a direction counts as straight ahead, with hysteresis: `was_ahead` widens the sector.
 pub fn is_ahead(angle_deg: f32, was_ahead: bool) -> bool {
-    angle_deg.abs()
-        < if was_ahead {
-            AHEAD_EXIT_DEG
-        } else {
-            AHEAD_HALF_DEG
-        }
+    angle_deg.abs() < if was_ahead { AHEAD_EXIT_DEG } else { AHEAD_HALF_DEG }
 }
 
 #[cfg(test)]
@@ -64,10 +59,7 @@ mod tests {
     #[test]
     fn right_is_three_oclock_and_left_nine() {
         let ahead = Vec2::new(0.0, -1.0); // facing -z
-        assert!(
-            (signed_angle_deg(ahead, Vec2::new(1.0, 0.0)) - 90.0).abs() < 1e-4,
-            "+x is to the right"
-        );
+        assert!((signed_angle_deg(ahead, Vec2::new(1.0, 0.0)) - 90.0).abs() < 1e-4, "+x is to the right");
         assert_eq!(clock_hour(signed_angle_deg(ahead, Vec2::new(1.0, 0.0))), 3);
         assert_eq!(clock_hour(signed_angle_deg(ahead, Vec2::new(-1.0, 0.0))), 9);
         assert_eq!(clock_hour(signed_angle_deg(ahead, Vec2::new(0.0, 1.0))), 6);

@@ -81,9 +81,7 @@ impl Explorer {
 
     /// The body's position and facing (world, horizontal) on an accepted frame while searching.
     pub fn on_pose(&mut self, position_m: Vec2, facing: Vec2) {
-        let moved = self
-            .anchor_m
-            .is_none_or(|a| a.distance(position_m) > MOVED_M);
+        let moved = self.anchor_m.is_none_or(|a| a.distance(position_m) > MOVED_M);
         if moved {
             self.anchor_m = Some(position_m);
             self.scanned_rad = 0.0;
@@ -109,11 +107,7 @@ impl Explorer {
 
     /// Whether the user has turned a full turn here, so the next leg can be given.
     pub fn scan_done(&self) -> bool {
-        let needed = if self.visited_m.is_empty() {
-            FULL_SCAN_RAD
-        } else {
-            LATER_SCAN_RAD
-        };
+        let needed = if self.visited_m.is_empty() { FULL_SCAN_RAD } else { LATER_SCAN_RAD };
         self.scanned_rad >= needed
     }
 
@@ -122,18 +116,11 @@ impl Explorer {
     /// to; otherwise toward open, new ground along a straight ray. The scan spot is remembered
     /// and the turn count starts over. (The engine tours with `next_tour_leg`; this is its
     /// fallback where the planner finds no way.)
-    pub fn next_leg(
-        &mut self,
-        grid: &TraversabilityGrid,
-        position_m: Vec2,
-        body_radius_m: f32,
-        leads: &[Vec2],
-    ) -> Option<Leg> {
+    pub fn next_leg(&mut self, grid: &TraversabilityGrid, position_m: Vec2, body_radius_m: f32, leads: &[Vec2]) -> Option<Leg> {
         if !self.finish_scan(position_m) {
             return None;
         }
-        self.lead_leg(grid, position_m, body_radius_m, leads)
-            .or_else(|| self.ray_leg(grid, position_m, body_radius_m))
+        self.lead_leg(grid, position_m, body_radius_m, leads).or_else(|| self.ray_leg(grid, position_m, body_radius_m))
     }
 
     /// After a full scan: toward a glimpse as `next_leg` does; otherwise the first leg of a
@@ -152,20 +139,12 @@ impl Explorer {
             return None;
         }
         self.goal_m = None;
-        if let Some(leg) = self
-            .lead_route_leg(grid, planner, position_m, user_height_m, leads)
-            .or_else(|| self.lead_leg(grid, position_m, body_radius_m, leads))
+        if let Some(leg) =
+            self.lead_route_leg(grid, planner, position_m, user_height_m, leads).or_else(|| self.lead_leg(grid, position_m, body_radius_m, leads))
         {
             return Some(leg);
         }
-        if let Some(t) = tour::plan(
-            planner,
-            grid,
-            position_m,
-            &self.visited_m,
-            body_radius_m,
-            user_height_m,
-        ) {
+        if let Some(t) = tour::plan(planner, grid, position_m, &self.visited_m, body_radius_m, user_height_m) {
             if let Some(leg) = leg_along(&t.waypoints_m) {
                 self.goal_m = (!leg.then_scan).then_some(t.spot.at_m);
                 return Some(leg);
@@ -177,24 +156,12 @@ impl Explorer {
     /// A leg of a tour ended short of its spot (at a turn of the route, or where the user
     /// stopped): the next leg there, replanned from here, with no scan in between. `None` once
     /// the spot is reached or no longer has a way to it: then the user scans where they are.
-    pub fn continue_tour(
-        &mut self,
-        grid: &TraversabilityGrid,
-        planner: &mut RoutePlanner,
-        position_m: Vec2,
-        user_height_m: f32,
-    ) -> Option<Leg> {
+    pub fn continue_tour(&mut self, grid: &TraversabilityGrid, planner: &mut RoutePlanner, position_m: Vec2, user_height_m: f32) -> Option<Leg> {
         let goal = self.goal_m.take()?;
         if position_m.distance(goal) <= tour::SPOT_REACHED_M {
             return None;
         }
-        let leg = leg_along(&tour::route_to(
-            planner,
-            grid,
-            position_m,
-            goal,
-            user_height_m,
-        )?)?;
+        let leg = leg_along(&tour::route_to(planner, grid, position_m, goal, user_height_m)?)?;
         self.goal_m = (!leg.then_scan).then_some(goal);
         Some(leg)
     }
@@ -219,61 +186,33 @@ impl Explorer {
 
     /// Toward the first of `leads` (at most [`LEADS_PLANNED`]) the planner finds a way to, leg
     /// by leg without a scan at the route's turns (`continue_tour` goes on to its end).
-    fn lead_route_leg(
-        &mut self,
-        grid: &TraversabilityGrid,
-        planner: &mut RoutePlanner,
-        position_m: Vec2,
-        user_height_m: f32,
-        leads: &[Vec2],
-    ) -> Option<Leg> {
+    fn lead_route_leg(&mut self, grid: &TraversabilityGrid, planner: &mut RoutePlanner, position_m: Vec2, user_height_m: f32, leads: &[Vec2]) -> Option<Leg> {
         for lead in leads.iter().take(LEADS_PLANNED) {
             if lead.distance(position_m) < tour::LEAD_ROUTE_END_M {
                 continue;
             }
-            let Some(waypoints) =
-                tour::route_toward(planner, grid, position_m, *lead, user_height_m)
-            else {
+            let Some(waypoints) = tour::route_toward(planner, grid, position_m, *lead, user_height_m) else {
                 continue;
             };
             let Some(leg) = leg_along(&waypoints) else {
                 continue;
             };
-            self.goal_m = (!leg.then_scan)
-                .then(|| waypoints.last().copied())
-                .flatten();
+            self.goal_m = (!leg.then_scan).then(|| waypoints.last().copied()).flatten();
             return Some(leg);
         }
         None
     }
 
-    fn lead_leg(
-        &self,
-        grid: &TraversabilityGrid,
-        position_m: Vec2,
-        body_radius_m: f32,
-        leads: &[Vec2],
-    ) -> Option<Leg> {
+    fn lead_leg(&self, grid: &TraversabilityGrid, position_m: Vec2, body_radius_m: f32, leads: &[Vec2]) -> Option<Leg> {
         leads.iter().find_map(|lead| {
             let to = *lead - position_m;
             let dir = to.try_normalize()?;
-            let distance_m = (to.length() - LEAD_STANDOFF_M)
-                .min(walkable_m(grid, position_m, dir, body_radius_m) - STOP_SHORT_M)
-                .min(MAX_LEAD_LEG_M);
-            (distance_m >= MIN_LEG_M).then_some(Leg {
-                direction: dir,
-                distance_m,
-                then_scan: true,
-            })
+            let distance_m = (to.length() - LEAD_STANDOFF_M).min(walkable_m(grid, position_m, dir, body_radius_m) - STOP_SHORT_M).min(MAX_LEAD_LEG_M);
+            (distance_m >= MIN_LEG_M).then_some(Leg { direction: dir, distance_m, then_scan: true })
         })
     }
 
-    fn ray_leg(
-        &self,
-        grid: &TraversabilityGrid,
-        position_m: Vec2,
-        body_radius_m: f32,
-    ) -> Option<Leg> {
+    fn ray_leg(&self, grid: &TraversabilityGrid, position_m: Vec2, body_radius_m: f32) -> Option<Leg> {
         let mut best: Option<(f32, Leg)> = None;
         for k in 0..12 {
             let a = k as f32 * std::f32::consts::PI / 6.0;
@@ -286,23 +225,11 @@ impl Explorer {
             let end = position_m + dir * distance_m;
             // New ground first: away from every spot already scanned (weighted above the
             // length, or legs bounce around the first spot where furniture keeps rays short).
-            let novelty = self
-                .visited_m
-                .iter()
-                .map(|v| v.distance(end))
-                .fold(f32::INFINITY, f32::min)
-                .min(NOVELTY_CAP_M);
+            let novelty = self.visited_m.iter().map(|v| v.distance(end)).fold(f32::INFINITY, f32::min).min(NOVELTY_CAP_M);
             let coverage = unseen_obstacle_m2(grid, end, &self.visited_m);
             let score = distance_m + NOVELTY_WEIGHT * novelty + COVERAGE_WEIGHT * coverage;
             if best.is_none_or(|(s, _)| score > s) {
-                best = Some((
-                    score,
-                    Leg {
-                        direction: dir,
-                        distance_m,
-                        then_scan: true,
-                    },
-                ));
+                best = Some((score, Leg { direction: dir, distance_m, then_scan: true }));
             }
         }
         best.map(|(_, leg)| leg)
@@ -321,11 +248,7 @@ fn leg_along(waypoints_m: &[Vec2]) -> Option<Leg> {
     if length_m < MIN_TOUR_LEG_M {
         return None;
     }
-    Some(Leg {
-        direction,
-        distance_m: length_m.min(MAX_LEG_M),
-        then_scan: waypoints_m.len() == 2 && length_m <= MAX_LEG_M,
-    })
+    Some(Leg { direction, distance_m: length_m.min(MAX_LEG_M), then_scan: waypoints_m.len() == 2 && length_m <= MAX_LEG_M })
 }
 
 /// Square metres of obstacle (furniture, walls: where an object stands) within `SEEN_CLOSE_M`
@@ -333,17 +256,10 @@ fn leg_along(waypoints_m: &[Vec2]) -> Option<Leg> {
 pub(crate) fn unseen_obstacle_m2(grid: &TraversabilityGrid, at: Vec2, visited: &[Vec2]) -> f32 {
     let (ox, oz) = grid.origin_m();
     let r_cells = (SEEN_CLOSE_M / CELL_M).ceil() as i64;
-    let (ci, cj) = (
-        ((at.x - ox) / CELL_M).floor() as i64,
-        ((at.y - oz) / CELL_M).floor() as i64,
-    );
+    let (ci, cj) = (((at.x - ox) / CELL_M).floor() as i64, ((at.y - oz) / CELL_M).floor() as i64);
     let (w, h) = (grid.width() as i64, grid.height() as i64);
     let stride = COVERAGE_STRIDE as i64;
-    let near: Vec<Vec2> = visited
-        .iter()
-        .copied()
-        .filter(|v| v.distance(at) < 2.0 * SEEN_CLOSE_M)
-        .collect();
+    let near: Vec<Vec2> = visited.iter().copied().filter(|v| v.distance(at) < 2.0 * SEEN_CLOSE_M).collect();
     let r2 = SEEN_CLOSE_M * SEEN_CLOSE_M;
     let mut cells = 0u32;
     let mut j = (cj - r_cells).max(0) / stride * stride;
@@ -352,10 +268,7 @@ pub(crate) fn unseen_obstacle_m2(grid: &TraversabilityGrid, at: Vec2, visited: &
         while i <= (ci + r_cells).min(w - 1) {
             let (x, z) = grid.centre_m(i as u32, j as u32);
             let c = Vec2::new(x, z);
-            if c.distance_squared(at) <= r2
-                && grid.class_at(i as u32, j as u32) == CellClass::Obstacle
-                && near.iter().all(|v| v.distance_squared(c) > r2)
-            {
+            if c.distance_squared(at) <= r2 && grid.class_at(i as u32, j as u32) == CellClass::Obstacle && near.iter().all(|v| v.distance_squared(c) > r2) {
                 cells += 1;
             }
             i += stride;
@@ -375,9 +288,7 @@ fn walkable_m(grid: &TraversabilityGrid, from: Vec2, dir: Vec2, body_radius_m: f
             return d + RAY_STEP_M;
         };
         let class = grid.class_at(i, j);
-        if class.is_blocking()
-            || class == CellClass::Free && grid.clearance_at_m(i, j) < body_radius_m
-        {
+        if class.is_blocking() || class == CellClass::Free && grid.clearance_at_m(i, j) < body_radius_m {
             return d;
         }
         d += RAY_STEP_M;
@@ -421,20 +332,11 @@ pub(crate) mod tests {
         let corner = Vec2::new(0.8, 0.8);
         e.on_pose(corner, Vec2::X);
         e.on_pose(corner, Vec2::Y);
-        assert!(
-            e.next_leg(&grid, corner, 0.3, &[]).is_none(),
-            "a quarter turn is not a scan"
-        );
+        assert!(e.next_leg(&grid, corner, 0.3, &[]).is_none(), "a quarter turn is not a scan");
         scan(&mut e, corner);
         let leg = e.next_leg(&grid, corner, 0.3, &[]).expect("a leg");
-        assert!(
-            leg.direction.x > -1e-3 && leg.direction.y > -1e-3,
-            "from a corner, into the room: {leg:?}"
-        );
-        assert!(
-            (leg.distance_m - MAX_LEG_M).abs() < 1e-3,
-            "as far as a leg goes: {leg:?}"
-        );
+        assert!(leg.direction.x > -1e-3 && leg.direction.y > -1e-3, "from a corner, into the room: {leg:?}");
+        assert!((leg.distance_m - MAX_LEG_M).abs() < 1e-3, "as far as a leg goes: {leg:?}");
     }
 
     #[test]
@@ -473,10 +375,7 @@ pub(crate) mod tests {
         scan(&mut e, there);
         let next = e.next_leg(&grid, there, 0.3, &[]).expect("another leg");
         let end = there + next.direction * next.distance_m;
-        assert!(
-            end.distance(at) > 1.0 && end.distance(there) > 1.0,
-            "to new ground, not back where it scanned: {next:?}"
-        );
+        assert!(end.distance(at) > 1.0 && end.distance(there) > 1.0, "to new ground, not back where it scanned: {next:?}");
     }
 
     #[test]
@@ -485,28 +384,17 @@ pub(crate) mod tests {
         let mut e = Explorer::default();
         let at = Vec2::new(1.0, 1.0);
         scan(&mut e, at);
-        let leg = e
-            .next_leg(&grid, at, 0.3, &[Vec2::new(1.0, 5.5)])
-            .expect("a leg");
-        assert!(
-            leg.direction.y > 0.99 && (leg.distance_m - 3.0).abs() < 1e-3,
-            "toward it, stopping 1.5 m short: {leg:?}"
-        );
+        let leg = e.next_leg(&grid, at, 0.3, &[Vec2::new(1.0, 5.5)]).expect("a leg");
+        assert!(leg.direction.y > 0.99 && (leg.distance_m - 3.0).abs() < 1e-3, "toward it, stopping 1.5 m short: {leg:?}");
         // Just behind the wall: the map rules it out and open ground is chosen instead.
         let near_wall = Vec2::new(2.5, 1.0);
         scan(&mut e, near_wall);
-        let other = e
-            .next_leg(&grid, near_wall, 0.3, &[Vec2::new(5.0, 1.0)])
-            .expect("a leg");
+        let other = e.next_leg(&grid, near_wall, 0.3, &[Vec2::new(5.0, 1.0)]).expect("a leg");
         assert!(other.direction.x < 0.9, "not into the wall: {other:?}");
     }
 
     /// A `w` x `h` m room (origin at 0), walls all round, free inside; `blocked` takes metres.
-    pub(crate) fn sized_grid(
-        w_m: f32,
-        h_m: f32,
-        blocked: impl Fn(f32, f32) -> bool,
-    ) -> TraversabilityGrid {
+    pub(crate) fn sized_grid(w_m: f32, h_m: f32, blocked: impl Fn(f32, f32) -> bool) -> TraversabilityGrid {
         let (w, h) = ((w_m / CELL_M).round() as u32, (h_m / CELL_M).round() as u32);
         let classes = (0..w * h)
             .map(|k| {
@@ -537,14 +425,9 @@ pub(crate) mod tests {
         }
         let mut at = Vec2::new(2.0, 8.5);
         scan(&mut e, at);
-        let first = e
-            .next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[])
-            .expect("a leg");
+        let first = e.next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[]).expect("a leg");
         let goal = e.goal_m().expect("a spot to walk to");
-        assert!(
-            goal.y < 4.0 && !first.then_scan,
-            "a spot north of the block, reached leg by leg: {first:?} to {goal}"
-        );
+        assert!(goal.y < 4.0 && !first.then_scan, "a spot north of the block, reached leg by leg: {first:?} to {goal}");
         // Walk each leg as said; the next comes without a scan until the last, which ends in one.
         let mut legs = vec![first];
         at += first.direction * first.distance_m;
@@ -553,18 +436,9 @@ pub(crate) mod tests {
             at += next.direction * next.distance_m;
             assert!(legs.len() < 6, "{legs:?}");
         }
-        assert!(
-            legs.len() >= 2 && legs.last().is_some_and(|l| l.then_scan),
-            "{legs:?}"
-        );
-        assert!(
-            at.distance(goal) <= tour::SPOT_REACHED_M,
-            "ended at {at}, spot {goal}"
-        );
-        assert!(
-            e.goal_m().is_none() && e.continue_tour(&grid, &mut planner, at, 1.70).is_none(),
-            "the tour is over"
-        );
+        assert!(legs.len() >= 2 && legs.last().is_some_and(|l| l.then_scan), "{legs:?}");
+        assert!(at.distance(goal) <= tour::SPOT_REACHED_M, "ended at {at}, spot {goal}");
+        assert!(e.goal_m().is_none() && e.continue_tour(&grid, &mut planner, at, 1.70).is_none(), "the tour is over");
     }
 
     #[test]
@@ -580,17 +454,9 @@ pub(crate) mod tests {
         let mut at = Vec2::new(2.0, 8.5);
         scan(&mut e, at);
         let lead = Vec2::new(3.0, 0.4);
-        let first = e
-            .next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[lead])
-            .expect("a leg");
-        assert!(
-            !first.then_scan && e.goal_m().is_some(),
-            "leg by leg: {first:?}"
-        );
-        assert!(
-            first.direction.x > 0.5,
-            "toward the block's open east end first: {first:?}"
-        );
+        let first = e.next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[lead]).expect("a leg");
+        assert!(!first.then_scan && e.goal_m().is_some(), "leg by leg: {first:?}");
+        assert!(first.direction.x > 0.5, "toward the block's open east end first: {first:?}");
         let mut legs = vec![first];
         at += first.direction * first.distance_m;
         while let Some(next) = e.continue_tour(&grid, &mut planner, at, 1.70) {
@@ -598,21 +464,12 @@ pub(crate) mod tests {
             at += next.direction * next.distance_m;
             assert!(legs.len() < 6, "{legs:?}");
         }
-        assert!(
-            legs.last().is_some_and(|l| l.then_scan),
-            "one scan, at the end: {legs:?}"
-        );
-        assert!(
-            at.distance(lead) <= tour::LEAD_ROUTE_END_M,
-            "ended at {at}, near the glimpse"
-        );
+        assert!(legs.last().is_some_and(|l| l.then_scan), "one scan, at the end: {legs:?}");
+        assert!(at.distance(lead) <= tour::LEAD_ROUTE_END_M, "ended at {at}, near the glimpse");
         // Already that close, a glimpse is left to the scan (the depth places it from there).
         scan(&mut e, at);
         let next = e.next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[lead]);
-        assert!(
-            next.is_none_or(|l| (at + l.direction * l.distance_m).distance(lead) > 1.0),
-            "not a walk onto it: {next:?}"
-        );
+        assert!(next.is_none_or(|l| (at + l.direction * l.distance_m).distance(lead) > 1.0), "not a walk onto it: {next:?}");
     }
 
     #[test]
@@ -626,13 +483,7 @@ pub(crate) mod tests {
         scan(&mut e, at);
         let leg = e.next_leg(&grid, at, 0.3, &[]).expect("a leg");
         assert!(leg.direction.x > 0.8, "toward the unseen table: {leg:?}");
-        assert!(
-            unseen_obstacle_m2(&grid, at + leg.direction * leg.distance_m, &[at]) > 0.9,
-            "the table counts once seen close"
-        );
-        assert!(
-            unseen_obstacle_m2(&grid, at, &[at]) == 0.0,
-            "nothing is new where the user already scanned"
-        );
+        assert!(unseen_obstacle_m2(&grid, at + leg.direction * leg.distance_m, &[at]) > 0.9, "the table counts once seen close");
+        assert!(unseen_obstacle_m2(&grid, at, &[at]) == 0.0, "nothing is new where the user already scanned");
     }
 }

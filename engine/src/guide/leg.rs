@@ -61,24 +61,12 @@ pub enum LegStep {
     /// At (or near) the end, or out of time: scan here.
     Done,
     /// Turn back toward the end: this clock hour from the present facing, this far to go.
-    Correct {
-        clock: u8,
-        to_end_m: f32,
-    },
+    Correct { clock: u8, to_end_m: f32 },
 }
 
 impl ExploreLeg {
     pub fn new(end_m: Vec2, length_m: f32, from_m: Vec2, said_s: f64) -> ExploreLeg {
-        ExploreLeg {
-            end_m,
-            length_m,
-            from_m,
-            said_s,
-            best_off_deg: f32::INFINITY,
-            improved_s: said_s,
-            moved_at_m: from_m,
-            moved_s: said_s,
-        }
+        ExploreLeg { end_m, length_m, from_m, said_s, best_off_deg: f32::INFINITY, improved_s: said_s, moved_at_m: from_m, moved_s: said_s }
     }
 
     /// The body at `body_m` facing `facing` at `t_s`; `heard`: the last utterance has been heard
@@ -91,8 +79,7 @@ impl ExploreLeg {
             self.moved_s = t_s;
         }
         let walked_m = (body_m - self.from_m).dot((self.end_m - self.from_m).normalize_or_zero());
-        let stopped = walked_m >= (STOPPED_AFTER_FRACTION * self.length_m).max(STOPPED_AFTER_MIN_M)
-            && t_s - self.moved_s >= STOPPED_S;
+        let stopped = walked_m >= (STOPPED_AFTER_FRACTION * self.length_m).max(STOPPED_AFTER_MIN_M) && t_s - self.moved_s >= STOPPED_S;
         if arrived || stopped || t_s - self.said_s >= LEG_TIMEOUT_S {
             return LegStep::Done;
         }
@@ -102,17 +89,12 @@ impl ExploreLeg {
             self.improved_s = t_s;
         }
         let moved = body_m - self.from_m;
-        let walking_off = moved.length() >= OFF_COURSE_M
-            && signed_angle_deg(moved, to_end).abs() > OFF_COURSE_DEG;
+        let walking_off = moved.length() >= OFF_COURSE_M && signed_angle_deg(moved, to_end).abs() > OFF_COURSE_DEG;
         let turning_toward = t_s - self.improved_s < TURN_STALLED_S;
-        let facing_off =
-            off_deg.abs() > OFF_COURSE_DEG && !turning_toward && moved.length() < OFF_COURSE_M;
+        let facing_off = off_deg.abs() > OFF_COURSE_DEG && !turning_toward && moved.length() < OFF_COURSE_M;
         if heard && t_s - self.said_s >= CORRECTION_INTERVAL_S && (walking_off || facing_off) {
             *self = ExploreLeg::new(self.end_m, self.length_m, body_m, t_s);
-            return LegStep::Correct {
-                clock: clock_hour(off_deg),
-                to_end_m: to_end.length(),
-            };
+            return LegStep::Correct { clock: clock_hour(off_deg), to_end_m: to_end.length() };
         }
         LegStep::OnCourse
     }
@@ -141,11 +123,7 @@ mod tests {
         let mut t = 0.0;
         while t < 11.0 {
             let deg = (20.0 * (t - 4.5) as f32).clamp(0.0, 90.0);
-            assert_eq!(
-                leg.on_pose(t, Vec2::ZERO, facing(deg), t > 4.0),
-                LegStep::OnCourse,
-                "at {t:.2}"
-            );
+            assert_eq!(leg.on_pose(t, Vec2::ZERO, facing(deg), t > 4.0), LegStep::OnCourse, "at {t:.2}");
             t += 1.0 / 30.0;
         }
     }
@@ -156,53 +134,29 @@ mod tests {
         let mut said = None;
         let mut t = 0.0;
         while t < 10.0 && said.is_none() {
-            if let LegStep::Correct { clock, to_end_m } =
-                leg.on_pose(t, Vec2::ZERO, facing(0.0), t > 3.0)
-            {
+            if let LegStep::Correct { clock, to_end_m } = leg.on_pose(t, Vec2::ZERO, facing(0.0), t > 3.0) {
                 said = Some((t, clock, to_end_m));
             }
             t += 1.0 / 30.0;
         }
         let (at, clock, to_end_m) = said.expect("a correction");
-        assert!(
-            (CORRECTION_INTERVAL_S..CORRECTION_INTERVAL_S + 0.1).contains(&at),
-            "{at}"
-        );
+        assert!((CORRECTION_INTERVAL_S..CORRECTION_INTERVAL_S + 0.1).contains(&at), "{at}");
         assert_eq!(clock, 3);
         assert!((to_end_m - 4.0).abs() < 1e-3);
         // The next one no sooner than the interval after it.
-        assert_eq!(
-            leg.on_pose(at + 1.0, Vec2::ZERO, facing(0.0), true),
-            LegStep::OnCourse
-        );
+        assert_eq!(leg.on_pose(at + 1.0, Vec2::ZERO, facing(0.0), true), LegStep::OnCourse);
     }
 
     #[test]
     fn walking_off_is_corrected_and_walking_on_ends_the_leg() {
         let mut leg = east_leg();
         // Walked 1 m north instead.
-        assert_eq!(
-            leg.on_pose(6.0, Vec2::new(0.0, -1.0), facing(0.0), true),
-            LegStep::Correct {
-                clock: 3,
-                to_end_m: 17f32.sqrt()
-            }
-        );
+        assert_eq!(leg.on_pose(6.0, Vec2::new(0.0, -1.0), facing(0.0), true), LegStep::Correct { clock: 3, to_end_m: 17f32.sqrt() });
         let mut leg = east_leg();
-        assert_eq!(
-            leg.on_pose(6.0, Vec2::new(2.0, 0.0), facing(90.0), true),
-            LegStep::OnCourse
-        );
-        assert_eq!(
-            leg.on_pose(9.0, Vec2::new(3.0, 0.1), facing(90.0), true),
-            LegStep::Done
-        );
+        assert_eq!(leg.on_pose(6.0, Vec2::new(2.0, 0.0), facing(90.0), true), LegStep::OnCourse);
+        assert_eq!(leg.on_pose(9.0, Vec2::new(3.0, 0.1), facing(90.0), true), LegStep::Done);
         let mut leg = east_leg();
-        assert_eq!(
-            leg.on_pose(LEG_TIMEOUT_S, Vec2::ZERO, facing(90.0), true),
-            LegStep::Done,
-            "out of time"
-        );
+        assert_eq!(leg.on_pose(LEG_TIMEOUT_S, Vec2::ZERO, facing(90.0), true), LegStep::Done, "out of time");
     }
 
     #[test]
@@ -212,43 +166,23 @@ mod tests {
         let mut t = 0.0;
         while t < 5.0 {
             let x = (t as f32 - 1.0).clamp(0.0, 4.0) * 0.5;
-            assert_eq!(
-                leg.on_pose(t, Vec2::new(x, 0.0), facing(90.0), t > 1.0),
-                LegStep::OnCourse,
-                "walking at {t:.2}"
-            );
+            assert_eq!(leg.on_pose(t, Vec2::new(x, 0.0), facing(90.0), t > 1.0), LegStep::OnCourse, "walking at {t:.2}");
             t += 1.0 / 30.0;
         }
         let at = Vec2::new(2.0, 0.0);
-        assert_eq!(
-            leg.on_pose(t + STOPPED_S - 0.2, at, facing(90.0), true),
-            LegStep::OnCourse,
-            "a pause is not yet a stop"
-        );
-        assert_eq!(
-            leg.on_pose(t + STOPPED_S + 0.1, at, facing(90.0), true),
-            LegStep::Done
-        );
+        assert_eq!(leg.on_pose(t + STOPPED_S - 0.2, at, facing(90.0), true), LegStep::OnCourse, "a pause is not yet a stop");
+        assert_eq!(leg.on_pose(t + STOPPED_S + 0.1, at, facing(90.0), true), LegStep::Done);
         // Standing still before walking a step, or after a step only, is not the end of a leg.
         let mut leg = east_leg();
-        assert_eq!(
-            leg.on_pose(4.0, Vec2::new(0.5, 0.0), facing(90.0), true),
-            LegStep::OnCourse
-        );
-        assert_eq!(
-            leg.on_pose(8.0, Vec2::new(0.5, 0.0), facing(90.0), true),
-            LegStep::OnCourse
-        );
+        assert_eq!(leg.on_pose(4.0, Vec2::new(0.5, 0.0), facing(90.0), true), LegStep::OnCourse);
+        assert_eq!(leg.on_pose(8.0, Vec2::new(0.5, 0.0), facing(90.0), true), LegStep::OnCourse);
     }
 
     #[test]
     fn nothing_is_corrected_before_the_instruction_is_heard_out() {
         let mut leg = east_leg();
         for k in 0..300 {
-            assert_eq!(
-                leg.on_pose(k as f64 * 0.05, Vec2::new(0.0, -1.0), facing(0.0), false),
-                LegStep::OnCourse
-            );
+            assert_eq!(leg.on_pose(k as f64 * 0.05, Vec2::new(0.0, -1.0), facing(0.0), false), LegStep::OnCourse);
         }
     }
 }

@@ -144,15 +144,9 @@ impl WalkStage {
             self.replan(t_s, mapper, position_m, target);
         }
         let Some(route) = self.planner.route().cloned() else {
-            if self
-                .told_no_route_s
-                .is_none_or(|at| t_s - at >= NO_ROUTE_REPEAT_S)
-            {
+            if self.told_no_route_s.is_none_or(|at| t_s - at >= NO_ROUTE_REPEAT_S) {
                 self.told_no_route_s = Some(t_s);
-                say.push(Say {
-                    phrase: Phrase::NoRouteYet,
-                    class: SpeechClass::Description,
-                });
+                say.push(Say { phrase: Phrase::NoRouteYet, class: SpeechClass::Description });
             }
             return (say, Requests::default());
         };
@@ -178,10 +172,7 @@ impl WalkStage {
             if let Some(limit_m) = req.wrong_way_unless_route_within_m {
                 // The user walked off somewhere: if the way from here is no longer than it was
                 // from where they were told, they found another way. Guide along it instead.
-                let detour = self
-                    .planner
-                    .route()
-                    .is_some_and(|r| r.reaches_target && r.length_m <= limit_m);
+                let detour = self.planner.route().is_some_and(|r| r.reaches_target && r.length_m <= limit_m);
                 if detour {
                     more.retain(|s| !matches!(s.phrase, Phrase::WrongWay { .. }));
                     self.guide.accept_detour();
@@ -190,20 +181,14 @@ impl WalkStage {
         }
         say.append(&mut more);
         if let Some(phrase) = self.reprompt(t_s, position_m, facing, !say.is_empty()) {
-            say.push(Say {
-                phrase,
-                class: SpeechClass::Progress,
-            });
+            say.push(Say { phrase, class: SpeechClass::Progress });
         }
         (say, req)
     }
 
     /// The way again, for a user who has stood still this long with nothing said.
     fn reprompt(&mut self, t_s: f64, position_m: Vec2, facing: Vec2, said: bool) -> Option<Phrase> {
-        let moved = self.still_since.is_none_or(|(_, p, f)| {
-            p.distance(position_m) > STILL_MOVE_M
-                || f.angle_to(facing).abs().to_degrees() > STILL_TURN_DEG
-        });
+        let moved = self.still_since.is_none_or(|(_, p, f)| p.distance(position_m) > STILL_MOVE_M || f.angle_to(facing).abs().to_degrees() > STILL_TURN_DEG);
         if said || moved {
             self.still_since = Some((t_s, position_m, facing));
             return None;
@@ -223,8 +208,7 @@ impl WalkStage {
             None => true,
             Some(at) => {
                 let since = t_s - at;
-                since >= REPLAN_MAX_INTERVAL_S
-                    || (since >= REPLAN_MIN_INTERVAL_S && self.planned_revision != Some(revision))
+                since >= REPLAN_MAX_INTERVAL_S || (since >= REPLAN_MIN_INTERVAL_S && self.planned_revision != Some(revision))
             }
         }
     }
@@ -233,10 +217,7 @@ impl WalkStage {
         self.last_plan_s = Some(t_s);
         self.planned_revision = Some(mapper.grid().revision());
         let before = self.planner.route().cloned();
-        match self
-            .planner
-            .plan(mapper.grid(), from_m, target, self.user_height_m)
-        {
+        match self.planner.plan(mapper.grid(), from_m, target, self.user_height_m) {
             Ok(route) => {
                 self.plan_failure = None;
                 // The guide counts waypoints from the route's start: any change is a new route.
@@ -265,10 +246,7 @@ impl WalkStage {
 /// Each detection's label with its horizontal world bearing from the camera (box centre ray).
 /// Each detection's label with its box's horizontal world bearing and half width (for naming
 /// obstacles; benches time the walking guide with the same).
-pub fn labelled_bearings(
-    frame: &CameraFrame,
-    detections: Option<&Detections>,
-) -> Vec<LabelledBearing> {
+pub fn labelled_bearings(frame: &CameraFrame, detections: Option<&Detections>) -> Vec<LabelledBearing> {
     let Some(d) = detections else {
         return Vec::new();
     };
@@ -289,11 +267,7 @@ pub fn labelled_bearings(
                 (Some(l), Some(r)) => 0.5 * l.angle_to(r).abs().to_degrees(),
                 _ => 0.0,
             };
-            Some(LabelledBearing {
-                label: item.label.clone(),
-                bearing: centre,
-                half_width_deg,
-            })
+            Some(LabelledBearing { label: item.label.clone(), bearing: centre, half_width_deg })
         })
         .collect()
 }
@@ -307,18 +281,11 @@ mod tests {
     /// 6 x 6 m of free floor, the cup at its north end.
     fn mapper() -> Mapper {
         let n = 120u32;
-        Mapper::with_grid(
-            TraversabilityGrid::from_classes((0, 0), n, n, vec![CellClass::Free; (n * n) as usize])
-                .unwrap_or_default(),
-        )
+        Mapper::with_grid(TraversabilityGrid::from_classes((0, 0), n, n, vec![CellClass::Free; (n * n) as usize]).unwrap_or_default())
     }
 
     fn cup() -> TargetBox {
-        TargetBox {
-            label: "cup".into(),
-            min_m: [3.0, 0.8, 0.5],
-            max_m: [3.1, 0.9, 0.6],
-        }
+        TargetBox { label: "cup".into(), min_m: [3.0, 0.8, 0.5], max_m: [3.1, 0.9, 0.6] }
     }
 
     /// The camera at (x, 1.3, z), turned `yaw_deg` to the right of north (-z).
@@ -326,18 +293,8 @@ mod tests {
         let q = glam::Quat::from_rotation_y(-yaw_deg.to_radians());
         CameraFrame {
             timestamp_s: t_s,
-            world_from_camera: Pose {
-                position_m: [x, 1.3, z],
-                orientation_xyzw: q.to_array(),
-            },
-            intrinsics: Intrinsics {
-                fx: 1400.0,
-                fy: 1400.0,
-                cx: 960.0,
-                cy: 720.0,
-                width_px: 1920,
-                height_px: 1440,
-            },
+            world_from_camera: Pose { position_m: [x, 1.3, z], orientation_xyzw: q.to_array() },
+            intrinsics: Intrinsics { fx: 1400.0, fy: 1400.0, cx: 960.0, cy: 720.0, width_px: 1920, height_px: 1440 },
             tracking: TrackingState::Normal,
             depth_size: None,
             depth_m: Vec::new(),
@@ -346,13 +303,7 @@ mod tests {
     }
 
     /// Everything said from `t0_s` for `seconds` at 60 frames a second, the user at `pose(t)`.
-    fn said(
-        stage: &mut WalkStage,
-        mapper: &Mapper,
-        t0_s: f64,
-        seconds: f64,
-        pose: impl Fn(f64) -> (f32, f32, f32),
-    ) -> Vec<(f64, Phrase)> {
+    fn said(stage: &mut WalkStage, mapper: &Mapper, t0_s: f64, seconds: f64, pose: impl Fn(f64) -> (f32, f32, f32)) -> Vec<(f64, Phrase)> {
         let mut out = Vec::new();
         let mut k = 0;
         loop {
@@ -361,8 +312,7 @@ mod tests {
                 return out;
             }
             let (x, z, yaw) = pose(t);
-            let (say, _) =
-                stage.on_frame(t, &frame(t, x, z, yaw), mapper, &cup(), "cup", None, 0.0);
+            let (say, _) = stage.on_frame(t, &frame(t, x, z, yaw), mapper, &cup(), "cup", None, 0.0);
             for s in say {
                 stage.on_spoken(&s.phrase);
                 out.push((t, s.phrase));
@@ -388,10 +338,7 @@ mod tests {
         // Three 3-step stretches, each averaged in with the prior as one observation.
         let learned_m = stage.step_length_m();
         let expected_m = (prior_m + 3.0 * 0.45) / 4.0;
-        assert!(
-            prior_m > 0.65 && (learned_m - expected_m).abs() < 0.01,
-            "prior {prior_m}, learned {learned_m}"
-        );
+        assert!(prior_m > 0.65 && (learned_m - expected_m).abs() < 0.01, "prior {prior_m}, learned {learned_m}");
         assert_eq!(stage.snapshot().step_samples, 3);
         assert_eq!(stage.steps_for(3.6), 7);
         // Tracking lost: the frame is not walking, and the next positions start a new stretch.
@@ -400,11 +347,7 @@ mod tests {
         stage.on_camera(&lost);
         stage.on_camera(&frame(10.1, 3.0, -3.0, 0.0));
         stage.on_steps(12);
-        assert_eq!(
-            stage.snapshot().step_samples,
-            3,
-            "3 m in no time across a tracking gap is no sample"
-        );
+        assert_eq!(stage.snapshot().step_samples, 3, "3 m in no time across a tracking gap is no sample");
     }
 
     #[test]
@@ -413,20 +356,9 @@ mod tests {
         // Facing east, 4 m south of the cup: told to turn to 10 or 11 o'clock and walk; then
         // they stand there, as a user who missed it would.
         let out = said(&mut stage, &mapper, 0.0, 20.0, |_| (3.0, 4.6, 90.0));
-        let turns: Vec<f64> = out
-            .iter()
-            .filter(|(_, p)| matches!(p, Phrase::TurnAndWalk { clock: 9, .. }))
-            .map(|(t, _)| *t)
-            .collect();
-        assert!(
-            !turns.is_empty() && turns[0] < 0.1,
-            "the first instruction at once: {out:?}"
-        );
-        assert_eq!(
-            turns.len(),
-            4,
-            "said again every {REPROMPT_S} s while they stand still: {out:?}"
-        );
+        let turns: Vec<f64> = out.iter().filter(|(_, p)| matches!(p, Phrase::TurnAndWalk { clock: 9, .. })).map(|(t, _)| *t).collect();
+        assert!(!turns.is_empty() && turns[0] < 0.1, "the first instruction at once: {out:?}");
+        assert_eq!(turns.len(), 4, "said again every {REPROMPT_S} s while they stand still: {out:?}");
         for w in turns.windows(2) {
             assert!((w[1] - w[0] - REPROMPT_S).abs() < 0.05, "{out:?}");
         }
@@ -436,18 +368,9 @@ mod tests {
     fn a_user_who_walks_as_asked_is_not_prompted_again() {
         let (mut stage, mapper) = (WalkStage::new(1.7), mapper());
         // Facing the cup and walking to it at 0.3 m/s: the count goes down, never repeated.
-        let out = said(&mut stage, &mapper, 0.0, 9.0, |t| {
-            (3.05, 4.6 - 0.3 * t as f32, 0.0)
-        });
-        let ahead = out
-            .iter()
-            .filter(|(_, p)| matches!(p, Phrase::WalkAhead { .. }))
-            .count();
+        let out = said(&mut stage, &mapper, 0.0, 9.0, |t| (3.05, 4.6 - 0.3 * t as f32, 0.0));
+        let ahead = out.iter().filter(|(_, p)| matches!(p, Phrase::WalkAhead { .. })).count();
         assert_eq!(ahead, 1, "{out:?}");
-        assert!(
-            !out.iter()
-                .any(|(_, p)| matches!(p, Phrase::TurnAndWalk { .. })),
-            "{out:?}"
-        );
+        assert!(!out.iter().any(|(_, p)| matches!(p, Phrase::TurnAndWalk { .. })), "{out:?}");
     }
 }

@@ -130,13 +130,7 @@ mod tests {
     use super::*;
 
     /// Walk `steps` steps of `true_step_m` along +x, reporting the pedometer every step.
-    fn walk(
-        s: &mut StepLength,
-        from_x: f32,
-        steps: u64,
-        start_count: u64,
-        true_step_m: f32,
-    ) -> f32 {
+    fn walk(s: &mut StepLength, from_x: f32, steps: u64, start_count: u64, true_step_m: f32) -> f32 {
         let mut x = from_x;
         for k in 1..=steps {
             for _ in 0..10 {

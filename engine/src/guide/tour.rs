@@ -43,35 +43,23 @@ pub struct Spot {
 /// What walking to `at` and scanning there is worth: furniture brought within range for the
 /// first time, and distance from every spot already scanned (new ground).
 pub fn gain(grid: &TraversabilityGrid, at: Vec2, visited: &[Vec2]) -> f32 {
-    let novelty = visited
-        .iter()
-        .map(|v| v.distance(at))
-        .fold(f32::INFINITY, f32::min)
-        .min(NOVELTY_CAP_M);
+    let novelty = visited.iter().map(|v| v.distance(at)).fold(f32::INFINITY, f32::min).min(NOVELTY_CAP_M);
     COVERAGE_WEIGHT * unseen_obstacle_m2(grid, at, visited) + NOVELTY_WEIGHT * novelty
 }
 
 /// Candidate spots on mapped free floor with room to turn, best first by `score` over the
 /// straight-line distance.
-pub fn candidates(
-    grid: &TraversabilityGrid,
-    from_m: Vec2,
-    visited: &[Vec2],
-    body_radius_m: f32,
-) -> Vec<Spot> {
+pub fn candidates(grid: &TraversabilityGrid, from_m: Vec2, visited: &[Vec2], body_radius_m: f32) -> Vec<Spot> {
     let stride = ((LATTICE_M / CELL_M).round() as u32).max(1);
     let mut spots = Vec::new();
     let mut j = stride / 2;
     while j < grid.height() {
         let mut i = stride / 2;
         while i < grid.width() {
-            if grid.class_at(i, j) == CellClass::Free
-                && grid.clearance_at_m(i, j) >= body_radius_m + TURN_ROOM_M
-            {
+            if grid.class_at(i, j) == CellClass::Free && grid.clearance_at_m(i, j) >= body_radius_m + TURN_ROOM_M {
                 let (x, z) = grid.centre_m(i, j);
                 let at_m = Vec2::new(x, z);
-                let apart = at_m.distance(from_m) >= MIN_SPOT_M
-                    && visited.iter().all(|v| v.distance(at_m) >= MIN_SPOT_M);
+                let apart = at_m.distance(from_m) >= MIN_SPOT_M && visited.iter().all(|v| v.distance(at_m) >= MIN_SPOT_M);
                 if apart {
                     let gain = gain(grid, at_m, visited);
                     if gain >= MIN_GAIN {
@@ -102,19 +90,9 @@ pub struct Tour {
 }
 
 /// The best spot by `score` over its route's length, among the best few by straight line.
-pub fn plan(
-    planner: &mut RoutePlanner,
-    grid: &TraversabilityGrid,
-    from_m: Vec2,
-    visited: &[Vec2],
-    body_radius_m: f32,
-    user_height_m: f32,
-) -> Option<Tour> {
+pub fn plan(planner: &mut RoutePlanner, grid: &TraversabilityGrid, from_m: Vec2, visited: &[Vec2], body_radius_m: f32, user_height_m: f32) -> Option<Tour> {
     let mut best: Option<(f32, Tour)> = None;
-    for spot in candidates(grid, from_m, visited, body_radius_m)
-        .into_iter()
-        .take(PLANNED)
-    {
+    for spot in candidates(grid, from_m, visited, body_radius_m).into_iter().take(PLANNED) {
         let Some(waypoints_m) = route_to(planner, grid, from_m, spot.at_m, user_height_m) else {
             continue;
         };
@@ -129,30 +107,15 @@ pub fn plan(
 
 /// The way from `from_m` to a spot on the map: waypoints, the user first, or `None` when the
 /// planner finds no way that ends near the spot.
-pub fn route_to(
-    planner: &mut RoutePlanner,
-    grid: &TraversabilityGrid,
-    from_m: Vec2,
-    spot_m: Vec2,
-    user_height_m: f32,
-) -> Option<Vec<Vec2>> {
+pub fn route_to(planner: &mut RoutePlanner, grid: &TraversabilityGrid, from_m: Vec2, spot_m: Vec2, user_height_m: f32) -> Option<Vec<Vec2>> {
     // The planner's goal is a standing spot within reach of a box: a point-sized box on the floor.
     const HALF_M: f32 = 0.05;
-    let goal = TargetBox {
-        label: String::new(),
-        min_m: [spot_m.x - HALF_M, 0.0, spot_m.y - HALF_M],
-        max_m: [spot_m.x + HALF_M, 2.0 * HALF_M, spot_m.y + HALF_M],
-    };
+    let goal =
+        TargetBox { label: String::new(), min_m: [spot_m.x - HALF_M, 0.0, spot_m.y - HALF_M], max_m: [spot_m.x + HALF_M, 2.0 * HALF_M, spot_m.y + HALF_M] };
     planner.clear();
     let route = planner.plan(grid, from_m, &goal, user_height_m).ok()?;
-    let waypoints: Vec<Vec2> = route
-        .waypoints_m
-        .iter()
-        .map(|p| Vec2::from_array(*p))
-        .collect();
-    let ends_near = waypoints
-        .last()
-        .is_some_and(|e| e.distance(spot_m) <= SPOT_REACHED_M);
+    let waypoints: Vec<Vec2> = route.waypoints_m.iter().map(|p| Vec2::from_array(*p)).collect();
+    let ends_near = waypoints.last().is_some_and(|e| e.distance(spot_m) <= SPOT_REACHED_M);
     (route.reaches_target && ends_near && waypoints.len() >= 2).then_some(waypoints)
 }
 
@@ -163,29 +126,13 @@ pub const LEAD_ROUTE_END_M: f32 = 2.5;
 /// The way from `from_m` toward what may be the object at `lead_m` (world x, z; it stands on
 /// something, so the goal is a standing spot within reach of it, or the reachable one nearest
 /// it): waypoints, the user first, or `None` when no way ends within [`LEAD_ROUTE_END_M`].
-pub fn route_toward(
-    planner: &mut RoutePlanner,
-    grid: &TraversabilityGrid,
-    from_m: Vec2,
-    lead_m: Vec2,
-    user_height_m: f32,
-) -> Option<Vec<Vec2>> {
+pub fn route_toward(planner: &mut RoutePlanner, grid: &TraversabilityGrid, from_m: Vec2, lead_m: Vec2, user_height_m: f32) -> Option<Vec<Vec2>> {
     const HALF_M: f32 = 0.1;
-    let goal = TargetBox {
-        label: String::new(),
-        min_m: [lead_m.x - HALF_M, 0.4, lead_m.y - HALF_M],
-        max_m: [lead_m.x + HALF_M, 1.0, lead_m.y + HALF_M],
-    };
+    let goal = TargetBox { label: String::new(), min_m: [lead_m.x - HALF_M, 0.4, lead_m.y - HALF_M], max_m: [lead_m.x + HALF_M, 1.0, lead_m.y + HALF_M] };
     planner.clear();
     let route = planner.plan(grid, from_m, &goal, user_height_m).ok()?;
-    let waypoints: Vec<Vec2> = route
-        .waypoints_m
-        .iter()
-        .map(|p| Vec2::from_array(*p))
-        .collect();
-    let ends_near = waypoints
-        .last()
-        .is_some_and(|e| e.distance(lead_m) <= LEAD_ROUTE_END_M);
+    let waypoints: Vec<Vec2> = route.waypoints_m.iter().map(|p| Vec2::from_array(*p)).collect();
+    let ends_near = waypoints.last().is_some_and(|e| e.distance(lead_m) <= LEAD_ROUTE_END_M);
     (ends_near && waypoints.len() >= 2).then_some(waypoints)
 }
 
@@ -206,15 +153,9 @@ mod tests {
         let mut planner = RoutePlanner::default();
         let visited = [start, Vec2::new(1.5, 6.5), Vec2::new(4.5, 6.5)];
         let tour = plan(&mut planner, &g, start, &visited, 0.3, 1.70).expect("a tour");
-        assert!(
-            tour.spot.at_m.y < 4.0,
-            "north of the block, where the shelf is: {tour:?}"
-        );
+        assert!(tour.spot.at_m.y < 4.0, "north of the block, where the shelf is: {tour:?}");
         let first = tour.waypoints_m[1];
-        assert!(
-            first.x > 6.4 && first.y > 3.5,
-            "around the block's east end first: {tour:?}"
-        );
+        assert!(first.x > 6.4 && first.y > 3.5, "around the block's east end first: {tour:?}");
         // Every straight segment stays on free floor.
         for w in tour.waypoints_m.windows(2) {
             for k in 0..=20 {
@@ -229,52 +170,21 @@ mod tests {
     fn spots_already_scanned_and_empty_floor_are_not_toured_to() {
         // An empty 5 x 5 m room scanned from its middle and each corner: nothing new to see.
         let g = grid(5.0, 5.0, |_, _| false);
-        let visited = [
-            Vec2::new(2.5, 2.5),
-            Vec2::new(1.0, 1.0),
-            Vec2::new(4.0, 1.0),
-            Vec2::new(1.0, 4.0),
-            Vec2::new(4.0, 4.0),
-        ];
+        let visited = [Vec2::new(2.5, 2.5), Vec2::new(1.0, 1.0), Vec2::new(4.0, 1.0), Vec2::new(1.0, 4.0), Vec2::new(4.0, 4.0)];
         for s in candidates(&g, Vec2::new(2.5, 2.5), &visited, 0.3) {
             assert!(s.gain >= MIN_GAIN && g.cell_of(s.at_m.x, s.at_m.y).is_some());
-            assert!(
-                visited.iter().all(|v| v.distance(s.at_m) > 0.3),
-                "not back to a scanned spot: {s:?}"
-            );
+            assert!(visited.iter().all(|v| v.distance(s.at_m) > 0.3), "not back to a scanned spot: {s:?}");
         }
-        assert!(
-            gain(&g, Vec2::new(1.0, 1.0), &visited) < MIN_GAIN,
-            "a scanned corner is worth nothing"
-        );
+        assert!(gain(&g, Vec2::new(1.0, 1.0), &visited) < MIN_GAIN, "a scanned corner is worth nothing");
     }
 
     #[test]
     fn a_spot_behind_a_closed_wall_has_no_route() {
         // Two rooms with no door between them: the far one's furniture is not walkable to.
-        let g = grid(10.0, 4.0, |x, z| {
-            (x - 5.0).abs() < CELL_M || (8.0..9.0).contains(&x) && (1.0..2.0).contains(&z)
-        });
+        let g = grid(10.0, 4.0, |x, z| (x - 5.0).abs() < CELL_M || (8.0..9.0).contains(&x) && (1.0..2.0).contains(&z));
         let mut planner = RoutePlanner::default();
-        assert!(route_to(
-            &mut planner,
-            &g,
-            Vec2::new(2.0, 2.0),
-            Vec2::new(7.0, 2.0),
-            1.70
-        )
-        .is_none());
-        let tour = plan(
-            &mut planner,
-            &g,
-            Vec2::new(2.0, 2.0),
-            &[Vec2::new(2.0, 2.0)],
-            0.3,
-            1.70,
-        );
-        assert!(
-            tour.as_ref().is_none_or(|t| t.spot.at_m.x < 5.0),
-            "{tour:?}"
-        );
+        assert!(route_to(&mut planner, &g, Vec2::new(2.0, 2.0), Vec2::new(7.0, 2.0), 1.70).is_none());
+        let tour = plan(&mut planner, &g, Vec2::new(2.0, 2.0), &[Vec2::new(2.0, 2.0)], 0.3, 1.70);
+        assert!(tour.as_ref().is_none_or(|t| t.spot.at_m.x < 5.0), "{tour:?}");
     }
 }

@@ -72,19 +72,8 @@ pub struct TutorialView {
 enum Part {
     /// Waiting for the first frame with a facing.
     Starting,
-    Orienting {
-        trial: usize,
-        want: Vec2,
-        asked_s: f64,
-        aligned_since_s: Option<f64>,
-        hinted_s: f64,
-    },
-    Walking {
-        start_m: Vec2,
-        steps: u32,
-        counted: u32,
-        started_s: f64,
-    },
+    Orienting { trial: usize, want: Vec2, asked_s: f64, aligned_since_s: Option<f64>, hinted_s: f64 },
+    Walking { start_m: Vec2, steps: u32, counted: u32, started_s: f64 },
     Done,
 }
 
@@ -103,10 +92,7 @@ impl Default for Tutorial {
 
 impl Tutorial {
     pub fn new() -> Tutorial {
-        Tutorial {
-            part: Part::Starting,
-            faced: 0,
-        }
+        Tutorial { part: Part::Starting, faced: 0 }
     }
 
     pub fn finished(&self) -> bool {
@@ -131,18 +117,10 @@ impl Tutorial {
         match self.part.clone() {
             Part::Starting => {
                 // The first direction is part of the introduction: a separate prompt would cut it off.
-                out.push(TutorialEvent::Say(Phrase::TutorialIntro {
-                    clock: ORIENTATION_CLOCKS[0],
-                }));
+                out.push(TutorialEvent::Say(Phrase::TutorialIntro { clock: ORIENTATION_CLOCKS[0] }));
                 self.ask(0, v, None);
             }
-            Part::Orienting {
-                trial,
-                want,
-                asked_s,
-                aligned_since_s,
-                hinted_s,
-            } => {
+            Part::Orienting { trial, want, asked_s, aligned_since_s, hinted_s } => {
                 let error_deg = signed_angle_deg(v.facing, want);
                 if error_deg.abs() <= ALIGNED_DEG {
                     let since = aligned_since_s.unwrap_or(v.t_s);
@@ -151,13 +129,7 @@ impl Tutorial {
                         out.push(TutorialEvent::Earcon(EarconKind::Aligned));
                         self.next_trial(trial + 1, v, &mut out);
                     } else {
-                        self.part = Part::Orienting {
-                            trial,
-                            want,
-                            asked_s,
-                            aligned_since_s: Some(since),
-                            hinted_s,
-                        };
+                        self.part = Part::Orienting { trial, want, asked_s, aligned_since_s: Some(since), hinted_s };
                     }
                 } else if v.t_s - asked_s >= TRIAL_TIMEOUT_S {
                     out.push(TutorialEvent::Say(Phrase::TutorialSkip));
@@ -165,58 +137,30 @@ impl Tutorial {
                 } else {
                     let hint_due = v.t_s - hinted_s >= HINT_AFTER_S;
                     if hint_due {
-                        let side = if error_deg > 0.0 {
-                            Side::Right
-                        } else {
-                            Side::Left
-                        };
+                        let side = if error_deg > 0.0 { Side::Right } else { Side::Left };
                         out.push(TutorialEvent::Say(Phrase::TutorialMore { side }));
                     }
                     let hinted_s = if hint_due { v.t_s } else { hinted_s };
-                    self.part = Part::Orienting {
-                        trial,
-                        want,
-                        asked_s,
-                        aligned_since_s: None,
-                        hinted_s,
-                    };
+                    self.part = Part::Orienting { trial, want, asked_s, aligned_since_s: None, hinted_s };
                 }
             }
-            Part::Walking {
-                start_m,
-                steps,
-                counted,
-                started_s,
-            } => {
+            Part::Walking { start_m, steps, counted, started_s } => {
                 let walked_m = v.position_m.distance(start_m);
                 let step_m = v.step_length_m.max(0.2);
                 let now = (((walked_m / step_m) + (1.0 - STEP_FRACTION)).floor() as u32).min(steps);
                 if now > counted {
                     if now >= steps {
                         out.push(TutorialEvent::Earcon(EarconKind::Done));
-                        out.push(TutorialEvent::Say(Phrase::TutorialDone {
-                            faced: self.faced,
-                            asked: ORIENTATION_CLOCKS.len(),
-                        }));
+                        out.push(TutorialEvent::Say(Phrase::TutorialDone { faced: self.faced, asked: ORIENTATION_CLOCKS.len() }));
                         out.push(TutorialEvent::Finished);
                         self.part = Part::Done;
                         return out;
                     }
                     out.push(TutorialEvent::Earcon(EarconKind::Progress));
-                    out.push(TutorialEvent::Say(Phrase::TutorialCount {
-                        steps: steps - now,
-                    }));
-                    self.part = Part::Walking {
-                        start_m,
-                        steps,
-                        counted: now,
-                        started_s,
-                    };
+                    out.push(TutorialEvent::Say(Phrase::TutorialCount { steps: steps - now }));
+                    self.part = Part::Walking { start_m, steps, counted: now, started_s };
                 } else if v.t_s - started_s >= WALK_TIMEOUT_S {
-                    out.push(TutorialEvent::Say(Phrase::TutorialDone {
-                        faced: self.faced,
-                        asked: ORIENTATION_CLOCKS.len(),
-                    }));
+                    out.push(TutorialEvent::Say(Phrase::TutorialDone { faced: self.faced, asked: ORIENTATION_CLOCKS.len() }));
                     out.push(TutorialEvent::Finished);
                     self.part = Part::Done;
                 }
@@ -232,20 +176,11 @@ impl Tutorial {
         // 30 degrees an hour, clockwise seen from above. In (x, z) a standard rotation by a
         // positive angle gives a positive `signed_angle_deg`, which is to the user's right.
         let (s, c) = (clock as f32 * 30.0).to_radians().sin_cos();
-        let want = Vec2::new(
-            v.facing.x * c - v.facing.y * s,
-            v.facing.x * s + v.facing.y * c,
-        );
+        let want = Vec2::new(v.facing.x * c - v.facing.y * s, v.facing.x * s + v.facing.y * c);
         if let Some(out) = out {
             out.push(TutorialEvent::Say(Phrase::TutorialTurn { clock }));
         }
-        self.part = Part::Orienting {
-            trial,
-            want,
-            asked_s: v.t_s,
-            aligned_since_s: None,
-            hinted_s: v.t_s,
-        };
+        self.part = Part::Orienting { trial, want, asked_s: v.t_s, aligned_since_s: None, hinted_s: v.t_s };
     }
 
     fn next_trial(&mut self, trial: usize, v: &TutorialView, out: &mut Vec<TutorialEvent>) {
@@ -254,29 +189,17 @@ impl Tutorial {
             return;
         }
         let room = ((v.free_ahead_m - WALK_MARGIN_M) / v.step_length_m.max(0.2)).floor();
-        let steps = if room.is_finite() {
-            (room.max(0.0) as u32).min(WALK_STEPS)
-        } else {
-            0
-        };
+        let steps = if room.is_finite() { (room.max(0.0) as u32).min(WALK_STEPS) } else { 0 };
         if steps < MIN_WALK_STEPS {
             // Never ask someone to walk into something: finish with the orientation part.
-            out.push(TutorialEvent::Say(Phrase::TutorialNoRoom {
-                faced: self.faced,
-                asked: ORIENTATION_CLOCKS.len(),
-            }));
+            out.push(TutorialEvent::Say(Phrase::TutorialNoRoom { faced: self.faced, asked: ORIENTATION_CLOCKS.len() }));
             out.push(TutorialEvent::Earcon(EarconKind::Done));
             out.push(TutorialEvent::Finished);
             self.part = Part::Done;
             return;
         }
         out.push(TutorialEvent::Say(Phrase::TutorialWalk { steps }));
-        self.part = Part::Walking {
-            start_m: v.position_m,
-            steps,
-            counted: 0,
-            started_s: v.t_s,
-        };
+        self.part = Part::Walking { start_m: v.position_m, steps, counted: 0, started_s: v.t_s };
     }
 }
 
@@ -287,26 +210,11 @@ mod tests {
     fn view(t_s: f64, yaw_deg: f32, position_m: Vec2) -> TutorialView {
         // Yaw positive to the right of -z: facing (sin, -cos).
         let r = yaw_deg.to_radians();
-        TutorialView {
-            t_s,
-            facing: Vec2::new(r.sin(), -r.cos()),
-            position_m,
-            free_ahead_m: 4.0,
-            step_length_m: 0.5,
-        }
+        TutorialView { t_s, facing: Vec2::new(r.sin(), -r.cos()), position_m, free_ahead_m: 4.0, step_length_m: 0.5 }
     }
 
     fn says(events: &[TutorialEvent]) -> Vec<Phrase> {
-        events
-            .iter()
-            .filter_map(|e| {
-                if let TutorialEvent::Say(p) = e {
-                    Some(p.clone())
-                } else {
-                    None
-                }
-            })
-            .collect()
+        events.iter().filter_map(|e| if let TutorialEvent::Say(p) = e { Some(p.clone()) } else { None }).collect()
     }
 
     #[test]
@@ -314,13 +222,8 @@ mod tests {
         let mut t = Tutorial::new();
         let ev = t.on_frame(&view(0.0, 0.0, Vec2::ZERO));
         assert_eq!(says(&ev), vec![Phrase::TutorialIntro { clock: 3 }]);
-        let Part::Orienting { want, .. } = t.part else {
-            panic!("orienting")
-        };
-        assert!(
-            (signed_angle_deg(view(0.0, 0.0, Vec2::ZERO).facing, want) - 90.0).abs() < 0.1,
-            "3 o'clock is 90 degrees right"
-        );
+        let Part::Orienting { want, .. } = t.part else { panic!("orienting") };
+        assert!((signed_angle_deg(view(0.0, 0.0, Vec2::ZERO).facing, want) - 90.0).abs() < 0.1, "3 o'clock is 90 degrees right");
         // Facing left of it gets a hint to the right after the hint delay.
         let ev = t.on_frame(&view(HINT_AFTER_S, 40.0, Vec2::ZERO));
         assert_eq!(says(&ev), vec![Phrase::TutorialMore { side: Side::Right }]);
@@ -343,36 +246,19 @@ mod tests {
                 t_s += 1.0 / 30.0;
                 yaw = start + turn * (i as f32 / 30.0).min(1.0);
                 let ev = t.on_frame(&view(t_s, yaw, Vec2::ZERO));
-                earcons.extend(
-                    ev.iter()
-                        .filter(|e| matches!(e, TutorialEvent::Earcon(_)))
-                        .cloned(),
-                );
+                earcons.extend(ev.iter().filter(|e| matches!(e, TutorialEvent::Earcon(_))).cloned());
                 phrases.extend(says(&ev));
             }
             for _ in 0..20 {
                 t_s += 1.0 / 30.0;
                 let ev = t.on_frame(&view(t_s, yaw, Vec2::ZERO));
-                earcons.extend(
-                    ev.iter()
-                        .filter(|e| matches!(e, TutorialEvent::Earcon(_)))
-                        .cloned(),
-                );
+                earcons.extend(ev.iter().filter(|e| matches!(e, TutorialEvent::Earcon(_))).cloned());
                 phrases.extend(says(&ev));
             }
         }
         assert_eq!(t.faced, 4, "{phrases:?}");
-        assert_eq!(
-            earcons
-                .iter()
-                .filter(|e| **e == TutorialEvent::Earcon(EarconKind::Aligned))
-                .count(),
-            4
-        );
-        assert!(
-            phrases.contains(&Phrase::TutorialWalk { steps: 4 }),
-            "{phrases:?}"
-        );
+        assert_eq!(earcons.iter().filter(|e| **e == TutorialEvent::Earcon(EarconKind::Aligned)).count(), 4);
+        assert!(phrases.contains(&Phrase::TutorialWalk { steps: 4 }), "{phrases:?}");
         // Walk forward: 3, 2, 1, then done.
         let r = yaw.to_radians();
         let dir = Vec2::new(r.sin(), -r.cos());
@@ -408,18 +294,10 @@ mod tests {
             v.t_s = k as f64 * (TRIAL_TIMEOUT_S + 0.1);
             last = t.on_frame(&v);
         }
-        assert!(
-            says(&last).contains(&Phrase::TutorialNoRoom { faced: 0, asked: 4 }),
-            "{last:?}"
-        );
+        assert!(says(&last).contains(&Phrase::TutorialNoRoom { faced: 0, asked: 4 }), "{last:?}");
         assert!(last.contains(&TutorialEvent::Finished));
         // Bad frames do nothing.
         let mut t = Tutorial::new();
-        assert!(t
-            .on_frame(&TutorialView {
-                facing: Vec2::NAN,
-                ..view(0.0, 0.0, Vec2::ZERO)
-            })
-            .is_empty());
+        assert!(t.on_frame(&TutorialView { facing: Vec2::NAN, ..view(0.0, 0.0, Vec2::ZERO) }).is_empty());
     }
 }

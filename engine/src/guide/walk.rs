@@ -262,10 +262,7 @@ impl WalkGuide {
     /// Steps to the end of the current segment and its clock direction, for the snapshot.
     pub fn current(&self) -> Option<(u32, u8)> {
         let l = self.latest?;
-        Some((
-            self.steps.steps_for(l.waypoint_m.distance(l.body_m)),
-            clock_hour(l.angle_deg),
-        ))
+        Some((self.steps.steps_for(l.waypoint_m.distance(l.body_m)), clock_hour(l.angle_deg)))
     }
 
     /// Something was said: directions count from where the user stood when they heard them.
@@ -285,10 +282,7 @@ impl WalkGuide {
             self.rebase();
             // The leg stays the one first given toward this waypoint: a turn instruction
             // repeated while the user drifts must not move the line they are judged against.
-            let corrective = matches!(
-                phrase,
-                Phrase::WrongWay { .. } | Phrase::PassedTurn { .. } | Phrase::OffRoute { .. }
-            );
+            let corrective = matches!(phrase, Phrase::WrongWay { .. } | Phrase::PassedTurn { .. } | Phrase::OffRoute { .. });
             let same_waypoint = matches!((self.leg, self.latest), (Some((_, to)), Some(l)) if to.distance(l.waypoint_m) < 0.3);
             if corrective || !same_waypoint {
                 self.set_leg();
@@ -305,12 +299,7 @@ impl WalkGuide {
 
     fn rebase(&mut self) {
         if let Some(l) = self.latest {
-            self.reference = Some(Reference {
-                at_m: l.body_m,
-                waypoint_m: l.waypoint_m,
-                best_abs_angle_deg: l.angle_deg.abs(),
-                remaining_m: l.remaining_m,
-            });
+            self.reference = Some(Reference { at_m: l.body_m, waypoint_m: l.waypoint_m, best_abs_angle_deg: l.angle_deg.abs(), remaining_m: l.remaining_m });
         }
     }
 
@@ -327,11 +316,7 @@ impl WalkGuide {
             return None;
         }
         let l = self.latest.as_ref()?;
-        let (angle, to_go_m, waypoint_m) = (
-            l.angle_deg,
-            (l.waypoint_m - l.body_m).length(),
-            l.waypoint_m,
-        );
+        let (angle, to_go_m, waypoint_m) = (l.angle_deg, (l.waypoint_m - l.body_m).length(), l.waypoint_m);
         let clock = clock_hour(angle);
         let steps = self.steps.steps_for(to_go_m);
         self.last_count = Some(steps);
@@ -347,8 +332,7 @@ impl WalkGuide {
     /// Whether the way to `waypoint_m`, `angle_deg` off the facing, counts as straight ahead.
     fn ahead(&self, angle_deg: f32, waypoint_m: Vec2) -> bool {
         let turned_in = self.turned_in.is_some_and(|w| w.distance(waypoint_m) < 0.3);
-        is_ahead(angle_deg, self.was_ahead)
-            || self.was_ahead && turned_in && angle_deg.abs() < TURNED_IN_AHEAD_DEG
+        is_ahead(angle_deg, self.was_ahead) || self.was_ahead && turned_in && angle_deg.abs() < TURNED_IN_AHEAD_DEG
     }
 
     pub fn update(&mut self, v: &View) -> (Vec<Say>, Requests) {
@@ -357,11 +341,7 @@ impl WalkGuide {
         let body = WalkGuide::body_m(v.position_m, v.facing);
         self.now_s = v.t_s;
         self.body_history_m.push_back((v.t_s, body));
-        while self
-            .body_history_m
-            .front()
-            .is_some_and(|(t, _)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S)
-        {
+        while self.body_history_m.front().is_some_and(|(t, _)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S) {
             self.body_history_m.pop_front();
         }
         if self.arrived {
@@ -374,52 +354,28 @@ impl WalkGuide {
             // Whether a turn was passed is judged on the route that had it, not on a new one
             // whose corners lie elsewhere, unless the new one keeps that corner.
             if let Some((corner, _)) = self.last_corner {
-                let kept = v
-                    .route
-                    .waypoints_m
-                    .iter()
-                    .any(|p| Vec2::from_array(*p).distance(corner) < 0.3);
+                let kept = v.route.waypoints_m.iter().any(|p| Vec2::from_array(*p).distance(corner) < 0.3);
                 if !kept {
                     self.last_corner = None;
                 }
             }
         }
-        let pts: Vec<Vec2> = v
-            .route
-            .waypoints_m
-            .iter()
-            .map(|p| Vec2::from_array(*p))
-            .collect();
+        let pts: Vec<Vec2> = v.route.waypoints_m.iter().map(|p| Vec2::from_array(*p)).collect();
 
         // 1. Arrival.
-        if v.route.reaches_target
-            && distance_to_box_m(body, v.target) <= reach_m(v.user_height_m) + ARRIVE_MARGIN_M
-        {
+        if v.route.reaches_target && distance_to_box_m(body, v.target) <= reach_m(v.user_height_m) + ARRIVE_MARGIN_M {
             self.arrived = true;
             req.arrived = true;
             let c = v.target.centre_m();
             let clock = clock_hour(signed_angle_deg(v.facing, Vec2::new(c.x, c.z) - body));
             // "Stop" must be heard at once: the user is walking into the furniture it stands on.
-            say.push(Say {
-                phrase: Phrase::Arrived {
-                    object: v.object.to_string(),
-                    clock,
-                },
-                class: SpeechClass::Safety,
-            });
+            say.push(Say { phrase: Phrase::Arrived { object: v.object.to_string(), clock }, class: SpeechClass::Safety });
             return (say, req);
         }
 
         // Advance past waypoints the user has reached; each corner starts a new reference.
-        while self.target_waypoint + 1 < pts.len()
-            && pts
-                .get(self.target_waypoint)
-                .is_some_and(|w| w.distance(body) < CORNER_M)
-        {
-            if let (Some(&a), Some(&b)) = (
-                pts.get(self.target_waypoint - 1),
-                pts.get(self.target_waypoint),
-            ) {
+        while self.target_waypoint + 1 < pts.len() && pts.get(self.target_waypoint).is_some_and(|w| w.distance(body) < CORNER_M) {
+            if let (Some(&a), Some(&b)) = (pts.get(self.target_waypoint - 1), pts.get(self.target_waypoint)) {
                 self.last_corner = Some((b, (b - a).normalize_or_zero()));
             }
             self.target_waypoint += 1;
@@ -429,17 +385,10 @@ impl WalkGuide {
             self.overshoot_told_at = None;
             // A guided user is judged from the corner on (once there: walking the last
             // half metre to it is no mistake); one never told anything is not.
-            self.rebase_at_corner = if self.reference.is_some() {
-                self.last_corner.map(|(c, _)| (c, f32::INFINITY))
-            } else {
-                None
-            };
+            self.rebase_at_corner = if self.reference.is_some() { self.last_corner.map(|(c, _)| (c, f32::INFINITY)) } else { None };
             self.reference = None;
         }
-        let (Some(&from), Some(&to)) = (
-            pts.get(self.target_waypoint - 1),
-            pts.get(self.target_waypoint),
-        ) else {
+        let (Some(&from), Some(&to)) = (pts.get(self.target_waypoint - 1), pts.get(self.target_waypoint)) else {
             return (say, req);
         };
         if route_changed {
@@ -452,21 +401,10 @@ impl WalkGuide {
         let angle = signed_angle_deg(v.facing, to_go);
         let clock = clock_hour(angle);
         let steps = self.steps.steps_for(to_go.length());
-        let rest_m: f32 = pts
-            .windows(2)
-            .skip(self.target_waypoint)
-            .map(|w| w[0].distance(w[1]))
-            .sum();
-        self.latest = Some(Latest {
-            body_m: body,
-            waypoint_m: to,
-            angle_deg: angle,
-            remaining_m: to_go.length() + rest_m,
-        });
+        let rest_m: f32 = pts.windows(2).skip(self.target_waypoint).map(|w| w[0].distance(w[1])).sum();
+        self.latest = Some(Latest { body_m: body, waypoint_m: to, angle_deg: angle, remaining_m: to_go.length() + rest_m });
         match self.reference.as_mut() {
-            Some(r) if r.waypoint_m.distance(to) < 0.3 => {
-                r.best_abs_angle_deg = r.best_abs_angle_deg.min(angle.abs())
-            }
+            Some(r) if r.waypoint_m.distance(to) < 0.3 => r.best_abs_angle_deg = r.best_abs_angle_deg.min(angle.abs()),
             // A different waypoint (a new route): judge from here.
             Some(_) => self.rebase(),
             // A corner reached by a user who had been guided: judge from the corner, once they
@@ -475,10 +413,7 @@ impl WalkGuide {
                 if let Some((corner, closest_m)) = self.rebase_at_corner {
                     let d = corner.distance(body);
                     // At the corner, moving away from it, or stopped short of it (to turn).
-                    if d < AT_CORNER_M
-                        || d > closest_m + 0.02
-                        || self.body_speed_m_s() < STOPPED_M_S
-                    {
+                    if d < AT_CORNER_M || d > closest_m + 0.02 || self.body_speed_m_s() < STOPPED_M_S {
                         self.rebase_at_corner = None;
                         self.rebase();
                         self.set_leg();
@@ -497,27 +432,17 @@ impl WalkGuide {
                 clock: clock_hour(signed_angle_deg(v.facing, end)),
                 steps: self.steps.steps_for(v.route.length_m),
             };
-            say.push(Say {
-                phrase,
-                class: SpeechClass::Correction,
-            });
+            say.push(Say { phrase, class: SpeechClass::Correction });
         }
 
         // 2. Off the route: judged against the leg the user was sent along (the route itself is
         // re-planned from wherever the user is, so it always starts under their feet).
         let (leg_from, leg_to) = self.leg.unwrap_or((from, to));
         let off_leg_m = distance_to_line_m(body, leg_from, leg_to);
-        if off_leg_m > OFF_ROUTE_M
-            && self
-                .corrected_at_m
-                .is_none_or(|p| p.distance(body) > OFF_ROUTE_M)
-        {
+        if off_leg_m > OFF_ROUTE_M && self.corrected_at_m.is_none_or(|p| p.distance(body) > OFF_ROUTE_M) {
             self.corrected_at_m = Some(body);
             req.replan = true;
-            say.push(Say {
-                phrase: Phrase::OffRoute { clock, steps },
-                class: SpeechClass::Correction,
-            });
+            say.push(Say { phrase: Phrase::OffRoute { clock, steps }, class: SpeechClass::Correction });
             self.offered_clock = Some(clock);
             self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
             self.was_ahead = false;
@@ -527,10 +452,7 @@ impl WalkGuide {
 
         // 3. Past the turn.
         if let Some(phrase) = self.past_the_turn(v, body, clock, angle) {
-            say.push(Say {
-                phrase,
-                class: SpeechClass::Correction,
-            });
+            say.push(Say { phrase, class: SpeechClass::Correction });
             self.offered_clock = Some(clock);
             self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
             self.was_ahead = false;
@@ -543,10 +465,7 @@ impl WalkGuide {
             self.corrected_at_m = Some(body);
             req.replan = true;
             req.wrong_way_unless_route_within_m = Some(remaining_when_told_m);
-            say.push(Say {
-                phrase,
-                class: SpeechClass::Correction,
-            });
+            say.push(Say { phrase, class: SpeechClass::Correction });
             self.rebase();
             self.offered_clock = Some(clock);
             self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
@@ -570,10 +489,7 @@ impl WalkGuide {
                 _ => false,
             };
             if self.offered_clock != Some(clock) && !turning_as_asked {
-                say.push(Say {
-                    phrase: Phrase::TurnAndWalk { clock, steps },
-                    class: SpeechClass::Progress,
-                });
+                say.push(Say { phrase: Phrase::TurnAndWalk { clock, steps }, class: SpeechClass::Progress });
                 self.offered_clock = Some(clock);
                 self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
                 self.last_count = Some(steps);
@@ -590,16 +506,10 @@ impl WalkGuide {
 
         // 6. Ahead: counting down, then the next turn.
         if !self.was_ahead && self.last_count != Some(steps) {
-            say.push(Say {
-                phrase: Phrase::WalkAhead { steps },
-                class: SpeechClass::Progress,
-            });
+            say.push(Say { phrase: Phrase::WalkAhead { steps }, class: SpeechClass::Progress });
             self.last_count = Some(steps);
         } else if self.last_count.is_some_and(|c| steps < c) {
-            say.push(Say {
-                phrase: Phrase::StepsLeft { steps },
-                class: SpeechClass::Progress,
-            });
+            say.push(Say { phrase: Phrase::StepsLeft { steps }, class: SpeechClass::Progress });
             self.last_count = Some(steps);
         }
         self.was_ahead = true;
@@ -610,12 +520,7 @@ impl WalkGuide {
                 if turn.abs() >= 30.0 {
                     self.told_next_turn = true;
                     // Progress, not description: it replaces the step count it comes with.
-                    say.push(Say {
-                        phrase: Phrase::ThenTurn {
-                            clock: clock_hour(turn),
-                        },
-                        class: SpeechClass::Progress,
-                    });
+                    say.push(Say { phrase: Phrase::ThenTurn { clock: clock_hour(turn) }, class: SpeechClass::Progress });
                 }
             }
         }
@@ -642,10 +547,7 @@ impl WalkGuide {
         while along <= len_m {
             let p = body + dir * along;
             total += 1;
-            let known = v
-                .grid
-                .cell_of(p.x, p.y)
-                .is_some_and(|(i, j)| v.grid.class_at(i, j) != CellClass::Unknown);
+            let known = v.grid.cell_of(p.x, p.y).is_some_and(|(i, j)| v.grid.class_at(i, j) != CellClass::Unknown);
             unknown += (!known) as u32;
             along += CELL_M;
         }
@@ -653,10 +555,7 @@ impl WalkGuide {
             return None;
         }
         self.told_unmapped_for = Some(self.target_waypoint);
-        Some(Say {
-            phrase: Phrase::UnmappedAhead,
-            class: SpeechClass::Description,
-        })
+        Some(Say { phrase: Phrase::UnmappedAhead, class: SpeechClass::Description })
     }
 
     /// Body speed over the motion window (m/s at 60 Hz frames).
@@ -686,8 +585,7 @@ impl WalkGuide {
         let (leg_from, leg_to) = self.leg?;
         let leg = (leg_to - leg_from).normalize_or_zero();
         let now = (new_to - body).normalize_or_zero();
-        if leg == Vec2::ZERO || now == Vec2::ZERO || signed_angle_deg(leg, now).abs() < REROUTE_DEG
-        {
+        if leg == Vec2::ZERO || now == Vec2::ZERO || signed_angle_deg(leg, now).abs() < REROUTE_DEG {
             return None;
         }
         self.leg = None;
@@ -699,8 +597,7 @@ impl WalkGuide {
         self.was_ahead = false;
         self.last_count = None;
         self.corrected_at_m = None;
-        let walking_it = self.speed_along(leg) >= STOP_MIN_SPEED_M_S
-            && distance_to_line_m(body, leg_from, leg_to) < OFF_ROUTE_M;
+        let walking_it = self.speed_along(leg) >= STOP_MIN_SPEED_M_S && distance_to_line_m(body, leg_from, leg_to) < OFF_ROUTE_M;
         if !walking_it {
             return None;
         }
@@ -718,10 +615,7 @@ impl WalkGuide {
         // Described now: not again as "ahead, keep left" while walking around it.
         remember(&mut self.described_obstacles, p);
         let label = label_towards(v, (p - v.position_m).normalize_or_zero());
-        Some(Say {
-            phrase: Phrase::StopObstacle { label },
-            class: SpeechClass::Safety,
-        })
+        Some(Say { phrase: Phrase::StopObstacle { label }, class: SpeechClass::Safety })
     }
 
     /// Carried on past the corner just reached, along the old direction.
@@ -741,31 +635,16 @@ impl WalkGuide {
     }
 
     /// Turning on the spot, or walking, away from where the user should go.
-    fn wrong_way(
-        &mut self,
-        body: Vec2,
-        angle_deg: f32,
-        to_go: Vec2,
-        clock: u8,
-    ) -> Option<(Phrase, f32)> {
+    fn wrong_way(&mut self, body: Vec2, angle_deg: f32, to_go: Vec2, clock: u8) -> Option<(Phrase, f32)> {
         let r = self.reference?;
         let walked = body - r.at_m;
-        let cooled_down = self
-            .wrong_way_at_s
-            .is_none_or(|t| self.now_s - t >= TURN_CORRECTION_COOLDOWN_S - TIME_EPS_S);
-        if walked.length() >= WRONG_WALK_M
-            && signed_angle_deg(walked, to_go).abs() > WRONG_ANGLE_DEG
-            && cooled_down
-        {
+        let cooled_down = self.wrong_way_at_s.is_none_or(|t| self.now_s - t >= TURN_CORRECTION_COOLDOWN_S - TIME_EPS_S);
+        if walked.length() >= WRONG_WALK_M && signed_angle_deg(walked, to_go).abs() > WRONG_ANGLE_DEG && cooled_down {
             self.wrong_way_at_s = Some(self.now_s);
             return Some((Phrase::WrongWay { clock }, r.remaining_m));
         }
         let turned_away = angle_deg.abs() > r.best_abs_angle_deg + WRONG_TURN_DEG;
-        if walked.length() < WRONG_WALK_M
-            && r.best_abs_angle_deg > TURN_NEEDED_DEG
-            && turned_away
-            && cooled_down
-        {
+        if walked.length() < WRONG_WALK_M && r.best_abs_angle_deg > TURN_NEEDED_DEG && turned_away && cooled_down {
             // Turning on the spot changes no route length: always a correction.
             self.wrong_way_at_s = Some(self.now_s);
             return Some((Phrase::WrongWay { clock }, f32::NEG_INFINITY));
@@ -792,10 +671,7 @@ impl WalkGuide {
         // signed_angle_deg > 0 is to the user's right: an obstacle there means keep left.
         let on_right = signed_angle_deg(dir, normal * lateral_m.signum()) > 0.0;
         let keep = if on_right { Side::Left } else { Side::Right };
-        Some(Say {
-            phrase: Phrase::ObstacleAhead { label, keep },
-            class: SpeechClass::Description,
-        })
+        Some(Say { phrase: Phrase::ObstacleAhead { label, keep }, class: SpeechClass::Description })
     }
 }
 
@@ -826,26 +702,14 @@ fn label_towards(v: &View, bearing: Vec2) -> Option<String> {
     v.labelled_bearings
         .iter()
         .filter(|l| l.label != v.object)
-        .map(|l| {
-            (
-                l,
-                signed_angle_deg(l.bearing, bearing).abs() / l.half_width_deg.max(10.0),
-            )
-        })
+        .map(|l| (l, signed_angle_deg(l.bearing, bearing).abs() / l.half_width_deg.max(10.0)))
         .filter(|(_, off)| *off < 1.0)
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(l, _)| l.label.clone())
 }
 
 /// The nearest obstacle cell in a corridor ahead: (its position, its signed lateral offset).
-fn first_obstacle_beside(
-    grid: &TraversabilityGrid,
-    from: Vec2,
-    dir: Vec2,
-    normal: Vec2,
-    len_m: f32,
-    half_width_m: f32,
-) -> Option<(Vec2, f32)> {
+fn first_obstacle_beside(grid: &TraversabilityGrid, from: Vec2, dir: Vec2, normal: Vec2, len_m: f32, half_width_m: f32) -> Option<(Vec2, f32)> {
     let mut along = 0.3;
     while along <= len_m {
         let mut lateral = -half_width_m;
@@ -870,21 +734,11 @@ mod tests {
     /// A 6 x 6 m grid of free floor (or unknown), with obstacle cells in `blocked` (world x, z boxes).
     pub(super) fn grid(unknown: bool, blocked: &[(f32, f32, f32, f32)]) -> TraversabilityGrid {
         let n = 120u32;
-        let mut classes = vec![
-            if unknown {
-                CellClass::Unknown
-            } else {
-                CellClass::Free
-            };
-            (n * n) as usize
-        ];
+        let mut classes = vec![if unknown { CellClass::Unknown } else { CellClass::Free }; (n * n) as usize];
         for j in 0..n {
             for i in 0..n {
                 let (x, z) = ((i as f32 + 0.5) * CELL_M, (j as f32 + 0.5) * CELL_M);
-                if blocked
-                    .iter()
-                    .any(|&(x0, z0, x1, z1)| x >= x0 && x <= x1 && z >= z0 && z <= z1)
-                {
+                if blocked.iter().any(|&(x0, z0, x1, z1)| x >= x0 && x <= x1 && z >= z0 && z <= z1) {
                     classes[(j * n + i) as usize] = CellClass::Obstacle;
                 }
             }
@@ -893,21 +747,12 @@ mod tests {
     }
 
     fn target() -> TargetBox {
-        TargetBox {
-            label: "cup".into(),
-            min_m: [3.0, 0.8, 0.5],
-            max_m: [3.1, 0.9, 0.6],
-        }
+        TargetBox { label: "cup".into(), min_m: [3.0, 0.8, 0.5], max_m: [3.1, 0.9, 0.6] }
     }
 
     /// Walk north (-z) along x = 3 from z = 5 at 0.5 m/s, 60 frames a second, until `until_z`.
     fn walk_north(guide: &mut WalkGuide, grid: &TraversabilityGrid, until_z: f32) -> Vec<Say> {
-        let route = Route {
-            waypoints_m: vec![[3.0, 5.0], [3.0, 1.2]],
-            length_m: 3.8,
-            reaches_target: true,
-            end_to_target_m: 0.6,
-        };
+        let route = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 1.2]], length_m: 3.8, reaches_target: true, end_to_target_m: 0.6 };
         let (t, facing) = (target(), Vec2::new(0.0, -1.0));
         let mut said = Vec::new();
         let mut z = 5.0;
@@ -944,18 +789,8 @@ mod tests {
     }
 
     /// As `standing`, the user able to act on what was said from `act_from_s`.
-    fn standing_heard(
-        guide: &mut WalkGuide,
-        seconds: f32,
-        act_from_s: f64,
-        yaw: impl Fn(f32) -> f32,
-    ) -> Vec<Phrase> {
-        let route = Route {
-            waypoints_m: vec![[3.0, 5.0], [3.0, 1.2]],
-            length_m: 3.8,
-            reaches_target: true,
-            end_to_target_m: 0.6,
-        };
+    fn standing_heard(guide: &mut WalkGuide, seconds: f32, act_from_s: f64, yaw: impl Fn(f32) -> f32) -> Vec<Phrase> {
+        let route = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 1.2]], length_m: 3.8, reaches_target: true, end_to_target_m: 0.6 };
         let (t, g) = (target(), grid(false, &[]));
         let mut said = Vec::new();
         for k in 0..(seconds * 60.0) as u32 {
@@ -997,24 +832,12 @@ mod tests {
         };
         let mut guide = WalkGuide::new(1.7);
         let said = standing_heard(&mut guide, 8.0, 3.5, yaw);
-        let turns: Vec<&Phrase> = said
-            .iter()
-            .filter(|p| matches!(p, Phrase::TurnAndWalk { .. }))
-            .collect();
-        assert!(
-            matches!(turns.as_slice(), [Phrase::TurnAndWalk { clock: 9, .. }]),
-            "one instruction, not one per hour the sway passed: {said:?}"
-        );
+        let turns: Vec<&Phrase> = said.iter().filter(|p| matches!(p, Phrase::TurnAndWalk { .. })).collect();
+        assert!(matches!(turns.as_slice(), [Phrase::TurnAndWalk { clock: 9, .. }]), "one instruction, not one per hour the sway passed: {said:?}");
         // Judged from when it was said, the sway read as a stalled turn and was re-instructed.
         let mut guide = WalkGuide::new(1.7);
         let said = standing_heard(&mut guide, 8.0, 0.0, yaw);
-        assert!(
-            said.iter()
-                .filter(|p| matches!(p, Phrase::TurnAndWalk { .. }))
-                .count()
-                >= 2,
-            "{said:?}"
-        );
+        assert!(said.iter().filter(|p| matches!(p, Phrase::TurnAndWalk { .. })).count() >= 2, "{said:?}");
     }
 
     #[test]
@@ -1022,58 +845,27 @@ mod tests {
         // Facing east: "Turn to 9 o'clock". Heard out after 2 s, the user turns left at 60
         // degrees a second and stops 22 degrees past north (17 is the mean over-rotation).
         let mut guide = WalkGuide::new(1.7);
-        let said = standing(&mut guide, 8.0, |t| {
-            (90.0 - 60.0 * (t - 2.0).max(0.0)).max(-22.0)
-        });
-        assert!(
-            matches!(said.first(), Some(Phrase::TurnAndWalk { clock: 9, .. })),
-            "{said:?}"
-        );
-        assert!(
-            !said
-                .iter()
-                .skip(1)
-                .any(|p| matches!(p, Phrase::TurnAndWalk { .. })),
-            "no turn back for an overshoot: {said:?}"
-        );
+        let said = standing(&mut guide, 8.0, |t| (90.0 - 60.0 * (t - 2.0).max(0.0)).max(-22.0));
+        assert!(matches!(said.first(), Some(Phrase::TurnAndWalk { clock: 9, .. })), "{said:?}");
+        assert!(!said.iter().skip(1).any(|p| matches!(p, Phrase::TurnAndWalk { .. })), "no turn back for an overshoot: {said:?}");
         // Not turned in as asked: already facing 25 degrees off, the user is told to turn.
         let mut guide = WalkGuide::new(1.7);
         let said = standing(&mut guide, 2.0, |_| -25.0);
-        assert!(
-            matches!(said.first(), Some(Phrase::TurnAndWalk { clock: 1, .. })),
-            "{said:?}"
-        );
+        assert!(matches!(said.first(), Some(Phrase::TurnAndWalk { clock: 1, .. })), "{said:?}");
         // Far past (40 degrees): corrected.
         let mut guide = WalkGuide::new(1.7);
-        let said = standing(&mut guide, 8.0, |t| {
-            (90.0 - 60.0 * (t - 2.0).max(0.0)).max(-40.0)
-        });
-        assert!(
-            said.iter().skip(1).any(|p| matches!(
-                p,
-                Phrase::TurnAndWalk { clock: 1, .. } | Phrase::WrongWay { .. }
-            )),
-            "{said:?}"
-        );
+        let said = standing(&mut guide, 8.0, |t| (90.0 - 60.0 * (t - 2.0).max(0.0)).max(-40.0));
+        assert!(said.iter().skip(1).any(|p| matches!(p, Phrase::TurnAndWalk { clock: 1, .. } | Phrase::WrongWay { .. })), "{said:?}");
     }
 
     #[test]
     fn a_leg_through_unmapped_floor_is_announced_once() {
         let mut guide = WalkGuide::new(1.7);
         let said = walk_north(&mut guide, &grid(true, &[]), 2.0);
-        assert_eq!(
-            said.iter()
-                .filter(|s| s.phrase == Phrase::UnmappedAhead)
-                .count(),
-            1,
-            "{said:?}"
-        );
+        assert_eq!(said.iter().filter(|s| s.phrase == Phrase::UnmappedAhead).count(), 1, "{said:?}");
         let mut guide = WalkGuide::new(1.7);
         let said = walk_north(&mut guide, &grid(false, &[]), 2.0);
-        assert!(
-            !said.iter().any(|s| s.phrase == Phrase::UnmappedAhead),
-            "{said:?}"
-        );
+        assert!(!said.iter().any(|s| s.phrase == Phrase::UnmappedAhead), "{said:?}");
     }
 }
 
@@ -1084,33 +876,16 @@ mod reroute_tests {
     /// Walk north along x = 3 from z = 5 at 0.5 m/s; at 2 s the route turns east (serial 2),
     /// with `blocked` obstacle cells appearing then. Everything said from then on.
     fn rerouted_walk(blocked: &[(f32, f32, f32, f32)]) -> Vec<Phrase> {
-        let target = TargetBox {
-            label: "cup".into(),
-            min_m: [5.0, 0.8, 1.0],
-            max_m: [5.1, 0.9, 1.1],
-        };
-        let north = Route {
-            waypoints_m: vec![[3.0, 5.0], [3.0, 1.0], [5.0, 1.0]],
-            length_m: 6.0,
-            reaches_target: true,
-            end_to_target_m: 0.5,
-        };
+        let target = TargetBox { label: "cup".into(), min_m: [5.0, 0.8, 1.0], max_m: [5.1, 0.9, 1.1] };
+        let north = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 1.0], [5.0, 1.0]], length_m: 6.0, reaches_target: true, end_to_target_m: 0.5 };
         let mut guide = WalkGuide::new(1.7);
-        let (clear, after) = (
-            super::tests::grid(false, &[]),
-            super::tests::grid(false, blocked),
-        );
+        let (clear, after) = (super::tests::grid(false, &[]), super::tests::grid(false, blocked));
         let mut said = Vec::new();
         for k in 0..180 {
             let t_s = k as f64 / 60.0;
             let z = 5.0 - 0.5 * t_s as f32;
             let changed = t_s >= 2.0;
-            let east = Route {
-                waypoints_m: vec![[3.0, z], [5.0, z], [5.0, 1.0]],
-                length_m: 6.0,
-                reaches_target: true,
-                end_to_target_m: 0.5,
-            };
+            let east = Route { waypoints_m: vec![[3.0, z], [5.0, z], [5.0, 1.0]], length_m: 6.0, reaches_target: true, end_to_target_m: 0.5 };
             let v = View {
                 t_s,
                 position_m: Vec2::new(3.0, z - CHEST_FORWARD_M),
@@ -1139,36 +914,16 @@ mod reroute_tests {
         let said = rerouted_walk(&[]);
         // First the new way. (This user walks on north for a second after hearing it, and is
         // then rightly told "Wrong way".)
-        assert!(
-            matches!(said.first(), Some(Phrase::TurnAndWalk { clock: 3, .. })),
-            "{said:?}"
-        );
-        assert!(
-            !said
-                .iter()
-                .any(|p| matches!(p, Phrase::OffRoute { .. } | Phrase::StopObstacle { .. })),
-            "{said:?}"
-        );
+        assert!(matches!(said.first(), Some(Phrase::TurnAndWalk { clock: 3, .. })), "{said:?}");
+        assert!(!said.iter().any(|p| matches!(p, Phrase::OffRoute { .. } | Phrase::StopObstacle { .. })), "{said:?}");
     }
 
     #[test]
     fn something_moving_into_the_leg_being_walked_stops_the_user_first() {
         // A person 1 m ahead on the old leg (the user is at z = 4 at 2 s).
         let said = rerouted_walk(&[(2.8, 2.9, 3.2, 3.1)]);
-        assert!(
-            matches!(said.first(), Some(Phrase::StopObstacle { .. })),
-            "{said:?}"
-        );
-        assert!(
-            said.iter().any(|p| matches!(p, Phrase::TurnAndWalk { .. })),
-            "then the new way: {said:?}"
-        );
-        assert_eq!(
-            said.iter()
-                .filter(|p| matches!(p, Phrase::StopObstacle { .. }))
-                .count(),
-            1,
-            "{said:?}"
-        );
+        assert!(matches!(said.first(), Some(Phrase::StopObstacle { .. })), "{said:?}");
+        assert!(said.iter().any(|p| matches!(p, Phrase::TurnAndWalk { .. })), "then the new way: {said:?}");
+        assert_eq!(said.iter().filter(|p| matches!(p, Phrase::StopObstacle { .. })).count(), 1, "{said:?}");
     }
 }

@@ -18,12 +18,7 @@ pub(crate) struct Assembler<'a, 's> {
 
 impl<'a, 's> Assembler<'a, 's> {
     pub(crate) fn new(format: &'static str, sink: &'a mut Sink<'s>) -> Self {
-        Assembler {
-            report: ImportReport::new(format),
-            state: ValidationState::default(),
-            sink,
-            frames_without_depth: 0,
-        }
+        Assembler { report: ImportReport::new(format), state: ValidationState::default(), sink, frames_without_depth: 0 }
     }
 
     pub(crate) fn count_read(&mut self) {
@@ -46,28 +41,18 @@ impl<'a, 's> Assembler<'a, 's> {
     /// Checked before decoding its depth map so a duplicate costs nothing.
     pub(crate) fn check_timestamp(&self, timestamp_s: f64) -> Result<(), SkipReason> {
         if !timestamp_s.is_finite() {
-            return Err(SkipReason::BadRecord {
-                line: None,
-                detail: format!("timestamp {timestamp_s} is not finite"),
-            });
+            return Err(SkipReason::BadRecord { line: None, detail: format!("timestamp {timestamp_s} is not finite") });
         }
         match self.state.last_frame_timestamp_s {
             Some(previous_s) if timestamp_s <= previous_s => {
-                Err(SkipReason::TimestampNotIncreasing {
-                    timestamp_s,
-                    previous_s,
-                })
+                Err(SkipReason::TimestampNotIncreasing { timestamp_s, previous_s })
             }
             _ => Ok(()),
         }
     }
 
     /// Validate and hand on one frame; a frame the engine would reject is skipped, not fatal.
-    pub(crate) fn push(
-        &mut self,
-        frame_no: Option<u64>,
-        frame: CameraFrame,
-    ) -> Result<(), ImportError> {
+    pub(crate) fn push(&mut self, frame_no: Option<u64>, frame: CameraFrame) -> Result<(), ImportError> {
         if let Err(reason) = self.check_timestamp(frame.timestamp_s) {
             self.skip(frame_no, reason);
             return Ok(());
@@ -128,10 +113,7 @@ impl<'a, 's> Assembler<'a, 's> {
         }
         if self.frames_without_depth > 0 {
             // Kept: the pose still counts for tracking; the note says why nothing is seen.
-            self.note(format!(
-                "{} imported frames have no valid depth pixel (all zero, NaN or negative)",
-                self.frames_without_depth
-            ));
+            self.note(format!("{} imported frames have no valid depth pixel (all zero, NaN or negative)", self.frames_without_depth));
         }
         if self.report.frames_imported == 0 {
             return Err(ImportError::NoFrames {

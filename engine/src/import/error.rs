@@ -15,16 +15,9 @@ pub enum DecodeError {
     #[error("not a valid OpenEXR file: {0}")]
     Exr(String),
     #[error("expected {expected}, found {found}")]
-    WrongPixelFormat {
-        expected: &'static str,
-        found: String,
-    },
+    WrongPixelFormat { expected: &'static str, found: String },
     #[error("image is {width_px}x{height_px} px: empty or more than {max_pixels} pixels")]
-    BadSize {
-        width_px: u64,
-        height_px: u64,
-        max_pixels: usize,
-    },
+    BadSize { width_px: u64, height_px: u64, max_pixels: usize },
     #[error("the EXR file has no channel")]
     NoChannel,
     #[error("the EXR decoder failed on this file")]
@@ -39,24 +32,15 @@ pub enum SkipReason {
     #[error("depth map {}: {error}", .path.display())]
     BadDepth { path: PathBuf, error: DecodeError },
     /// Against the metadata's `dw` x `dh` (Record3D) or the first imported frame's size.
-    #[error(
-        "depth map is {width_px}x{height_px} px, expected {expected_width_px}x{expected_height_px}"
-    )]
-    DepthSizeMismatch {
-        width_px: u32,
-        height_px: u32,
-        expected_width_px: u32,
-        expected_height_px: u32,
-    },
+    #[error("depth map is {width_px}x{height_px} px, expected {expected_width_px}x{expected_height_px}")]
+    DepthSizeMismatch { width_px: u32, height_px: u32, expected_width_px: u32, expected_height_px: u32 },
     #[error("a depth map without a pose")]
     NoPose,
     #[error("frame number {frame} appears more than once; the first one is kept")]
     DuplicateFrame { frame: u64 },
     #[error("{}{detail}", match .line { Some(l) => format!("line {l}: "), None => String::new() })]
     BadRecord { line: Option<usize>, detail: String },
-    #[error(
-        "timestamp {timestamp_s} s does not increase past the previous frame's {previous_s} s"
-    )]
+    #[error("timestamp {timestamp_s} s does not increase past the previous frame's {previous_s} s")]
     TimestampNotIncreasing { timestamp_s: f64, previous_s: f64 },
     #[error("rejected by input validation: {0}")]
     Rejected(InputError),
@@ -88,11 +72,7 @@ pub enum ImportError {
     #[error("{} is {len} bytes, more than the {max} bytes this importer reads", .path.display())]
     TooLarge { path: PathBuf, len: u64, max: u64 },
     #[error("{} line {line}: {detail}", .path.display())]
-    Csv {
-        path: PathBuf,
-        line: usize,
-        detail: String,
-    },
+    Csv { path: PathBuf, line: usize, detail: String },
     #[error("{}: unsupported layout: {detail}", .path.display())]
     UnsupportedLayout { path: PathBuf, detail: String },
     #[error("{}: bad camera matrix: {detail}", .path.display())]
@@ -100,10 +80,7 @@ pub enum ImportError {
     #[error("{}: bad metadata: {detail}", .path.display())]
     Metadata { path: PathBuf, detail: String },
     #[error("no frame could be imported ({read} read){}", match .first_skip { Some(s) => format!("; first skip: {s}"), None => String::new() })]
-    NoFrames {
-        read: usize,
-        first_skip: Option<String>,
-    },
+    NoFrames { read: usize, first_skip: Option<String> },
     #[error("the consumer refused the input at {t_s} s: {detail}")]
     Sink { t_s: f64, detail: String },
 }

@@ -23,8 +23,7 @@ fn exr_error(e: impl std::fmt::Display) -> DecodeError {
 /// (no reading). The header is checked before any pixel is allocated.
 pub fn decode_depth(bytes: &[u8]) -> Result<GrayImage<f32>, DecodeError> {
     // A hostile file must not take the importer down: contain any decoder panic.
-    catch_unwind(AssertUnwindSafe(|| decode_depth_inner(bytes)))
-        .unwrap_or(Err(DecodeError::DecoderPanicked))
+    catch_unwind(AssertUnwindSafe(|| decode_depth_inner(bytes))).unwrap_or(Err(DecodeError::DecoderPanicked))
 }
 
 fn decode_depth_inner(bytes: &[u8]) -> Result<GrayImage<f32>, DecodeError> {
@@ -34,17 +33,10 @@ fn decode_depth_inner(bytes: &[u8]) -> Result<GrayImage<f32>, DecodeError> {
     }
     // Every layer is bounded, not just the first: the decoder may allocate for any of them.
     for header in &meta.headers {
-        let (w, h) = (
-            header.layer_size.width() as u64,
-            header.layer_size.height() as u64,
-        );
+        let (w, h) = (header.layer_size.width() as u64, header.layer_size.height() as u64);
         let pixels = w.saturating_mul(h);
         if pixels == 0 || pixels > MAX_DEPTH_PIXELS as u64 {
-            return Err(DecodeError::BadSize {
-                width_px: w,
-                height_px: h,
-                max_pixels: MAX_DEPTH_PIXELS,
-            });
+            return Err(DecodeError::BadSize { width_px: w, height_px: h, max_pixels: MAX_DEPTH_PIXELS });
         }
     }
     let image = read()
@@ -64,50 +56,25 @@ fn decode_depth_inner(bytes: &[u8]) -> Result<GrayImage<f32>, DecodeError> {
         .find_map(|name| channels.iter().find(|c| c.name.eq(name)))
         .or_else(|| channels.first())
         .ok_or(DecodeError::NoChannel)?;
-    let samples: Vec<f32> = channel
-        .sample_data
-        .values_as_f32()
-        .map(|d| if d.is_finite() && d > 0.0 { d } else { 0.0 })
-        .collect();
+    let samples: Vec<f32> =
+        channel.sample_data.values_as_f32().map(|d| if d.is_finite() && d > 0.0 { d } else { 0.0 }).collect();
     if Some(samples.len()) != w.checked_mul(h) {
-        return Err(exr_error(format!(
-            "{} samples for {w}x{h} pixels",
-            samples.len()
-        )));
+        return Err(exr_error(format!("{} samples for {w}x{h} pixels", samples.len())));
     }
     let (Ok(width_px), Ok(height_px)) = (u32::try_from(w), u32::try_from(h)) else {
-        return Err(DecodeError::BadSize {
-            width_px: w as u64,
-            height_px: h as u64,
-            max_pixels: MAX_DEPTH_PIXELS,
-        });
+        return Err(DecodeError::BadSize { width_px: w as u64, height_px: h as u64, max_pixels: MAX_DEPTH_PIXELS });
     };
-    Ok(GrayImage {
-        width_px,
-        height_px,
-        pixels: samples,
-    })
+    Ok(GrayImage { width_px, height_px, pixels: samples })
 }
 
 /// Encode depth in metres as a one-channel (`R`) EXR, `float16` (as Record3D's own files can
 /// be) or `float32`. Missing depth (0 or non-finite) is written as 0.
-pub fn encode_depth(
-    width_px: u32,
-    height_px: u32,
-    depth_m: &[f32],
-    half: bool,
-) -> Result<Vec<u8>, String> {
+pub fn encode_depth(width_px: u32, height_px: u32, depth_m: &[f32], half: bool) -> Result<Vec<u8>, String> {
     // The EXR writer asserts on a sample count that does not match the size; refuse first.
-    if width_px == 0 || height_px == 0 || depth_m.len() as u64 != width_px as u64 * height_px as u64
-    {
-        return Err(format!(
-            "{} depth values for {width_px}x{height_px} px",
-            depth_m.len()
-        ));
+    if width_px == 0 || height_px == 0 || depth_m.len() as u64 != width_px as u64 * height_px as u64 {
+        return Err(format!("{} depth values for {width_px}x{height_px} px", depth_m.len()));
     }
-    let clean = depth_m
-        .iter()
-        .map(|&d| if d.is_finite() && d > 0.0 { d } else { 0.0 });
+    let clean = depth_m.iter().map(|&d| if d.is_finite() && d > 0.0 { d } else { 0.0 });
     let samples = if half {
         FlatSamples::F16(clean.map(f16::from_f32).collect())
     } else {
@@ -115,16 +82,9 @@ pub fn encode_depth(
     };
     let mut list = SmallVec::new();
     list.push(AnyChannel::new("R", samples));
-    let image = Image::from_channels(
-        (width_px as usize, height_px as usize),
-        AnyChannels::sort(list),
-    );
+    let image = Image::from_channels((width_px as usize, height_px as usize), AnyChannels::sort(list));
     let mut out = Cursor::new(Vec::new());
-    image
-        .write()
-        .non_parallel()
-        .to_buffered(&mut out)
-        .map_err(|e| e.to_string())?;
+    image.write().non_parallel().to_buffered(&mut out).map_err(|e| e.to_string())?;
     Ok(out.into_inner())
 }
 

@@ -10,9 +10,7 @@ pub(crate) struct ExportFrame<'a> {
     pub size: DepthSize,
 }
 
-pub(crate) fn export_frames(
-    inputs: &[(f64, Input)],
-) -> Result<(Vec<ExportFrame<'_>>, ExportSummary), ExportError> {
+pub(crate) fn export_frames(inputs: &[(f64, Input)]) -> Result<(Vec<ExportFrame<'_>>, ExportSummary), ExportError> {
     let mut summary = ExportSummary::default();
     let mut frames: Vec<ExportFrame<'_>> = Vec::new();
     for (_, input) in inputs {
@@ -27,9 +25,7 @@ pub(crate) fn export_frames(
                 && frame.depth_m.len() as u64 == pixels
                 && (frame.confidence.is_empty() || frame.confidence.len() as u64 == pixels)
                 && frames.first().is_none_or(|f| f.size == *s)
-                && frames
-                    .last()
-                    .is_none_or(|f| frame.timestamp_s > f.frame.timestamp_s)
+                && frames.last().is_none_or(|f| frame.timestamp_s > f.frame.timestamp_s)
         });
         match usable {
             Some(size) => frames.push(ExportFrame { frame, size }),

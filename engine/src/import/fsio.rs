@@ -13,14 +13,9 @@ pub const MAX_IMAGE_BYTES: u64 = 64 * 1024 * 1024;
 
 fn io_error(path: &Path, e: &std::io::Error) -> ImportError {
     if e.kind() == ErrorKind::NotFound {
-        ImportError::Missing {
-            path: path.to_path_buf(),
-        }
+        ImportError::Missing { path: path.to_path_buf() }
     } else {
-        ImportError::Io {
-            path: path.to_path_buf(),
-            detail: e.to_string(),
-        }
+        ImportError::Io { path: path.to_path_buf(), detail: e.to_string() }
     }
 }
 
@@ -29,10 +24,7 @@ fn io_error(path: &Path, e: &std::io::Error) -> ImportError {
 pub fn check_dir(dir: &Path) -> Result<(), ImportError> {
     let meta = std::fs::metadata(dir).map_err(|e| io_error(dir, &e))?;
     if !meta.is_dir() {
-        return Err(ImportError::Io {
-            path: dir.to_path_buf(),
-            detail: "not a directory (give the export directory)".into(),
-        });
+        return Err(ImportError::Io { path: dir.to_path_buf(), detail: "not a directory (give the export directory)".into() });
     }
     Ok(())
 }
@@ -42,23 +34,13 @@ pub fn read_bounded(path: &Path, max: u64) -> Result<Vec<u8>, ImportError> {
     let file = std::fs::File::open(path).map_err(|e| io_error(path, &e))?;
     let len = file.metadata().map_err(|e| io_error(path, &e))?.len();
     if len > max {
-        return Err(ImportError::TooLarge {
-            path: path.to_path_buf(),
-            len,
-            max,
-        });
+        return Err(ImportError::TooLarge { path: path.to_path_buf(), len, max });
     }
     let mut bytes = Vec::with_capacity(len as usize);
     // `take` guards against a file that grows while it is read.
-    file.take(max + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| io_error(path, &e))?;
+    file.take(max + 1).read_to_end(&mut bytes).map_err(|e| io_error(path, &e))?;
     if bytes.len() as u64 > max {
-        return Err(ImportError::TooLarge {
-            path: path.to_path_buf(),
-            len: bytes.len() as u64,
-            max,
-        });
+        return Err(ImportError::TooLarge { path: path.to_path_buf(), len: bytes.len() as u64, max });
     }
     Ok(bytes)
 }
@@ -66,10 +48,8 @@ pub fn read_bounded(path: &Path, max: u64) -> Result<Vec<u8>, ImportError> {
 /// Read a UTF-8 text file (a leading byte-order mark is dropped).
 pub fn read_text(path: &Path) -> Result<String, ImportError> {
     let bytes = read_bounded(path, MAX_TEXT_BYTES)?;
-    let text = String::from_utf8(bytes).map_err(|e| ImportError::Io {
-        path: path.to_path_buf(),
-        detail: format!("not UTF-8 text: {e}"),
-    })?;
+    let text = String::from_utf8(bytes)
+        .map_err(|e| ImportError::Io { path: path.to_path_buf(), detail: format!("not UTF-8 text: {e}") })?;
     Ok(match text.strip_prefix('\u{feff}') {
         Some(rest) => rest.to_string(),
         None => text,
@@ -104,9 +84,7 @@ pub fn numbered_files(dir: &Path, ext: &str) -> Result<BTreeMap<u64, PathBuf>, I
     for entry in entries {
         let entry = entry.map_err(|e| io_error(dir, &e))?;
         let path = entry.path();
-        let Some(number) = frame_number(&path, ext) else {
-            continue;
-        };
+        let Some(number) = frame_number(&path, ext) else { continue };
         // Two names for one number (`1.png`, `01.png`): keep the first in name order.
         match files.get(&number) {
             Some(existing) if existing <= &path => {}
@@ -136,22 +114,14 @@ pub fn count_files(dir: &Path, ext: &str) -> usize {
         .map(|entries| {
             entries
                 .filter_map(Result::ok)
-                .filter(|e| {
-                    e.path()
-                        .extension()
-                        .and_then(|x| x.to_str())
-                        .is_some_and(|x| x.eq_ignore_ascii_case(ext))
-                })
+                .filter(|e| e.path().extension().and_then(|x| x.to_str()).is_some_and(|x| x.eq_ignore_ascii_case(ext)))
                 .count()
         })
         .unwrap_or(0)
 }
 
 fn export_io(path: &Path, e: &std::io::Error) -> ExportError {
-    ExportError::Io {
-        path: path.to_path_buf(),
-        detail: e.to_string(),
-    }
+    ExportError::Io { path: path.to_path_buf(), detail: e.to_string() }
 }
 
 /// Create `dir` (and parents) and the given subdirectories; refuse a non-empty `dir`, so no
@@ -160,9 +130,7 @@ pub fn prepare_export_dir(dir: &Path, subdirs: &[&str]) -> Result<(), ExportErro
     match std::fs::read_dir(dir) {
         Ok(mut entries) => {
             if entries.next().is_some() {
-                return Err(ExportError::NotEmpty {
-                    path: dir.to_path_buf(),
-                });
+                return Err(ExportError::NotEmpty { path: dir.to_path_buf() });
             }
         }
         Err(e) if e.kind() == ErrorKind::NotFound => {

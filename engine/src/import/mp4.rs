@@ -21,9 +21,7 @@ pub fn video_size_in(file: &mut (impl Read + Seek), len: u64) -> Option<(u32, u3
     let moov = find_box(file, 0, len, b"moov", &mut budget)?;
     let mut start = moov.0;
     while let Some((trak_start, trak_end)) = find_box(file, start, moov.1, b"trak", &mut budget) {
-        if let Some((tkhd_start, tkhd_end)) =
-            find_box(file, trak_start, trak_end, b"tkhd", &mut budget)
-        {
+        if let Some((tkhd_start, tkhd_end)) = find_box(file, trak_start, trak_end, b"tkhd", &mut budget) {
             if let Some(size) = tkhd_size(file, tkhd_start, tkhd_end) {
                 return Some(size);
             }
@@ -34,13 +32,7 @@ pub fn video_size_in(file: &mut (impl Read + Seek), len: u64) -> Option<(u32, u3
 }
 
 /// The payload range of the first box of `kind` among the boxes in `[start, end)`.
-fn find_box(
-    f: &mut (impl Read + Seek),
-    mut start: u64,
-    end: u64,
-    kind: &[u8; 4],
-    budget: &mut usize,
-) -> Option<(u64, u64)> {
+fn find_box(f: &mut (impl Read + Seek), mut start: u64, end: u64, kind: &[u8; 4], budget: &mut usize) -> Option<(u64, u64)> {
     while start + 8 <= end {
         *budget = budget.checked_sub(1)?;
         f.seek(SeekFrom::Start(start)).ok()?;
@@ -110,15 +102,11 @@ mod tests {
 
     #[test]
     fn reads_the_track_size_and_survives_garbage() {
-        let size =
-            |bytes: &[u8]| video_size_in(&mut std::io::Cursor::new(bytes), bytes.len() as u64);
+        let size = |bytes: &[u8]| video_size_in(&mut std::io::Cursor::new(bytes), bytes.len() as u64);
         let bytes = minimal_mp4(1920, 1440);
         assert_eq!(size(&bytes), Some((1920, 1440)));
         assert_eq!(size(&bytes[..bytes.len() - 6]), None);
-        assert_eq!(
-            size(b"\0\0\0\x01moov\xff\xff\xff\xff\xff\xff\xff\xff"),
-            None
-        );
+        assert_eq!(size(b"\0\0\0\x01moov\xff\xff\xff\xff\xff\xff\xff\xff"), None);
         assert_eq!(size(b""), None);
         // A box claiming to hold itself forever (size 8, nested) ends by the box budget or bounds.
         assert_eq!(size(&b"\0\0\0\x08moov".repeat(3)), None);

@@ -21,28 +21,15 @@ fn png_error(e: impl std::fmt::Display) -> DecodeError {
 }
 
 /// Decode a PNG that must be single-channel with `bits` bits per sample; returns the raw rows.
-fn decode_gray(
-    bytes: &[u8],
-    bits: png::BitDepth,
-    expected: &'static str,
-) -> Result<(u32, u32, Vec<u8>, usize), DecodeError> {
-    let mut decoder = png::Decoder::new_with_limits(
-        Cursor::new(bytes),
-        png::Limits {
-            bytes: DECODE_LIMIT_BYTES,
-        },
-    );
+fn decode_gray(bytes: &[u8], bits: png::BitDepth, expected: &'static str) -> Result<(u32, u32, Vec<u8>, usize), DecodeError> {
+    let mut decoder = png::Decoder::new_with_limits(Cursor::new(bytes), png::Limits { bytes: DECODE_LIMIT_BYTES });
     decoder.set_transformations(png::Transformations::IDENTITY);
     let mut reader = decoder.read_info().map_err(png_error)?;
     let info = reader.info();
     let (w, h) = (info.width, info.height);
     let pixels = w as u64 * h as u64;
     if pixels == 0 || pixels > MAX_DEPTH_PIXELS as u64 {
-        return Err(DecodeError::BadSize {
-            width_px: w as u64,
-            height_px: h as u64,
-            max_pixels: MAX_DEPTH_PIXELS,
-        });
+        return Err(DecodeError::BadSize { width_px: w as u64, height_px: h as u64, max_pixels: MAX_DEPTH_PIXELS });
     }
     if info.color_type != png::ColorType::Grayscale || info.bit_depth != bits {
         return Err(DecodeError::WrongPixelFormat {
@@ -50,9 +37,7 @@ fn decode_gray(
             found: format!("{:?} at {} bits", info.color_type, info.bit_depth as u8),
         });
     }
-    let size = reader
-        .output_buffer_size()
-        .ok_or_else(|| png_error("image too large"))?;
+    let size = reader.output_buffer_size().ok_or_else(|| png_error("image too large"))?;
     let mut buf = vec![0u8; size];
     let out = reader.next_frame(&mut buf).map_err(png_error)?;
     Ok((w, h, buf, out.line_size))
@@ -70,11 +55,7 @@ pub fn decode_gray16(bytes: &[u8]) -> Result<GrayImage<u16>, DecodeError> {
         let (samples, _) = bytes.as_chunks::<2>();
         pixels.extend(samples.iter().map(|&b| u16::from_be_bytes(b)));
     }
-    Ok(GrayImage {
-        width_px: w,
-        height_px: h,
-        pixels,
-    })
+    Ok(GrayImage { width_px: w, height_px: h, pixels })
 }
 
 /// An 8-bit grayscale PNG (Stray confidence, 0 low, 1 medium, 2 high).
@@ -88,19 +69,10 @@ pub fn decode_gray8(bytes: &[u8]) -> Result<GrayImage<u8>, DecodeError> {
         };
         pixels.extend_from_slice(bytes);
     }
-    Ok(GrayImage {
-        width_px: w,
-        height_px: h,
-        pixels,
-    })
+    Ok(GrayImage { width_px: w, height_px: h, pixels })
 }
 
-fn encode(
-    width_px: u32,
-    height_px: u32,
-    depth: png::BitDepth,
-    data: &[u8],
-) -> Result<Vec<u8>, String> {
+fn encode(width_px: u32, height_px: u32, depth: png::BitDepth, data: &[u8]) -> Result<Vec<u8>, String> {
     let mut out = Vec::new();
     {
         let mut encoder = png::Encoder::new(&mut out, width_px, height_px);
@@ -134,13 +106,7 @@ pub fn depth_m_from_mm(mm: &[u16]) -> Vec<f32> {
 pub fn depth_mm_from_m(depth_m: &[f32]) -> Vec<u16> {
     depth_m
         .iter()
-        .map(|&d| {
-            if d.is_finite() && d > 0.0 {
-                (d * 1000.0).round().min(u16::MAX as f32) as u16
-            } else {
-                0
-            }
-        })
+        .map(|&d| if d.is_finite() && d > 0.0 { (d * 1000.0).round().min(u16::MAX as f32) as u16 } else { 0 })
         .collect()
 }
 
@@ -161,10 +127,7 @@ mod tests {
     fn gray8_is_not_gray16() {
         let png = encode_gray8(2, 2, &[0, 1, 2, 1]).unwrap();
         assert_eq!(decode_gray8(&png).unwrap().pixels, vec![0, 1, 2, 1]);
-        assert!(matches!(
-            decode_gray16(&png),
-            Err(DecodeError::WrongPixelFormat { .. })
-        ));
+        assert!(matches!(decode_gray16(&png), Err(DecodeError::WrongPixelFormat { .. })));
     }
 
     #[test]

@@ -36,10 +36,7 @@ pub struct ImportReport {
 
 impl ImportReport {
     pub(crate) fn new(format: &'static str) -> ImportReport {
-        ImportReport {
-            format,
-            ..ImportReport::default()
-        }
+        ImportReport { format, ..ImportReport::default() }
     }
 
     /// Skips grouped by [`SkipReason::code`].

@@ -66,10 +66,7 @@ pub struct Pose {
 }
 
 impl Pose {
-    pub const IDENTITY: Pose = Pose {
-        position_m: [0.0; 3],
-        orientation_xyzw: [0.0, 0.0, 0.0, 1.0],
-    };
+    pub const IDENTITY: Pose = Pose { position_m: [0.0; 3], orientation_xyzw: [0.0, 0.0, 0.0, 1.0] };
 
     pub fn translation(&self) -> glam::Vec3 {
         glam::Vec3::from_array(self.position_m)
@@ -85,10 +82,7 @@ impl Pose {
     }
 
     pub fn from_rotation_translation(rotation: glam::Quat, translation: glam::Vec3) -> Pose {
-        Pose {
-            position_m: translation.to_array(),
-            orientation_xyzw: rotation.to_array(),
-        }
+        Pose { position_m: translation.to_array(), orientation_xyzw: rotation.to_array() }
     }
 }
 
@@ -109,23 +103,12 @@ impl Intrinsics {
     pub fn scaled_to(&self, width_px: u32, height_px: u32) -> Intrinsics {
         let sx = width_px as f32 / self.width_px.max(1) as f32;
         let sy = height_px as f32 / self.height_px.max(1) as f32;
-        Intrinsics {
-            fx: self.fx * sx,
-            fy: self.fy * sy,
-            cx: self.cx * sx,
-            cy: self.cy * sy,
-            width_px,
-            height_px,
-        }
+        Intrinsics { fx: self.fx * sx, fy: self.fy * sy, cx: self.cx * sx, cy: self.cy * sy, width_px, height_px }
     }
 
     /// Pixel centre (u, v) at depth `depth_m` to ARKit camera space (x right, y up, -z forward).
     pub fn unproject(&self, u: f32, v: f32, depth_m: f32) -> glam::Vec3 {
-        glam::Vec3::new(
-            (u - self.cx) * depth_m / self.fx,
-            -(v - self.cy) * depth_m / self.fy,
-            -depth_m,
-        )
+        glam::Vec3::new((u - self.cx) * depth_m / self.fx, -(v - self.cy) * depth_m / self.fy, -depth_m)
     }
 
     /// ARKit camera space to pixel coordinates; `None` behind the camera.
@@ -134,10 +117,7 @@ impl Intrinsics {
         if depth_m <= 1e-4 {
             return None;
         }
-        Some(glam::Vec2::new(
-            self.fx * p_camera.x / depth_m + self.cx,
-            -self.fy * p_camera.y / depth_m + self.cy,
-        ))
+        Some(glam::Vec2::new(self.fx * p_camera.x / depth_m + self.cx, -self.fy * p_camera.y / depth_m + self.cy))
     }
 }
 

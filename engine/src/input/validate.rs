@@ -24,20 +24,14 @@ pub enum InputError {
     NonFiniteTime { t_s: f64 },
     #[error("input at {t_s:.3} s arrived after {last_t_s:.3} s: time went backwards")]
     TimeWentBackwards { t_s: f64, last_t_s: f64 },
-    #[error(
-        "frame timestamp {timestamp_s} does not increase past the previous frame's {previous_s}"
-    )]
+    #[error("frame timestamp {timestamp_s} does not increase past the previous frame's {previous_s}")]
     FrameTimestampNotIncreasing { timestamp_s: f64, previous_s: f64 },
     #[error("{field} is not finite")]
     NonFinite { field: &'static str },
     #[error("{field} is out of range: {detail}")]
     OutOfRange { field: &'static str, detail: String },
     #[error("depth map is {width_px}x{height_px} but carries {len} values")]
-    DepthSizeMismatch {
-        width_px: u32,
-        height_px: u32,
-        len: usize,
-    },
+    DepthSizeMismatch { width_px: u32, height_px: u32, len: usize },
     #[error("confidence map has {len} values, expected {expected} or none")]
     ConfidenceSizeMismatch { len: usize, expected: usize },
     #[error("depth buffer given without its size")]
@@ -47,11 +41,7 @@ pub enum InputError {
     #[error("pedometer went from {previous} to {cumulative} steps: counts only go up")]
     StepsWentBackwards { cumulative: u64, previous: u64 },
     #[error("{field} is too long ({len} > {max})")]
-    TooLong {
-        field: &'static str,
-        len: usize,
-        max: usize,
-    },
+    TooLong { field: &'static str, len: usize, max: usize },
     #[error("malformed input: {0}")]
     Malformed(String),
 }
@@ -100,10 +90,9 @@ pub fn validate_input(t_s: f64, input: &Input, state: &ValidationState) -> Resul
         Input::Detections(d) => validate_detections(d),
         Input::HandPose(h) => validate_hand(h),
         Input::Steps(s) => match state.last_steps {
-            Some(previous) if s.cumulative < previous => Err(InputError::StepsWentBackwards {
-                cumulative: s.cumulative,
-                previous,
-            }),
+            Some(previous) if s.cumulative < previous => {
+                Err(InputError::StepsWentBackwards { cumulative: s.cumulative, previous })
+            }
             _ => Ok(()),
         },
         Input::UserCommand(c) => check_len("user_command.text", c.text.len(), MAX_TEXT_BYTES),
@@ -128,16 +117,10 @@ fn validate_target(b: &TargetBox) -> Result<(), InputError> {
     for k in 0..3 {
         let side_m = b.max_m[k] - b.min_m[k];
         if !(0.0..=MAX_TARGET_SIDE_M).contains(&side_m) {
-            return Err(out_of_range(
-                "target",
-                format!("side {k} is {side_m} m (0 to {MAX_TARGET_SIDE_M} m)"),
-            ));
+            return Err(out_of_range("target", format!("side {k} is {side_m} m (0 to {MAX_TARGET_SIDE_M} m)")));
         }
         if b.min_m[k].abs() > MAX_POSITION_M || b.max_m[k].abs() > MAX_POSITION_M {
-            return Err(out_of_range(
-                "target",
-                format!("is beyond {MAX_POSITION_M} m"),
-            ));
+            return Err(out_of_range("target", format!("is beyond {MAX_POSITION_M} m")));
         }
     }
     Ok(())
@@ -165,16 +148,11 @@ fn out_of_range(field: &'static str, detail: String) -> InputError {
 
 fn validate_frame(frame: &CameraFrame, state: &ValidationState) -> Result<(), InputError> {
     if !frame.timestamp_s.is_finite() {
-        return Err(InputError::NonFinite {
-            field: "frame.timestamp_s",
-        });
+        return Err(InputError::NonFinite { field: "frame.timestamp_s" });
     }
     if let Some(previous_s) = state.last_frame_timestamp_s {
         if frame.timestamp_s <= previous_s {
-            return Err(InputError::FrameTimestampNotIncreasing {
-                timestamp_s: frame.timestamp_s,
-                previous_s,
-            });
+            return Err(InputError::FrameTimestampNotIncreasing { timestamp_s: frame.timestamp_s, previous_s });
         }
     }
     validate_pose(&frame.world_from_camera)?;
@@ -186,17 +164,11 @@ pub(crate) fn validate_pose(pose: &Pose) -> Result<(), InputError> {
     finite("world_from_camera.position_m", &pose.position_m)?;
     finite("world_from_camera.orientation_xyzw", &pose.orientation_xyzw)?;
     if pose.position_m.iter().any(|c| c.abs() > MAX_POSITION_M) {
-        return Err(out_of_range(
-            "world_from_camera.position_m",
-            format!("{:?} is beyond {MAX_POSITION_M} m", pose.position_m),
-        ));
+        return Err(out_of_range("world_from_camera.position_m", format!("{:?} is beyond {MAX_POSITION_M} m", pose.position_m)));
     }
     let norm = glam::Vec4::from_array(pose.orientation_xyzw).length();
     if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
-        return Err(out_of_range(
-            "world_from_camera.orientation_xyzw",
-            format!("quaternion norm {norm} is not 1"),
-        ));
+        return Err(out_of_range("world_from_camera.orientation_xyzw", format!("quaternion norm {norm} is not 1")));
     }
     Ok(())
 }
@@ -204,29 +176,15 @@ pub(crate) fn validate_pose(pose: &Pose) -> Result<(), InputError> {
 fn validate_intrinsics(k: &Intrinsics) -> Result<(), InputError> {
     finite("intrinsics", &[k.fx, k.fy, k.cx, k.cy])?;
     if k.width_px == 0 || k.height_px == 0 || k.width_px > 16_384 || k.height_px > 16_384 {
-        return Err(out_of_range(
-            "intrinsics.size",
-            format!("{}x{} px", k.width_px, k.height_px),
-        ));
+        return Err(out_of_range("intrinsics.size", format!("{}x{} px", k.width_px, k.height_px)));
     }
     // A focal length under a pixel (or above 100,000) is no camera: unprojecting with it puts
     // depth points at infinity (the fuzzer found 1e-30 passing as "positive").
-    if !(MIN_FOCAL_PX..=MAX_FOCAL_PX).contains(&k.fx)
-        || !(MIN_FOCAL_PX..=MAX_FOCAL_PX).contains(&k.fy)
-    {
-        return Err(out_of_range(
-            "intrinsics.focal",
-            format!(
-                "fx {} fy {} must be {MIN_FOCAL_PX} to {MAX_FOCAL_PX} px",
-                k.fx, k.fy
-            ),
-        ));
+    if !(MIN_FOCAL_PX..=MAX_FOCAL_PX).contains(&k.fx) || !(MIN_FOCAL_PX..=MAX_FOCAL_PX).contains(&k.fy) {
+        return Err(out_of_range("intrinsics.focal", format!("fx {} fy {} must be {MIN_FOCAL_PX} to {MAX_FOCAL_PX} px", k.fx, k.fy)));
     }
     if k.cx < 0.0 || k.cy < 0.0 || k.cx > k.width_px as f32 || k.cy > k.height_px as f32 {
-        return Err(out_of_range(
-            "intrinsics.principal_point",
-            format!("({}, {}) is outside the image", k.cx, k.cy),
-        ));
+        return Err(out_of_range("intrinsics.principal_point", format!("({}, {}) is outside the image", k.cx, k.cy)));
     }
     Ok(())
 }
@@ -240,10 +198,7 @@ fn validate_depth(frame: &CameraFrame) -> Result<(), InputError> {
     };
     let pixels = size.width_px as usize * size.height_px as usize;
     if pixels == 0 || pixels > MAX_DEPTH_PIXELS {
-        return Err(out_of_range(
-            "depth_size",
-            format!("{}x{} px", size.width_px, size.height_px),
-        ));
+        return Err(out_of_range("depth_size", format!("{}x{} px", size.width_px, size.height_px)));
     }
     if frame.depth_m.len() != pixels {
         return Err(InputError::DepthSizeMismatch {
@@ -253,10 +208,7 @@ fn validate_depth(frame: &CameraFrame) -> Result<(), InputError> {
         });
     }
     if !frame.confidence.is_empty() && frame.confidence.len() != pixels {
-        return Err(InputError::ConfidenceSizeMismatch {
-            len: frame.confidence.len(),
-            expected: pixels,
-        });
+        return Err(InputError::ConfidenceSizeMismatch { len: frame.confidence.len(), expected: pixels });
     }
     // Individual NaN / zero / negative depth pixels are normal sensor holes, not a broken frame:
     // the consumers skip them. Confidence values above 2 are clamped by consumers likewise.
@@ -265,9 +217,7 @@ fn validate_depth(frame: &CameraFrame) -> Result<(), InputError> {
 
 fn validate_detections(d: &Detections) -> Result<(), InputError> {
     if !d.frame_timestamp_s.is_finite() {
-        return Err(InputError::NonFinite {
-            field: "detections.frame_timestamp_s",
-        });
+        return Err(InputError::NonFinite { field: "detections.frame_timestamp_s" });
     }
     check_len("detections.items", d.items.len(), MAX_DETECTIONS)?;
     for item in &d.items {
@@ -280,10 +230,7 @@ fn validate_detections(d: &Detections) -> Result<(), InputError> {
         let [x0, y0, x1, y1] = item.box_norm;
         let inside = |v: f32| (-0.01..=1.01).contains(&v);
         if !(inside(x0) && inside(y0) && inside(x1) && inside(y1)) || x1 < x0 || y1 < y0 {
-            return Err(out_of_range(
-                "detection.box_norm",
-                format!("{:?}", item.box_norm),
-            ));
+            return Err(out_of_range("detection.box_norm", format!("{:?}", item.box_norm)));
         }
     }
     Ok(())
@@ -291,38 +238,23 @@ fn validate_detections(d: &Detections) -> Result<(), InputError> {
 
 fn validate_hand(h: &HandPose) -> Result<(), InputError> {
     if !h.frame_timestamp_s.is_finite() {
-        return Err(InputError::NonFinite {
-            field: "hand_pose.frame_timestamp_s",
-        });
+        return Err(InputError::NonFinite { field: "hand_pose.frame_timestamp_s" });
     }
     if h.joints.len() != HAND_JOINT_COUNT {
-        return Err(InputError::WrongJointCount {
-            count: h.joints.len(),
-        });
+        return Err(InputError::WrongJointCount { count: h.joints.len() });
     }
     for j in &h.joints {
         finite("hand_pose.joints", &[j.x, j.y, j.confidence])?;
         if !(0.0..=1.0).contains(&j.confidence) {
-            return Err(out_of_range(
-                "hand_pose.joints.confidence",
-                format!("{}", j.confidence),
-            ));
+            return Err(out_of_range("hand_pose.joints.confidence", format!("{}", j.confidence)));
         }
         if j.name.as_ref().is_some_and(|n| n.len() > MAX_LABEL_BYTES) {
-            return Err(out_of_range(
-                "hand_pose.joints.name",
-                "too long".to_string(),
-            ));
+            return Err(out_of_range("hand_pose.joints.name", "too long".to_string()));
         }
     }
     // Named joints must name each of the 21 once (they may then come in any order).
-    if h.joints.iter().any(|j| j.name.is_some())
-        && crate::reach::hand::canonical_joints(h).is_none()
-    {
-        return Err(out_of_range(
-            "hand_pose.joints.name",
-            "names must cover the 21 joints once each".to_string(),
-        ));
+    if h.joints.iter().any(|j| j.name.is_some()) && crate::reach::hand::canonical_joints(h).is_none() {
+        return Err(out_of_range("hand_pose.joints.name", "names must cover the 21 joints once each".to_string()));
     }
     Ok(())
 }

@@ -30,12 +30,7 @@ pub struct FloorEstimate {
 impl FloorEstimate {
     /// Add one frame's endpoint voxels, seen from a camera at `camera_y_m`. Returns true when the
     /// floor layer changed (the grid must then be re-derived everywhere).
-    pub fn add(
-        &mut self,
-        endpoints: impl Iterator<Item = IVec3>,
-        camera_y_m: f32,
-        user_height_m: f32,
-    ) -> bool {
+    pub fn add(&mut self, endpoints: impl Iterator<Item = IVec3>, camera_y_m: f32, user_height_m: f32) -> bool {
         let lo = ((camera_y_m - SEARCH_BELOW_MAX * user_height_m) / VOXEL_M).floor() as i32;
         let hi = ((camera_y_m - SEARCH_BELOW_MIN * user_height_m) / VOXEL_M).floor() as i32;
         for v in endpoints {

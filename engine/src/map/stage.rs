@@ -48,10 +48,7 @@ impl Mapper {
     /// A mapper that already holds `grid` (tests of the stages that read the map).
     #[cfg(test)]
     pub(crate) fn with_grid(grid: TraversabilityGrid) -> Mapper {
-        Mapper {
-            grid,
-            ..Mapper::default()
-        }
+        Mapper { grid, ..Mapper::default() }
     }
 
     pub fn on_frame(&mut self, frame: &CameraFrame, user_height_m: f32) {
@@ -61,20 +58,15 @@ impl Mapper {
         self.last_fusion = self.voxels.integrate(frame);
         self.frames_fused += 1;
         let camera_y_m = frame.world_from_camera.position_m[1];
-        let floor_moved = self
-            .floor
-            .add(self.voxels.last_endpoints(), camera_y_m, user_height_m);
-        let Some(floor_y_m) = self.floor.floor_y_m() else {
-            return;
-        };
+        let floor_moved = self.floor.add(self.voxels.last_endpoints(), camera_y_m, user_height_m);
+        let Some(floor_y_m) = self.floor.floor_y_m() else { return };
         let columns = if floor_moved {
             let _ = self.voxels.take_changed_columns();
             self.voxels.columns()
         } else {
             self.voxels.take_changed_columns()
         };
-        self.grid
-            .update_columns(&self.voxels, &columns, floor_y_m, user_height_m);
+        self.grid.update_columns(&self.voxels, &columns, floor_y_m, user_height_m);
     }
 
     pub fn voxels(&self) -> &VoxelMap {
@@ -91,12 +83,7 @@ impl Mapper {
     }
 
     pub fn summary(&self) -> MapSummary {
-        let GridCounts {
-            unknown,
-            free,
-            obstacle,
-            drop_off,
-        } = self.grid.counts();
+        let GridCounts { unknown, free, obstacle, drop_off } = self.grid.counts();
         let (ox, oz) = self.grid.origin_m();
         MapSummary {
             frames_fused: self.frames_fused,

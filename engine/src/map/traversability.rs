@@ -6,6 +6,7 @@
 //! complete), but guidance can tell the user when the route ahead has not been seen yet.
 //! Only block columns the voxel map reports changed are re-derived.
 
+
 use super::voxel::{Occupancy, VoxelMap, BLOCK_SIDE, VOXEL_M};
 
 /// Cell size in metres (one voxel column).
@@ -87,10 +88,7 @@ impl TraversabilityGrid {
     }
     /// World (x, z) of the grid's corner cell (its minimum corner), metres.
     pub fn origin_m(&self) -> (f32, f32) {
-        (
-            self.origin_cell.0 as f32 * CELL_M,
-            self.origin_cell.1 as f32 * CELL_M,
-        )
+        (self.origin_cell.0 as f32 * CELL_M, self.origin_cell.1 as f32 * CELL_M)
     }
     pub fn revision(&self) -> u64 {
         self.revision
@@ -104,18 +102,9 @@ impl TraversabilityGrid {
 
     /// A grid from given classes (row-major, rows along +z) with its clearances computed: for
     /// tests, benchmarks and hosts that bring their own floor plan. `None` if the sizes disagree.
-    pub fn from_classes(
-        origin_cell: (i32, i32),
-        width: u32,
-        height: u32,
-        classes: Vec<CellClass>,
-    ) -> Option<TraversabilityGrid> {
+    pub fn from_classes(origin_cell: (i32, i32), width: u32, height: u32, classes: Vec<CellClass>) -> Option<TraversabilityGrid> {
         let n = width as usize * height as usize;
-        if classes.len() != n
-            || width as i32 > MAX_SIDE_CELLS
-            || height as i32 > MAX_SIDE_CELLS
-            || n == 0
-        {
+        if classes.len() != n || width as i32 > MAX_SIDE_CELLS || height as i32 > MAX_SIDE_CELLS || n == 0 {
             return None;
         }
         let mut g = TraversabilityGrid {
@@ -135,28 +124,20 @@ impl TraversabilityGrid {
     pub fn cell_of(&self, x_m: f32, z_m: f32) -> Option<(u32, u32)> {
         let i = (x_m / CELL_M).floor() as i64 - self.origin_cell.0 as i64;
         let j = (z_m / CELL_M).floor() as i64 - self.origin_cell.1 as i64;
-        (i >= 0 && j >= 0 && i < self.width as i64 && j < self.height as i64)
-            .then_some((i as u32, j as u32))
+        (i >= 0 && j >= 0 && i < self.width as i64 && j < self.height as i64).then_some((i as u32, j as u32))
     }
 
     /// World (x, z) of a cell centre.
     pub fn centre_m(&self, i: u32, j: u32) -> (f32, f32) {
-        (
-            ((self.origin_cell.0 + i as i32) as f32 + 0.5) * CELL_M,
-            ((self.origin_cell.1 + j as i32) as f32 + 0.5) * CELL_M,
-        )
+        (((self.origin_cell.0 + i as i32) as f32 + 0.5) * CELL_M, ((self.origin_cell.1 + j as i32) as f32 + 0.5) * CELL_M)
     }
 
     pub fn class_at(&self, i: u32, j: u32) -> CellClass {
-        self.idx(i as i32, j as i32)
-            .and_then(|k| self.class.get(k).copied())
-            .unwrap_or(CellClass::Unknown)
+        self.idx(i as i32, j as i32).and_then(|k| self.class.get(k).copied()).unwrap_or(CellClass::Unknown)
     }
 
     pub fn clearance_at_m(&self, i: u32, j: u32) -> f32 {
-        self.idx(i as i32, j as i32)
-            .and_then(|k| self.clearance_m.get(k).copied())
-            .unwrap_or(0.0)
+        self.idx(i as i32, j as i32).and_then(|k| self.clearance_m.get(k).copied()).unwrap_or(0.0)
     }
 
     pub fn counts(&self) -> GridCounts {
@@ -173,39 +154,24 @@ impl TraversabilityGrid {
     }
 
     fn idx(&self, i: i32, j: i32) -> Option<usize> {
-        (i >= 0 && j >= 0 && i < self.width && j < self.height)
-            .then(|| (j * self.width + i) as usize)
+        (i >= 0 && j >= 0 && i < self.width && j < self.height).then(|| (j * self.width + i) as usize)
     }
 
     /// Make sure the world cells [x0, x1) x [z0, z1) are inside the grid; false if that would
     /// make it larger than allowed.
     fn ensure(&mut self, x0: i32, z0: i32, x1: i32, z1: i32) -> bool {
         let (ox, oz) = self.origin_cell;
-        if self.width > 0 && x0 >= ox && z0 >= oz && x1 <= ox + self.width && z1 <= oz + self.height
-        {
+        if self.width > 0 && x0 >= ox && z0 >= oz && x1 <= ox + self.width && z1 <= oz + self.height {
             return true;
         }
         let (nx0, nz0, nx1, nz1) = if self.width == 0 {
-            (
-                x0 - GROW_MARGIN_CELLS,
-                z0 - GROW_MARGIN_CELLS,
-                x1 + GROW_MARGIN_CELLS,
-                z1 + GROW_MARGIN_CELLS,
-            )
+            (x0 - GROW_MARGIN_CELLS, z0 - GROW_MARGIN_CELLS, x1 + GROW_MARGIN_CELLS, z1 + GROW_MARGIN_CELLS)
         } else {
             (
                 if x0 < ox { x0 - GROW_MARGIN_CELLS } else { ox },
                 if z0 < oz { z0 - GROW_MARGIN_CELLS } else { oz },
-                if x1 > ox + self.width {
-                    x1 + GROW_MARGIN_CELLS
-                } else {
-                    ox + self.width
-                },
-                if z1 > oz + self.height {
-                    z1 + GROW_MARGIN_CELLS
-                } else {
-                    oz + self.height
-                },
+                if x1 > ox + self.width { x1 + GROW_MARGIN_CELLS } else { ox + self.width },
+                if z1 > oz + self.height { z1 + GROW_MARGIN_CELLS } else { oz + self.height },
             )
         };
         let (w, h) = (nx1 - nx0, nz1 - nz0);
@@ -216,10 +182,7 @@ impl TraversabilityGrid {
         let mut clearance = vec![MAX_CLEARANCE_M; (w * h) as usize];
         for j in 0..self.height {
             for i in 0..self.width {
-                let (src, dst) = (
-                    (j * self.width + i) as usize,
-                    ((j + oz - nz0) * w + (i + ox - nx0)) as usize,
-                );
+                let (src, dst) = ((j * self.width + i) as usize, ((j + oz - nz0) * w + (i + ox - nx0)) as usize);
                 if let (Some(c), Some(d)) = (self.class.get(src), self.clearance_m.get(src)) {
                     class[dst] = *c;
                     clearance[dst] = *d;
@@ -238,23 +201,14 @@ impl TraversabilityGrid {
     }
 
     /// Re-derive the cells of these block columns from the voxel map.
-    pub fn update_columns(
-        &mut self,
-        map: &VoxelMap,
-        columns: &[(i32, i32)],
-        floor_y_m: f32,
-        user_height_m: f32,
-    ) {
+    pub fn update_columns(&mut self, map: &VoxelMap, columns: &[(i32, i32)], floor_y_m: f32, user_height_m: f32) {
         let bands = Bands::new(floor_y_m, user_height_m);
         for &(bx, bz) in columns {
             let (x0, z0) = (bx * BLOCK_SIDE, bz * BLOCK_SIDE);
             if !self.ensure(x0, z0, x0 + BLOCK_SIDE, z0 + BLOCK_SIDE) {
                 continue;
             }
-            for (k, class) in classify_block_column(map, (bx, bz), &bands)
-                .into_iter()
-                .enumerate()
-            {
+            for (k, class) in classify_block_column(map, (bx, bz), &bands).into_iter().enumerate() {
                 let (dx, dz) = (k as i32 % BLOCK_SIDE, k as i32 / BLOCK_SIDE);
                 let (i, j) = (x0 + dx - self.origin_cell.0, z0 + dz - self.origin_cell.1);
                 if let Some(k) = self.idx(i, j) {
@@ -280,15 +234,10 @@ impl TraversabilityGrid {
     /// 1 and sqrt 2, within 8% of Euclidean) over the changed box grown by the clearance reach,
     /// reading obstacles up to twice that reach away.
     fn refresh_clearance(&mut self) {
-        let Some((a, b, c, d)) = self.dirty.take() else {
-            return;
-        };
+        let Some((a, b, c, d)) = self.dirty.take() else { return };
         let reach = (MAX_CLEARANCE_M / CELL_M).ceil() as i32;
         let (x0, z0) = ((a - 2 * reach).max(0), (b - 2 * reach).max(0));
-        let (x1, z1) = (
-            (c + 2 * reach).min(self.width - 1),
-            (d + 2 * reach).min(self.height - 1),
-        );
+        let (x1, z1) = ((c + 2 * reach).min(self.width - 1), (d + 2 * reach).min(self.height - 1));
         if x1 < x0 || z1 < z0 {
             return;
         }
@@ -371,17 +320,11 @@ struct ColumnFlags {
 }
 
 /// Classes of the 8x8 voxel columns of a block column, index `dz * 8 + dx`.
-fn classify_block_column(
-    map: &VoxelMap,
-    column: (i32, i32),
-    bands: &Bands,
-) -> [CellClass; (BLOCK_SIDE * BLOCK_SIDE) as usize] {
+fn classify_block_column(map: &VoxelMap, column: (i32, i32), bands: &Bands) -> [CellClass; (BLOCK_SIDE * BLOCK_SIDE) as usize] {
     let mut flags = [ColumnFlags::default(); (BLOCK_SIDE * BLOCK_SIDE) as usize];
     let (x0, z0) = (column.0 * BLOCK_SIDE, column.1 * BLOCK_SIDE);
     map.for_each_known_in_column(column, |vx, vy, vz, occ| {
-        let Some(f) = flags.get_mut(((vz - z0) * BLOCK_SIDE + (vx - x0)) as usize) else {
-            return;
-        };
+        let Some(f) = flags.get_mut(((vz - z0) * BLOCK_SIDE + (vx - x0)) as usize) else { return };
         let occupied = occ == Occupancy::Occupied;
         if occupied && (bands.obstacle_lo..=bands.obstacle_hi).contains(&vy) {
             f.obstacle = true;
@@ -417,21 +360,9 @@ mod tests {
 
     /// Depth of a flat floor at y = 0 plus optional box obstacles, seen by a camera at `eye`
     /// pitched down `pitch_rad`, computed by marching each pixel ray (test-only geometry).
-    fn render(
-        eye: Vec3,
-        pitch_rad: f32,
-        boxes: &[(Vec3, Vec3)],
-        hole: Option<(Vec3, Vec3)>,
-    ) -> CameraFrame {
+    fn render(eye: Vec3, pitch_rad: f32, boxes: &[(Vec3, Vec3)], hole: Option<(Vec3, Vec3)>) -> CameraFrame {
         let (w, h) = (128u32, 96u32);
-        let k = Intrinsics {
-            fx: 110.0,
-            fy: 110.0,
-            cx: 64.0,
-            cy: 48.0,
-            width_px: w,
-            height_px: h,
-        };
+        let k = Intrinsics { fx: 110.0, fy: 110.0, cx: 64.0, cy: 48.0, width_px: w, height_px: h };
         let rot = Quat::from_rotation_x(-pitch_rad);
         let mut depth = vec![0.0f32; (w * h) as usize];
         for v in 0..h {
@@ -442,15 +373,9 @@ mod tests {
                 let mut hit = None;
                 while t < 6.0 {
                     let p = eye + dir * t;
-                    let in_hole = hole.is_some_and(|(lo, hi)| {
-                        p.x > lo.x && p.x < hi.x && p.z > lo.z && p.z < hi.z
-                    });
+                    let in_hole = hole.is_some_and(|(lo, hi)| p.x > lo.x && p.x < hi.x && p.z > lo.z && p.z < hi.z);
                     let floor_y = if in_hole { -1.0 } else { 0.0 };
-                    if p.y <= floor_y
-                        || boxes
-                            .iter()
-                            .any(|(lo, hi)| p.cmpge(*lo).all() && p.cmple(*hi).all())
-                    {
+                    if p.y <= floor_y || boxes.iter().any(|(lo, hi)| p.cmpge(*lo).all() && p.cmple(*hi).all()) {
                         hit = Some(t);
                         break;
                     }
@@ -464,10 +389,7 @@ mod tests {
             world_from_camera: Pose::from_rotation_translation(rot, eye),
             intrinsics: k,
             tracking: TrackingState::Normal,
-            depth_size: Some(DepthSize {
-                width_px: w,
-                height_px: h,
-            }),
+            depth_size: Some(DepthSize { width_px: w, height_px: h }),
             depth_m: depth,
             confidence: vec![2; (w * h) as usize],
         }
@@ -490,10 +412,7 @@ mod tests {
         let table = (Vec3::new(-0.3, 0.0, -2.3), Vec3::new(0.3, 0.75, -1.9));
         let f = render(eye, 0.6, &[table], None);
         let (_map, grid) = grid_after(&[f]);
-        let at = |x: f32, z: f32| {
-            grid.cell_of(x, z)
-                .map(|(i, j)| (grid.class_at(i, j), grid.clearance_at_m(i, j)))
-        };
+        let at = |x: f32, z: f32| grid.cell_of(x, z).map(|(i, j)| (grid.class_at(i, j), grid.clearance_at_m(i, j)));
         // The front face, seen head-on, is solid; the top, seen at 13 degrees, is sampled every
         // ~17 cm by stride-2 rows, so its columns may still be unknown, but never free.
         for x in [-0.25f32, -0.1, 0.0, 0.1, 0.25] {

@@ -89,10 +89,7 @@ struct Block {
 
 impl Block {
     fn new() -> Block {
-        Block {
-            log_odds: [UNKNOWN; BLOCK_VOXELS],
-            stamp: [0; BLOCK_VOXELS],
-        }
+        Block { log_odds: [UNKNOWN; BLOCK_VOXELS], stamp: [0; BLOCK_VOXELS] }
     }
 }
 
@@ -122,11 +119,7 @@ type FxBuild = BuildHasherDefault<FxHasher>;
 
 /// Block coordinates of a voxel, and the voxel's index inside its block.
 fn split(v: IVec3) -> (IVec3, usize) {
-    let b = IVec3::new(
-        v.x.div_euclid(BLOCK_SIDE),
-        v.y.div_euclid(BLOCK_SIDE),
-        v.z.div_euclid(BLOCK_SIDE),
-    );
+    let b = IVec3::new(v.x.div_euclid(BLOCK_SIDE), v.y.div_euclid(BLOCK_SIDE), v.z.div_euclid(BLOCK_SIDE));
     let l = v - b * BLOCK_SIDE;
     (b, ((l.y * BLOCK_SIDE + l.z) * BLOCK_SIDE + l.x) as usize)
 }
@@ -181,10 +174,7 @@ pub struct VoxelMap {
 
 impl std::fmt::Debug for VoxelMap {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("VoxelMap")
-            .field("blocks", &self.blocks.len())
-            .field("frame", &self.frame)
-            .finish()
+        f.debug_struct("VoxelMap").field("blocks", &self.blocks.len()).field("frame", &self.frame).finish()
     }
 }
 
@@ -205,19 +195,14 @@ impl VoxelMap {
     pub fn occupancy(&self, v: IVec3) -> Occupancy {
         let (b, i) = split(v);
         match self.index.get(&b) {
-            Some(&bi) => self
-                .blocks
-                .get(bi as usize)
-                .map_or(Occupancy::Unknown, |blk| classify(blk.log_odds[i])),
+            Some(&bi) => self.blocks.get(bi as usize).map_or(Occupancy::Unknown, |blk| classify(blk.log_odds[i])),
             None => Occupancy::Unknown,
         }
     }
 
     /// Block columns changed since the last call, sorted; the caller re-derives what it drew from them.
     pub fn take_changed_columns(&mut self) -> Vec<(i32, i32)> {
-        std::mem::take(&mut self.changed_columns)
-            .into_iter()
-            .collect()
+        std::mem::take(&mut self.changed_columns).into_iter().collect()
     }
 
     /// The distinct endpoint voxels of the last integrated frame (for the floor estimate).
@@ -232,36 +217,17 @@ impl VoxelMap {
 
     /// Visit every observed voxel of a block column as (voxel x, voxel y, voxel z, class), block
     /// by block: one hash lookup per block instead of one per voxel.
-    pub fn for_each_known_in_column(
-        &self,
-        column: (i32, i32),
-        mut visit: impl FnMut(i32, i32, i32, Occupancy),
-    ) {
+    pub fn for_each_known_in_column(&self, column: (i32, i32), mut visit: impl FnMut(i32, i32, i32, Occupancy)) {
         for &by in self.column_rows(column) {
             let b = IVec3::new(column.0, by, column.1);
-            let Some(block) = self
-                .index
-                .get(&b)
-                .and_then(|&i| self.blocks.get(i as usize))
-            else {
-                continue;
-            };
+            let Some(block) = self.index.get(&b).and_then(|&i| self.blocks.get(i as usize)) else { continue };
             for (i, &lo) in block.log_odds.iter().enumerate() {
                 if lo == UNKNOWN {
                     continue;
                 }
                 let i = i as i32;
-                let (lx, lz, ly) = (
-                    i % BLOCK_SIDE,
-                    (i / BLOCK_SIDE) % BLOCK_SIDE,
-                    i / (BLOCK_SIDE * BLOCK_SIDE),
-                );
-                visit(
-                    b.x * BLOCK_SIDE + lx,
-                    b.y * BLOCK_SIDE + ly,
-                    b.z * BLOCK_SIDE + lz,
-                    classify(lo),
-                );
+                let (lx, lz, ly) = (i % BLOCK_SIDE, (i / BLOCK_SIDE) % BLOCK_SIDE, i / (BLOCK_SIDE * BLOCK_SIDE));
+                visit(b.x * BLOCK_SIDE + lx, b.y * BLOCK_SIDE + ly, b.z * BLOCK_SIDE + lz, classify(lo));
             }
         }
     }
@@ -277,9 +243,7 @@ impl VoxelMap {
     /// (the caller decides; this only needs a pose it can trust).
     pub fn integrate(&mut self, frame: &CameraFrame) -> FusionStats {
         let mut stats = FusionStats::default();
-        let Some(size) = frame.depth_size else {
-            return stats;
-        };
+        let Some(size) = frame.depth_size else { return stats };
         let (w, h) = (size.width_px as usize, size.height_px as usize);
         if frame.depth_m.len() != w * h {
             return stats;
@@ -304,11 +268,7 @@ impl VoxelMap {
                 if frame.confidence.get(i).is_some_and(|&c| c < MIN_CONFIDENCE) {
                     continue;
                 }
-                let p_world = world_from_camera.transform_point3(k.unproject(
-                    u as f32 + 0.5,
-                    v as f32 + 0.5,
-                    depth_m,
-                ));
+                let p_world = world_from_camera.transform_point3(k.unproject(u as f32 + 0.5, v as f32 + 0.5, depth_m));
                 let key = voxel_of(p_world);
                 if in_range(key) {
                     stats.points += 1;
@@ -331,14 +291,7 @@ impl VoxelMap {
         rays.clear();
         rays.extend(endpoints.iter().map(|&e| {
             let v = unpack(e);
-            (
-                pack(IVec3::new(
-                    v.x >> COARSE_SHIFT,
-                    v.y >> COARSE_SHIFT,
-                    v.z >> COARSE_SHIFT,
-                )),
-                e,
-            )
+            (pack(IVec3::new(v.x >> COARSE_SHIFT, v.y >> COARSE_SHIFT, v.z >> COARSE_SHIFT)), e)
         }));
         rays.sort_unstable();
         rays.dedup_by_key(|p| p.0);
@@ -369,13 +322,7 @@ impl VoxelMap {
             t_to(from_m.y, dir.y, next_boundary(v.y, step.y)),
             t_to(from_m.z, dir.z, next_boundary(v.z, step.z)),
         );
-        let inv = |d: f32| {
-            if d != 0.0 {
-                VOXEL_M / d.abs()
-            } else {
-                f32::INFINITY
-            }
-        };
+        let inv = |d: f32| if d != 0.0 { VOXEL_M / d.abs() } else { f32::INFINITY };
         let t_delta = Vec3::new(inv(dir.x), inv(dir.y), inv(dir.z));
         let mut cleared = 0;
         let mut t = 0.0;
@@ -430,13 +377,9 @@ impl VoxelMap {
     /// One voxel update, at most once per voxel per frame. Returns whether it was applied.
     fn update(&mut self, v: IVec3, delta: i8) -> bool {
         let (b, i) = split(v);
-        let Some(bi) = self.block_index(b) else {
-            return false;
-        };
+        let Some(bi) = self.block_index(b) else { return false };
         let frame = self.frame;
-        let Some(block) = self.blocks.get_mut(bi) else {
-            return false;
-        };
+        let Some(block) = self.blocks.get_mut(bi) else { return false };
         if block.stamp[i] == frame {
             return false;
         }
@@ -479,19 +422,9 @@ mod tests {
         CameraFrame {
             timestamp_s: 0.0,
             world_from_camera: Pose::from_rotation_translation(Quat::IDENTITY, position),
-            intrinsics: Intrinsics {
-                fx: 120.0,
-                fy: 120.0,
-                cx: 32.0,
-                cy: 24.0,
-                width_px: w,
-                height_px: h,
-            },
+            intrinsics: Intrinsics { fx: 120.0, fy: 120.0, cx: 32.0, cy: 24.0, width_px: w, height_px: h },
             tracking: TrackingState::Normal,
-            depth_size: Some(DepthSize {
-                width_px: w,
-                height_px: h,
-            }),
+            depth_size: Some(DepthSize { width_px: w, height_px: h }),
             depth_m: vec![depth_m; (w * h) as usize],
             confidence: vec![2; (w * h) as usize],
         }
@@ -499,12 +432,7 @@ mod tests {
 
     #[test]
     fn pack_round_trips() {
-        for v in [
-            IVec3::ZERO,
-            IVec3::new(-1, 2, -3),
-            IVec3::splat(-(1 << 19) + 1),
-            IVec3::splat((1 << 19) - 1),
-        ] {
+        for v in [IVec3::ZERO, IVec3::new(-1, 2, -3), IVec3::splat(-(1 << 19) + 1), IVec3::splat((1 << 19) - 1)] {
             assert_eq!(unpack(pack(v)), v);
         }
     }
@@ -513,23 +441,11 @@ mod tests {
     fn a_wall_is_occupied_and_the_space_before_it_free() {
         let mut map = VoxelMap::new();
         let stats = map.integrate(&flat_frame(Vec3::new(0.0, 1.2, 0.0), 2.0));
-        assert!(
-            stats.endpoints > 0 && stats.rays > 0 && stats.cleared > 0,
-            "{stats:?}"
-        );
+        assert!(stats.endpoints > 0 && stats.rays > 0 && stats.cleared > 0, "{stats:?}");
         // Depth is measured along -z, so the wall is the plane z = -2.
-        assert_eq!(
-            map.occupancy(voxel_of(Vec3::new(0.0, 1.2, -2.0))),
-            Occupancy::Occupied
-        );
-        assert_eq!(
-            map.occupancy(voxel_of(Vec3::new(0.0, 1.2, -1.0))),
-            Occupancy::Free
-        );
-        assert_eq!(
-            map.occupancy(voxel_of(Vec3::new(0.0, 1.2, -3.0))),
-            Occupancy::Unknown
-        );
+        assert_eq!(map.occupancy(voxel_of(Vec3::new(0.0, 1.2, -2.0))), Occupancy::Occupied);
+        assert_eq!(map.occupancy(voxel_of(Vec3::new(0.0, 1.2, -1.0))), Occupancy::Free);
+        assert_eq!(map.occupancy(voxel_of(Vec3::new(0.0, 1.2, -3.0))), Occupancy::Unknown);
         assert!(!map.take_changed_columns().is_empty());
         assert!(map.take_changed_columns().is_empty());
     }

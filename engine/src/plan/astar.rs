@@ -37,6 +37,7 @@ pub struct AStar {
     heap: BinaryHeap<(Reverse<u128>, u32)>,
 }
 
+
 fn octile(a: Cell, b: Cell) -> u64 {
     let dx = (a.x as i64 - b.x as i64).unsigned_abs();
     let dy = (a.y as i64 - b.y as i64).unsigned_abs();
@@ -80,12 +81,7 @@ impl AStar {
     }
 
     /// Shortest path to any cell for which `is_goal` holds (no heuristic: uniform-cost search).
-    pub fn find_path_to_any(
-        &mut self,
-        grid: &Grid,
-        start: Cell,
-        is_goal: impl Fn(Cell) -> bool,
-    ) -> Option<PathResult> {
+    pub fn find_path_to_any(&mut self, grid: &Grid, start: Cell, is_goal: impl Fn(Cell) -> bool) -> Option<PathResult> {
         self.search(grid, start, is_goal, |_| 0)
     }
 
@@ -101,13 +97,7 @@ impl AStar {
         self.search(grid, start, is_goal, h)
     }
 
-    fn search(
-        &mut self,
-        grid: &Grid,
-        start: Cell,
-        is_goal: impl Fn(Cell) -> bool,
-        h: impl Fn(Cell) -> u64,
-    ) -> Option<PathResult> {
+    fn search(&mut self, grid: &Grid, start: Cell, is_goal: impl Fn(Cell) -> bool, h: impl Fn(Cell) -> u64) -> Option<PathResult> {
         if !grid.is_passable(start) {
             return None;
         }
@@ -138,19 +128,13 @@ impl AStar {
             while mask != 0 {
                 let k = mask.trailing_zeros() as usize;
                 mask &= mask - 1;
-                let Some(&(dx, dy, diagonal)) = MOVES.get(k) else {
-                    break;
-                };
+                let Some(&(dx, dy, diagonal)) = MOVES.get(k) else { break };
                 let (nx, ny) = (x + dx, y + dy);
                 let next = (ny * w + nx) as usize;
                 if self.closed_stamp[next] == gen {
                     continue;
                 }
-                let step = if diagonal {
-                    COST_DIAGONAL
-                } else {
-                    COST_ORTHOGONAL
-                };
+                let step = if diagonal { COST_DIAGONAL } else { COST_ORTHOGONAL };
                 let g_next = g_node + step + grid.extra_cost(next);
                 if self.stamp[next] != gen || g_next < self.g[next] {
                     self.stamp[next] = gen;
@@ -171,21 +155,12 @@ impl AStar {
         while self.parent[node] != u32::MAX {
             let p = self.parent[node] as usize;
             let (a, b) = (grid.cell(p), grid.cell(node));
-            length_cells += if a.x != b.x && a.y != b.y {
-                std::f64::consts::SQRT_2
-            } else {
-                1.0
-            };
+            length_cells += if a.x != b.x && a.y != b.y { std::f64::consts::SQRT_2 } else { 1.0 };
             cells.push(a);
             node = p;
         }
         cells.reverse();
-        PathResult {
-            cells,
-            cost: self.g[goal],
-            length_cells,
-            expanded,
-        }
+        PathResult { cells, cost: self.g[goal], length_cells, expanded }
     }
 }
 
@@ -198,12 +173,7 @@ mod tests {
     fn straight_and_diagonal_lengths() {
         let g = grid(&["....", "....", "...."]);
         let mut a = AStar::new();
-        assert_eq!(
-            a.find_path(&g, Cell::new(0, 0), Cell::new(3, 0))
-                .unwrap()
-                .length_cells,
-            3.0
-        );
+        assert_eq!(a.find_path(&g, Cell::new(0, 0), Cell::new(3, 0)).unwrap().length_cells, 3.0);
         let p = a.find_path(&g, Cell::new(0, 0), Cell::new(3, 2)).unwrap();
         assert!((p.length_cells - (1.0 + 2.0 * std::f64::consts::SQRT_2)).abs() < 1e-9);
     }
@@ -245,20 +215,8 @@ mod tests {
         let big = grid(&["......", "......"]);
         let small = grid(&["..."]);
         for _ in 0..3 {
-            assert_eq!(
-                a.find_path(&big, Cell::new(0, 0), Cell::new(5, 1))
-                    .unwrap()
-                    .cells
-                    .len(),
-                6
-            );
-            assert_eq!(
-                a.find_path(&small, Cell::new(0, 0), Cell::new(2, 0))
-                    .unwrap()
-                    .cells
-                    .len(),
-                3
-            );
+            assert_eq!(a.find_path(&big, Cell::new(0, 0), Cell::new(5, 1)).unwrap().cells.len(), 6);
+            assert_eq!(a.find_path(&small, Cell::new(0, 0), Cell::new(2, 0)).unwrap().cells.len(), 3);
         }
     }
 }

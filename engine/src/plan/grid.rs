@@ -28,28 +28,14 @@ pub struct Grid {
 }
 
 /// The eight moves (dx, dy, diagonal) in the order of the `moves` bits.
-pub const MOVES: [(i64, i64, bool); 8] = [
-    (1, 0, false),
-    (-1, 0, false),
-    (0, 1, false),
-    (0, -1, false),
-    (1, 1, true),
-    (1, -1, true),
-    (-1, 1, true),
-    (-1, -1, true),
-];
+pub const MOVES: [(i64, i64, bool); 8] =
+    [(1, 0, false), (-1, 0, false), (0, 1, false), (0, -1, false), (1, 1, true), (1, -1, true), (-1, 1, true), (-1, -1, true)];
 
 impl Grid {
     /// An all-blocked grid.
     pub fn new(width: u32, height: u32) -> Grid {
         let n = width as usize * height as usize;
-        Grid {
-            width,
-            height,
-            passable: vec![false; n],
-            extra_cost: vec![0; n],
-            moves: vec![0; n],
-        }
+        Grid { width, height, passable: vec![false; n], extra_cost: vec![0; n], moves: vec![0; n] }
     }
 
     pub fn from_passable(width: u32, height: u32, passable: Vec<bool>) -> Option<Grid> {
@@ -57,13 +43,7 @@ impl Grid {
         if passable.len() != n {
             return None;
         }
-        let mut g = Grid {
-            width,
-            height,
-            passable,
-            extra_cost: vec![0; n],
-            moves: vec![0; n],
-        };
+        let mut g = Grid { width, height, passable, extra_cost: vec![0; n], moves: vec![0; n] };
         for i in 0..n {
             g.moves[i] = g.compute_moves(g.cell(i));
         }
@@ -80,8 +60,7 @@ impl Grid {
         let mut mask = 0u8;
         for (k, (dx, dy, diagonal)) in MOVES.into_iter().enumerate() {
             let ok = self.is_passable_at(x + dx, y + dy)
-                && (!diagonal
-                    || (self.is_passable_at(x + dx, y) && self.is_passable_at(x, y + dy)));
+                && (!diagonal || (self.is_passable_at(x + dx, y) && self.is_passable_at(x, y + dy)));
             if ok {
                 mask |= 1 << k;
             }
@@ -107,10 +86,7 @@ impl Grid {
 
     pub fn cell(&self, index: usize) -> Cell {
         let w = self.width.max(1) as usize;
-        Cell {
-            x: (index % w) as u32,
-            y: (index / w) as u32,
-        }
+        Cell { x: (index % w) as u32, y: (index / w) as u32 }
     }
 
     pub fn is_passable(&self, c: Cell) -> bool {
@@ -119,11 +95,7 @@ impl Grid {
 
     /// Passability at signed coordinates (outside the grid is blocked).
     pub fn is_passable_at(&self, x: i64, y: i64) -> bool {
-        x >= 0
-            && y >= 0
-            && x < self.width as i64
-            && y < self.height as i64
-            && self.passable[y as usize * self.width as usize + x as usize]
+        x >= 0 && y >= 0 && x < self.width as i64 && y < self.height as i64 && self.passable[y as usize * self.width as usize + x as usize]
     }
 
     pub fn set_passable(&mut self, c: Cell, passable: bool) {
@@ -158,6 +130,7 @@ impl Grid {
             self.extra_cost[i] = cost;
         }
     }
+
 }
 
 #[cfg(test)]
@@ -168,13 +141,6 @@ pub(crate) mod tests {
     pub(crate) fn grid(rows: &[&str]) -> Grid {
         let h = rows.len() as u32;
         let w = rows.first().map_or(0, |r| r.len()) as u32;
-        Grid::from_passable(
-            w,
-            h,
-            rows.iter()
-                .flat_map(|r| r.chars().map(|c| c == '.'))
-                .collect(),
-        )
-        .unwrap()
+        Grid::from_passable(w, h, rows.iter().flat_map(|r| r.chars().map(|c| c == '.')).collect()).unwrap()
     }
 }

@@ -24,22 +24,15 @@ pub struct Scenario {
 const MAX_SIDE: u32 = 8192;
 
 pub fn parse_map(text: &str) -> Result<Grid, MovingAiError> {
-    let err = |line: usize, detail: &str| MovingAiError::Map {
-        line,
-        detail: detail.to_string(),
-    };
+    let err = |line: usize, detail: &str| MovingAiError::Map { line, detail: detail.to_string() };
     let mut lines = text.lines().enumerate();
     let (mut width, mut height) = (None, None);
     for (i, line) in lines.by_ref() {
         let mut parts = line.split_whitespace();
         match (parts.next(), parts.next()) {
             (Some("type"), _) => {}
-            (Some("height"), Some(v)) => {
-                height = Some(v.parse::<u32>().map_err(|_| err(i + 1, "bad height"))?)
-            }
-            (Some("width"), Some(v)) => {
-                width = Some(v.parse::<u32>().map_err(|_| err(i + 1, "bad width"))?)
-            }
+            (Some("height"), Some(v)) => height = Some(v.parse::<u32>().map_err(|_| err(i + 1, "bad height"))?),
+            (Some("width"), Some(v)) => width = Some(v.parse::<u32>().map_err(|_| err(i + 1, "bad width"))?),
             (Some("map"), None) => break,
             _ => return Err(err(i + 1, "unexpected header line")),
         }
@@ -61,10 +54,7 @@ pub fn parse_map(text: &str) -> Result<Grid, MovingAiError> {
             return Err(err(i + 1, "more rows than the height"));
         }
         if row.len() != w as usize {
-            return Err(err(
-                i + 1,
-                &format!("row has {} cells, expected {w}", row.len()),
-            ));
+            return Err(err(i + 1, &format!("row has {} cells, expected {w}", row.len())));
         }
         passable.extend(row.bytes().map(|b| matches!(b, b'.' | b'G' | b'S')));
         rows += 1;
@@ -82,18 +72,12 @@ pub fn parse_scenarios(text: &str) -> Result<Vec<Scenario>, MovingAiError> {
         if line.is_empty() || line.starts_with("version") {
             continue;
         }
-        let err = |detail: &str| MovingAiError::Scenario {
-            line: i + 1,
-            detail: detail.to_string(),
-        };
+        let err = |detail: &str| MovingAiError::Scenario { line: i + 1, detail: detail.to_string() };
         let f: Vec<&str> = line.split_whitespace().collect();
         if f.len() != 9 {
             return Err(err(&format!("{} fields, expected 9", f.len())));
         }
-        let num = |k: usize| {
-            f[k].parse::<u32>()
-                .map_err(|_| err(&format!("field {} is not a number", k + 1)))
-        };
+        let num = |k: usize| f[k].parse::<u32>().map_err(|_| err(&format!("field {} is not a number", k + 1)));
         let optimal_length: f64 = f[8].parse().map_err(|_| err("bad optimal length"))?;
         if !optimal_length.is_finite() || optimal_length < 0.0 {
             return Err(err("bad optimal length"));
@@ -116,11 +100,7 @@ mod tests {
     #[test]
     fn parses_a_small_map_and_scenario() {
         let g = parse_map("type octile\nheight 2\nwidth 3\nmap\n.@G\nS.T\n").unwrap();
-        assert!(
-            g.is_passable(Cell::new(0, 0))
-                && !g.is_passable(Cell::new(1, 0))
-                && g.is_passable(Cell::new(2, 0))
-        );
+        assert!(g.is_passable(Cell::new(0, 0)) && !g.is_passable(Cell::new(1, 0)) && g.is_passable(Cell::new(2, 0)));
         assert!(g.is_passable(Cell::new(0, 1)) && !g.is_passable(Cell::new(2, 1)));
         let s = parse_scenarios("version 1\n0\tm.map\t3\t2\t0\t0\t2\t0\t2.00000000\n").unwrap();
         assert_eq!(s[0].start, Cell::new(0, 0));

@@ -102,60 +102,36 @@ impl RoutePlanner {
             return Err(PlanFailure::NoMap);
         }
         self.refresh_grid(map, target, user_height_m);
-        let Some(grid) = self.grid.as_ref() else {
-            return Err(PlanFailure::NoMap);
-        };
-        let start = snap_start(grid, self.cell_of(from_m), (START_SNAP_M / CELL_M) as u32)
-            .ok_or(PlanFailure::StartBlocked)?;
+        let Some(grid) = self.grid.as_ref() else { return Err(PlanFailure::NoMap) };
+        let start = snap_start(grid, self.cell_of(from_m), (START_SNAP_M / CELL_M) as u32).ok_or(PlanFailure::StartBlocked)?;
         let reach = reach_m(user_height_m);
         let origin = self.origin_m;
         let centre = move |c: Cell| origin + (Vec2::new(c.x as f32, c.y as f32) + 0.5) * CELL_M;
         let in_reach = |c: Cell| distance_to_box_m(centre(c), target) <= reach;
         // Admissible: any goal is at least (distance to the box - reach) away, and octile >= Euclid.
-        let h = |c: Cell| {
-            (((distance_to_box_m(centre(c), target) - reach).max(0.0) / CELL_M) as f64
-                * COST_ORTHOGONAL as f64
-                * 0.999) as u64
-        };
+        let h = |c: Cell| (((distance_to_box_m(centre(c), target) - reach).max(0.0) / CELL_M) as f64 * COST_ORTHOGONAL as f64 * 0.999) as u64;
         let found = self.astar.find_path_to_region(grid, start, in_reach, h);
         let (path, reaches) = match found {
             Some(p) => (p, true),
             None => {
                 // No standing spot within reach: go to the reachable cell nearest the target.
-                let nearest = nearest_reachable(&mut self.astar, grid, start, |c| {
-                    distance_to_box_m(centre(c), target)
-                });
+                let nearest = nearest_reachable(&mut self.astar, grid, start, |c| distance_to_box_m(centre(c), target));
                 match nearest {
                     Some(p) => (p, false),
                     None => return Err(PlanFailure::StartBlocked),
                 }
             }
         };
-        let mut waypoints: Vec<[f32; 2]> = string_pull(grid, &path.cells)
-            .into_iter()
-            .map(|c| centre(c).to_array())
-            .collect();
+        let mut waypoints: Vec<[f32; 2]> = string_pull(grid, &path.cells).into_iter().map(|c| centre(c).to_array()).collect();
         // Start from where the user is, not the centre of their cell.
         if let Some(first) = waypoints.first_mut() {
             *first = from_m.to_array();
         }
-        let end_to_target_m = waypoints.last().map_or(f32::INFINITY, |e| {
-            distance_to_box_m(Vec2::from_array(*e), target)
+        let end_to_target_m = waypoints.last().map_or(f32::INFINITY, |e| distance_to_box_m(Vec2::from_array(*e), target));
+        let fresh = Route { length_m: polyline_length_m(&waypoints), waypoints_m: waypoints, reaches_target: reaches, end_to_target_m };
+        let keep = self.route.as_ref().and_then(|old| remaining_if_clear(old, from_m, start, grid, origin)).filter(|old| {
+            old.reaches_target == fresh.reaches_target && old.length_m <= fresh.length_m * (1.0 + KEEP_RATIO) + KEEP_MARGIN_M
         });
-        let fresh = Route {
-            length_m: polyline_length_m(&waypoints),
-            waypoints_m: waypoints,
-            reaches_target: reaches,
-            end_to_target_m,
-        };
-        let keep = self
-            .route
-            .as_ref()
-            .and_then(|old| remaining_if_clear(old, from_m, start, grid, origin))
-            .filter(|old| {
-                old.reaches_target == fresh.reaches_target
-                    && old.length_m <= fresh.length_m * (1.0 + KEEP_RATIO) + KEEP_MARGIN_M
-            });
         self.route = Some(keep.unwrap_or(fresh));
         self.route.as_ref().ok_or(PlanFailure::NoMap)
     }
@@ -163,8 +139,7 @@ impl RoutePlanner {
     fn cell_of(&self, p_m: Vec2) -> Option<Cell> {
         let grid = self.grid.as_ref()?;
         let q = (p_m - self.origin_m) / CELL_M;
-        (q.x >= 0.0 && q.y >= 0.0 && (q.x as u32) < grid.width() && (q.y as u32) < grid.height())
-            .then(|| Cell::new(q.x as u32, q.y as u32))
+        (q.x >= 0.0 && q.y >= 0.0 && (q.x as u32) < grid.width() && (q.y as u32) < grid.height()).then(|| Cell::new(q.x as u32, q.y as u32))
     }
 
     /// Rebuild the planning grid when the map or the target changed: passable = free or unknown
@@ -185,10 +160,7 @@ impl RoutePlanner {
         let j0 = map_j0.min(cell(target.min_m[2] - margin_m));
         let i1 = (map_i0 + map.width() as i64).max(cell(target.max_m[0] + margin_m) + 1);
         let j1 = (map_j0 + map.height() as i64).max(cell(target.max_m[2] + margin_m) + 1);
-        let (w, h) = (
-            (i1 - i0).clamp(1, MAX_PLAN_SIDE_CELLS) as u32,
-            (j1 - j0).clamp(1, MAX_PLAN_SIDE_CELLS) as u32,
-        );
+        let (w, h) = ((i1 - i0).clamp(1, MAX_PLAN_SIDE_CELLS) as u32, (j1 - j0).clamp(1, MAX_PLAN_SIDE_CELLS) as u32);
         let unknown_cost = (UNKNOWN_COST_CELLS * COST_ORTHOGONAL as f32) as u64;
         let n = w as usize * h as usize;
         // Passability first, in one vector: the grid derives its move masks from it once.
@@ -197,19 +169,14 @@ impl RoutePlanner {
             for x in 0..w {
                 let k = y as usize * w as usize + x as usize;
                 let (mi, mj) = (i0 + x as i64 - map_i0, j0 + y as i64 - map_j0);
-                let inside =
-                    mi >= 0 && mj >= 0 && mi < map.width() as i64 && mj < map.height() as i64;
+                let inside = mi >= 0 && mj >= 0 && mi < map.width() as i64 && mj < map.height() as i64;
                 if !inside {
                     passable[k] = true;
                     extra[k] = unknown_cost;
                     continue;
                 }
-                let (class, clearance_m) = (
-                    map.class_at(mi as u32, mj as u32),
-                    map.clearance_at_m(mi as u32, mj as u32),
-                );
-                let walkable = matches!(class, CellClass::Free | CellClass::Unknown)
-                    && clearance_m >= radius_m;
+                let (class, clearance_m) = (map.class_at(mi as u32, mj as u32), map.clearance_at_m(mi as u32, mj as u32));
+                let walkable = matches!(class, CellClass::Free | CellClass::Unknown) && clearance_m >= radius_m;
                 passable[k] = walkable;
                 if !walkable {
                     continue;
@@ -222,9 +189,7 @@ impl RoutePlanner {
                 extra[k] = (cost * COST_ORTHOGONAL as f32) as u64;
             }
         }
-        let Some(mut grid) = Grid::from_passable(w, h, passable) else {
-            return;
-        };
+        let Some(mut grid) = Grid::from_passable(w, h, passable) else { return };
         for (k, cost) in extra.into_iter().enumerate() {
             if cost > 0 {
                 grid.set_extra_cost(grid.cell(k), cost);
@@ -244,21 +209,11 @@ const MAX_PLAN_SIDE_CELLS: i64 = 2000;
 /// A hashable identity of a target box, to notice when it moved.
 fn target_key(t: &TargetBox) -> [u32; 6] {
     let b = |v: f32| v.to_bits();
-    [
-        b(t.min_m[0]),
-        b(t.min_m[1]),
-        b(t.min_m[2]),
-        b(t.max_m[0]),
-        b(t.max_m[1]),
-        b(t.max_m[2]),
-    ]
+    [b(t.min_m[0]), b(t.min_m[1]), b(t.min_m[2]), b(t.max_m[0]), b(t.max_m[1]), b(t.max_m[2])]
 }
 
 fn polyline_length_m(points: &[[f32; 2]]) -> f32 {
-    points
-        .windows(2)
-        .map(|w| Vec2::from_array(w[0]).distance(Vec2::from_array(w[1])))
-        .sum()
+    points.windows(2).map(|w| Vec2::from_array(w[0]).distance(Vec2::from_array(w[1]))).sum()
 }
 
 /// The nearest passable cell to `start` within `radius` cells (the start itself if passable).
@@ -285,12 +240,7 @@ fn snap_start(grid: &Grid, start: Option<Cell>, radius: u32) -> Option<Cell> {
 }
 
 /// Path to the reachable cell that minimises `distance` (ties: the nearer one by path).
-fn nearest_reachable(
-    astar: &mut AStar,
-    grid: &Grid,
-    start: Cell,
-    distance: impl Fn(Cell) -> f32,
-) -> Option<super::astar::PathResult> {
+fn nearest_reachable(astar: &mut AStar, grid: &Grid, start: Cell, distance: impl Fn(Cell) -> f32) -> Option<super::astar::PathResult> {
     // Flood the reachable component once (uniform cost, never stopping), tracking the best cell.
     let best = std::cell::Cell::new((f32::INFINITY, start));
     let _ = astar.find_path_to_any(grid, start, |c| {
@@ -308,18 +258,8 @@ fn nearest_reachable(
 /// segment is still clear on the new grid.
 /// `start` is the user's (snapped) cell: a user brushing a wall stands in the body-radius margin,
 /// where line of sight from their own cell would always fail.
-fn remaining_if_clear(
-    old: &Route,
-    from_m: Vec2,
-    start: Cell,
-    grid: &Grid,
-    origin_m: Vec2,
-) -> Option<Route> {
-    let pts: Vec<Vec2> = old
-        .waypoints_m
-        .iter()
-        .map(|p| Vec2::from_array(*p))
-        .collect();
+fn remaining_if_clear(old: &Route, from_m: Vec2, start: Cell, grid: &Grid, origin_m: Vec2) -> Option<Route> {
+    let pts: Vec<Vec2> = old.waypoints_m.iter().map(|p| Vec2::from_array(*p)).collect();
     let (seg, _) = nearest_segment(&pts, from_m)?;
     let mut waypoints = vec![from_m.to_array()];
     waypoints.extend(pts.iter().skip(seg + 1).map(|p| p.to_array()));
@@ -334,11 +274,7 @@ fn remaining_if_clear(
             return None;
         }
     }
-    Some(Route {
-        length_m: polyline_length_m(&waypoints),
-        waypoints_m: waypoints,
-        ..old.clone()
-    })
+    Some(Route { length_m: polyline_length_m(&waypoints), waypoints_m: waypoints, ..old.clone() })
 }
 
 /// Index of the polyline segment nearest `p`, and the distance to it.
@@ -355,11 +291,7 @@ pub fn nearest_segment(points: &[Vec2], p: Vec2) -> Option<(usize, f32)> {
 
 pub fn distance_to_segment_m(p: Vec2, a: Vec2, b: Vec2) -> f32 {
     let ab = b - a;
-    let t = if ab.length_squared() > 0.0 {
-        ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
+    let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
     p.distance(a + ab * t)
 }
 
@@ -387,11 +319,7 @@ mod tests {
 
     fn cup_on_table() -> TargetBox {
         // The table spans x, z in [2.5, 3.5]; the cup sits near its +x edge.
-        TargetBox {
-            label: "thermos cup".into(),
-            min_m: [3.3, 0.75, 2.95],
-            max_m: [3.4, 0.95, 3.05],
-        }
+        TargetBox { label: "thermos cup".into(), min_m: [3.3, 0.75, 2.95], max_m: [3.4, 0.95, 3.05] }
     }
 
     #[test]
@@ -403,55 +331,29 @@ mod tests {
         let route = planner.plan(&grid, from, &target, 1.7).cloned().unwrap();
         assert!(route.reaches_target);
         let end = route.end_m().unwrap();
-        assert!(
-            distance_to_box_m(end, &target) <= reach_m(1.7) + 1e-3,
-            "{route:?}"
-        );
+        assert!(distance_to_box_m(end, &target) <= reach_m(1.7) + 1e-3, "{route:?}");
         assert!(end.x > 3.5, "arrives on the user's side: {end}");
-        assert!(
-            route.waypoints_m.len() <= 3,
-            "a few straight segments: {route:?}"
-        );
+        assert!(route.waypoints_m.len() <= 3, "a few straight segments: {route:?}");
         // Coming from the other side, it stands on the other side only if the cup is reachable
         // from there: it is not (the table is 1 m deep), so the route goes round.
         let from_west = Vec2::new(0.8, 3.0);
-        let route = planner
-            .plan(&grid, from_west, &target, 1.7)
-            .cloned()
-            .unwrap();
-        assert!(
-            route.reaches_target && route.waypoints_m.len() >= 3,
-            "{route:?}"
-        );
+        let route = planner.plan(&grid, from_west, &target, 1.7).cloned().unwrap();
+        assert!(route.reaches_target && route.waypoints_m.len() >= 3, "{route:?}");
     }
 
     #[test]
     fn routes_keep_clear_of_furniture() {
         let grid = room(false);
         let mut planner = RoutePlanner::default();
-        let target = TargetBox {
-            label: "cup".into(),
-            min_m: [5.4, 0.0, 3.0],
-            max_m: [5.5, 0.1, 3.1],
-        };
-        let route = planner
-            .plan(&grid, Vec2::new(0.6, 3.0), &target, 1.7)
-            .cloned()
-            .unwrap();
+        let target = TargetBox { label: "cup".into(), min_m: [5.4, 0.0, 3.0], max_m: [5.5, 0.1, 3.1] };
+        let route = planner.plan(&grid, Vec2::new(0.6, 3.0), &target, 1.7).cloned().unwrap();
         // Every point along the route is farther from the table than the body radius.
-        let pts: Vec<Vec2> = route
-            .waypoints_m
-            .iter()
-            .map(|p| Vec2::from_array(*p))
-            .collect();
+        let pts: Vec<Vec2> = route.waypoints_m.iter().map(|p| Vec2::from_array(*p)).collect();
         for w in pts.windows(2) {
             for k in 0..=20 {
                 let p = w[0].lerp(w[1], k as f32 / 20.0);
                 let (i, j) = grid.cell_of(p.x, p.y).unwrap_or((0, 0));
-                assert!(
-                    grid.clearance_at_m(i, j) >= body_radius_m(1.7) - 0.05,
-                    "{p} too close"
-                );
+                assert!(grid.clearance_at_m(i, j) >= body_radius_m(1.7) - 0.05, "{p} too close");
             }
         }
     }
@@ -461,42 +363,24 @@ mod tests {
         let grid = room(true);
         let mut planner = RoutePlanner::default();
         // The user is boxed in the west strip; the cup is east of the wall.
-        let route = planner
-            .plan(&grid, Vec2::new(0.7, 3.0), &cup_on_table(), 1.7)
-            .cloned()
-            .unwrap();
+        let route = planner.plan(&grid, Vec2::new(0.7, 3.0), &cup_on_table(), 1.7).cloned().unwrap();
         assert!(!route.reaches_target);
         let end = route.end_m().unwrap();
-        assert!(
-            end.x < 1.5 && end.x > 1.0,
-            "as close as the wall allows: {end}"
-        );
+        assert!(end.x < 1.5 && end.x > 1.0, "as close as the wall allows: {end}");
     }
 
     #[test]
     fn the_route_does_not_flip_between_near_equal_alternatives() {
         let grid = room(false);
         let mut planner = RoutePlanner::default();
-        let target = TargetBox {
-            label: "cup".into(),
-            min_m: [5.4, 0.0, 3.0],
-            max_m: [5.5, 0.1, 3.1],
-        };
+        let target = TargetBox { label: "cup".into(), min_m: [5.4, 0.0, 3.0], max_m: [5.5, 0.1, 3.1] };
         // Straight behind the table: going round north or south costs the same.
-        let first = planner
-            .plan(&grid, Vec2::new(0.6, 3.0), &target, 1.7)
-            .cloned()
-            .unwrap();
-        let side = |r: &Route| {
-            r.waypoints_m.iter().map(|p| p[1]).sum::<f32>() > 3.0 * r.waypoints_m.len() as f32
-        };
+        let first = planner.plan(&grid, Vec2::new(0.6, 3.0), &target, 1.7).cloned().unwrap();
+        let side = |r: &Route| r.waypoints_m.iter().map(|p| p[1]).sum::<f32>() > 3.0 * r.waypoints_m.len() as f32;
         for k in 0..20 {
             // Jitter the start across the symmetry line.
             let z = 3.0 + if k % 2 == 0 { 0.04 } else { -0.04 };
-            let r = planner
-                .plan(&grid, Vec2::new(0.6, z), &target, 1.7)
-                .cloned()
-                .unwrap();
+            let r = planner.plan(&grid, Vec2::new(0.6, z), &target, 1.7).cloned().unwrap();
             assert_eq!(side(&r), side(&first), "flipped at {k}");
         }
     }
@@ -505,22 +389,9 @@ mod tests {
     fn no_map_and_blocked_starts_are_reported() {
         let mut planner = RoutePlanner::default();
         let empty = TraversabilityGrid::default();
-        assert_eq!(
-            planner.plan(&empty, Vec2::ZERO, &cup_on_table(), 1.7).err(),
-            Some(PlanFailure::NoMap)
-        );
+        assert_eq!(planner.plan(&empty, Vec2::ZERO, &cup_on_table(), 1.7).err(), Some(PlanFailure::NoMap));
         let grid = room(false);
-        assert_eq!(
-            planner
-                .plan(&grid, Vec2::new(3.0, 3.0), &cup_on_table(), 1.7)
-                .err(),
-            Some(PlanFailure::StartBlocked)
-        );
-        assert_eq!(
-            planner
-                .plan(&grid, Vec2::new(-50.0, 3.0), &cup_on_table(), 1.7)
-                .err(),
-            Some(PlanFailure::StartBlocked)
-        );
+        assert_eq!(planner.plan(&grid, Vec2::new(3.0, 3.0), &cup_on_table(), 1.7).err(), Some(PlanFailure::StartBlocked));
+        assert_eq!(planner.plan(&grid, Vec2::new(-50.0, 3.0), &cup_on_table(), 1.7).err(), Some(PlanFailure::StartBlocked));
     }
 }

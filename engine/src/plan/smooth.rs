@@ -71,10 +71,7 @@ mod tests {
         let g = grid(&["....", ".#..", "...."]);
         assert!(line_of_sight(&g, Cell::new(0, 0), Cell::new(3, 0)));
         assert!(!line_of_sight(&g, Cell::new(0, 1), Cell::new(3, 1)));
-        assert!(
-            !line_of_sight(&g, Cell::new(0, 0), Cell::new(2, 2)),
-            "through the block's corner"
-        );
+        assert!(!line_of_sight(&g, Cell::new(0, 0), Cell::new(2, 2)), "through the block's corner");
         assert!(line_of_sight(&g, Cell::new(0, 2), Cell::new(3, 2)));
     }
 
@@ -97,9 +94,6 @@ mod tests {
         let g = grid(&["........"; 8]);
         let mut a = AStar::new();
         let p = a.find_path(&g, Cell::new(0, 0), Cell::new(7, 3)).unwrap();
-        assert_eq!(
-            string_pull(&g, &p.cells),
-            vec![Cell::new(0, 0), Cell::new(7, 3)]
-        );
+        assert_eq!(string_pull(&g, &p.cells), vec![Cell::new(0, 0), Cell::new(7, 3)]);
     }
 }

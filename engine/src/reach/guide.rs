@@ -61,10 +61,7 @@ impl HandCue {
 
 /// The offset from `hand_m` to the nearest point of the target box, world frame.
 pub fn offset_to_box(hand_m: Vec3, target: &TargetBox) -> Vec3 {
-    let (lo, hi) = (
-        Vec3::from_array(target.min_m),
-        Vec3::from_array(target.max_m),
-    );
+    let (lo, hi) = (Vec3::from_array(target.min_m), Vec3::from_array(target.max_m));
     let half = ((hi - lo) * 0.5).max(Vec3::splat(1e-4));
     let centre = (lo + hi) * 0.5;
     let cuboid = Cuboid::new(half);
@@ -94,33 +91,14 @@ impl CueMaker {
 
     /// The cue for a body-frame offset (right, up, forward).
     pub fn cue(&mut self, o: Vec3, user_height_m: f32) -> HandCue {
-        let lateral = self
-            .lateral(o.x)
-            .map(|side| (side, amount(o.x, user_height_m)));
-        let vertical = (o.y.abs() > ALIGNED_M).then(|| {
-            (
-                if o.y > 0.0 {
-                    Vertical::Up
-                } else {
-                    Vertical::Down
-                },
-                amount(o.y, user_height_m),
-            )
-        });
+        let lateral = self.lateral(o.x).map(|side| (side, amount(o.x, user_height_m)));
+        let vertical = (o.y.abs() > ALIGNED_M).then(|| (if o.y > 0.0 { Vertical::Up } else { Vertical::Down }, amount(o.y, user_height_m)));
         let forward = (o.z > ALIGNED_M).then(|| amount(o.z, user_height_m));
-        HandCue {
-            lateral,
-            vertical,
-            forward,
-        }
+        HandCue { lateral, vertical, forward }
     }
 
     fn lateral(&mut self, right_m: f32) -> Option<Side> {
-        let wanted = if right_m > 0.0 {
-            Side::Right
-        } else {
-            Side::Left
-        };
+        let wanted = if right_m > 0.0 { Side::Right } else { Side::Left };
         match self.side {
             // Keep saying the same side while the offset is on that side or just across it.
             Some(s) if s != wanted && right_m.abs() < SIDE_SWITCH_M => None,
@@ -143,11 +121,7 @@ mod tests {
     use super::*;
 
     fn cup() -> TargetBox {
-        TargetBox {
-            label: "cup".into(),
-            min_m: [-0.04, 0.74, -1.04],
-            max_m: [0.04, 0.94, -0.96],
-        }
+        TargetBox { label: "cup".into(), min_m: [-0.04, 0.74, -1.04], max_m: [0.04, 0.94, -0.96] }
     }
 
     #[test]
@@ -176,20 +150,14 @@ mod tests {
     #[test]
     fn left_and_right_never_flip_on_noise_around_the_target() {
         let mut m = CueMaker::default();
-        assert_eq!(
-            m.cue(Vec3::new(-0.2, 0.0, 0.0), 1.7).lateral,
-            Some((Side::Left, Amount::Palms(2)))
-        );
+        assert_eq!(m.cue(Vec3::new(-0.2, 0.0, 0.0), 1.7).lateral, Some((Side::Left, Amount::Palms(2))));
         // Noise of +-6 cm around the edge: never "right".
         for x in [0.05, -0.01, 0.06, 0.02, -0.05, 0.03] {
             let c = m.cue(Vec3::new(x, 0.0, 0.0), 1.7);
             assert_ne!(c.lateral.map(|l| l.0), Some(Side::Right), "{x}");
         }
         // Clearly to the right now: it switches.
-        assert_eq!(
-            m.cue(Vec3::new(0.12, 0.0, 0.0), 1.7).lateral.map(|l| l.0),
-            Some(Side::Right)
-        );
+        assert_eq!(m.cue(Vec3::new(0.12, 0.0, 0.0), 1.7).lateral.map(|l| l.0), Some(Side::Right));
         let c = m.cue(Vec3::new(0.0, -0.1, 0.3), 1.7);
         assert_eq!(c.vertical, Some((Vertical::Down, Amount::Palms(1))));
         assert_eq!(c.forward, Some(Amount::Forearms(1)));

@@ -47,14 +47,8 @@ const NAMES: [&[&str]; HAND_JOINT_COUNT] = [
 
 /// The canonical index of a joint name, if it is one.
 pub fn joint_index(name: &str) -> Option<usize> {
-    let key: String = name
-        .chars()
-        .filter(|c| c.is_ascii_alphanumeric())
-        .map(|c| c.to_ascii_lowercase())
-        .collect();
-    NAMES
-        .iter()
-        .position(|aliases| aliases.contains(&key.as_str()))
+    let key: String = name.chars().filter(|c| c.is_ascii_alphanumeric()).map(|c| c.to_ascii_lowercase()).collect();
+    NAMES.iter().position(|aliases| aliases.contains(&key.as_str()))
 }
 
 /// The joints in canonical order: as given when unnamed, reordered by their names when every
@@ -154,12 +148,7 @@ fn lift_with(frame: &CameraFrame, p: Vec2, d: f32) -> Option<Vec3> {
     let k = frame.intrinsics.scaled_to(size.width_px, size.height_px);
     let (u, v) = (p.x * size.width_px as f32, p.y * size.height_px as f32);
     let p_camera = k.unproject(u, v, d);
-    Some(
-        frame
-            .world_from_camera
-            .to_affine()
-            .transform_point3(p_camera),
-    )
+    Some(frame.world_from_camera.to_affine().transform_point3(p_camera))
 }
 
 /// A fingertip lifted more than this beyond the palm's range was not on the hand.
@@ -197,23 +186,13 @@ pub fn lift_hand(pose: &HandPose, frame: &CameraFrame) -> Option<LiftedHand> {
     };
     let lift_joint = |i: usize| {
         let j = &joints[i];
-        (j.confidence >= MIN_JOINT_CONFIDENCE)
-            .then(|| lift(frame, top_left(j, pose.origin)))
-            .flatten()
-            .filter(|p| plausible(*p))
+        (j.confidence >= MIN_JOINT_CONFIDENCE).then(|| lift(frame, top_left(j, pose.origin))).flatten().filter(|p| plausible(*p))
     };
-    let palm_joints: Vec<&HandJoint> = std::iter::once(WRIST)
-        .chain(KNUCKLES)
-        .map(|i| &joints[i])
-        .filter(|j| j.confidence >= MIN_JOINT_CONFIDENCE)
-        .collect();
+    let palm_joints: Vec<&HandJoint> =
+        std::iter::once(WRIST).chain(KNUCKLES).map(|i| &joints[i]).filter(|j| j.confidence >= MIN_JOINT_CONFIDENCE).collect();
     let palm_m = (palm_joints.len() >= 3)
         .then(|| {
-            let c = palm_joints
-                .iter()
-                .map(|j| top_left(j, pose.origin))
-                .sum::<Vec2>()
-                / palm_joints.len() as f32;
+            let c = palm_joints.iter().map(|j| top_left(j, pose.origin)).sum::<Vec2>() / palm_joints.len() as f32;
             lift(frame, c)
         })
         .flatten()
@@ -223,27 +202,15 @@ pub fn lift_hand(pose: &HandPose, frame: &CameraFrame) -> Option<LiftedHand> {
     // toward the camera's axis). Then the palm steers, and the wrist only without a palm.
     let tip = {
         let j = &joints[INDEX_TIP];
-        (j.confidence >= MIN_JOINT_CONFIDENCE)
-            .then(|| lift_fingertip(frame, top_left(j, pose.origin)))
-            .flatten()
-            .filter(|p| plausible(*p))
+        (j.confidence >= MIN_JOINT_CONFIDENCE).then(|| lift_fingertip(frame, top_left(j, pose.origin))).flatten().filter(|p| plausible(*p))
     }
-    .filter(|t| {
-        palm_m.is_none_or(|palm| {
-            t.distance(camera) <= palm.distance(camera) + FINGERTIP_BEHIND_PALM_M
-        })
-    });
+    .filter(|t| palm_m.is_none_or(|palm| t.distance(camera) <= palm.distance(camera) + FINGERTIP_BEHIND_PALM_M));
     let (point_m, point) = match (tip, palm_m) {
         (Some(t), _) => (t, HandPoint::IndexTip),
         (None, Some(palm)) => (palm, HandPoint::Palm),
         (None, None) => (lift_joint(WRIST)?, HandPoint::Wrist),
     };
-    Some(LiftedHand {
-        point_m,
-        point,
-        palm_m,
-        range_m: point_m.distance(camera),
-    })
+    Some(LiftedHand { point_m, point, palm_m, range_m: point_m.distance(camera) })
 }
 
 /// The One Euro filter (Casiez et al. 2012): strong smoothing while the hand is still, little
@@ -258,12 +225,7 @@ pub struct OneEuro {
 
 impl OneEuro {
     pub fn new(min_cutoff_hz: f32, beta_s_per_m: f32, d_cutoff_hz: f32) -> OneEuro {
-        OneEuro {
-            min_cutoff_hz,
-            beta_s_per_m,
-            d_cutoff_hz,
-            state: None,
-        }
+        OneEuro { min_cutoff_hz, beta_s_per_m, d_cutoff_hz, state: None }
     }
 
     pub fn reset(&mut self) {

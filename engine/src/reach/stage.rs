@@ -137,23 +137,14 @@ impl ReachStage {
 
     /// Enter the stage. `route` is the touch route known now (built in, or from the LLM's
     /// identification); a better one may come later with [`ReachStage::set_route`].
-    pub fn enter(
-        &mut self,
-        t_s: f64,
-        object: &str,
-        target: &TargetBox,
-        floor_y_m: Option<f32>,
-        user_height_m: f32,
-        route: TouchRoute,
-    ) {
+    pub fn enter(&mut self, t_s: f64, object: &str, target: &TargetBox, floor_y_m: Option<f32>, user_height_m: f32, route: TouchRoute) {
         *self = ReachStage::default();
         self.phase = Some(Phase::Orienting);
         self.entered_s = t_s;
         self.best_at_s = t_s;
         self.best_m = f32::INFINITY;
         self.object = object.to_string();
-        self.zone = floor_y_m
-            .map(|f| HeightZone::of((target.min_m[1] + target.max_m[1]) * 0.5 - f, user_height_m));
+        self.zone = floor_y_m.map(|f| HeightZone::of((target.min_m[1] + target.max_m[1]) * 0.5 - f, user_height_m));
         self.route = Some(route);
     }
 
@@ -162,13 +153,7 @@ impl ReachStage {
         let said = self.told_context;
         self.route = Some(route.clone());
         if said && self.active() {
-            return vec![ReachEvent::Say(
-                SpeechClass::Description,
-                Phrase::TouchRoute {
-                    anchors: route.anchors,
-                    relation: route.relation,
-                },
-            )];
+            return vec![ReachEvent::Say(SpeechClass::Description, Phrase::TouchRoute { anchors: route.anchors, relation: route.relation })];
         }
         Vec::new()
     }
@@ -193,21 +178,11 @@ impl ReachStage {
 
     /// The tactile description, again (the user asked).
     pub fn describe(&self) -> Option<Phrase> {
-        self.route.as_ref().map(|r| Phrase::Tactile {
-            description: r.description.clone(),
-            generic: r.generic,
-        })
+        self.route.as_ref().map(|r| Phrase::Tactile { description: r.description.clone(), generic: r.generic })
     }
 
     /// One frame while reaching: leaving, re-orientation, lost hand, failed search.
-    pub fn on_frame(
-        &mut self,
-        t_s: f64,
-        frame: &CameraFrame,
-        target: &TargetBox,
-        user_height_m: f32,
-        act_from_s: f64,
-    ) -> Vec<ReachEvent> {
+    pub fn on_frame(&mut self, t_s: f64, frame: &CameraFrame, target: &TargetBox, user_height_m: f32, act_from_s: f64) -> Vec<ReachEvent> {
         let mut out = Vec::new();
         if !self.active() || frame.tracking != TrackingState::Normal {
             return out;
@@ -217,12 +192,7 @@ impl ReachStage {
         let dwelt = t_s - self.entered_s >= MIN_DWELL_S;
         if dwelt && distance_to_box_m(body, target) > reach_m(user_height_m) + EXIT_EXTRA_M {
             self.phase = None;
-            out.push(ReachEvent::Say(
-                SpeechClass::Correction,
-                Phrase::MovedAway {
-                    object: self.object.clone(),
-                },
-            ));
+            out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::MovedAway { object: self.object.clone() }));
             out.push(ReachEvent::BackToWalking);
             return out;
         }
@@ -234,15 +204,8 @@ impl ReachStage {
         // A chest camera leaning over the object (a low one, reached for) may be level with it
         // or past it: its bearing from there says nothing about how the body faces it.
         let over_it = to_target.length() < ORIENT_OVER_M;
-        let angle = if over_it {
-            0.0
-        } else {
-            signed_angle_deg(fw, to_target)
-        };
-        if self
-            .facing_changed
-            .is_none_or(|(_, f)| f.angle_to(fw).abs().to_degrees() >= ORIENT_TURNING_DEG)
-        {
+        let angle = if over_it { 0.0 } else { signed_angle_deg(fw, to_target) };
+        if self.facing_changed.is_none_or(|(_, f)| f.angle_to(fw).abs().to_degrees() >= ORIENT_TURNING_DEG) {
             self.facing_changed = Some((t_s, fw));
         }
         // Whether the user has stopped turning (the arrival, or the last turn asked for, said
@@ -250,10 +213,7 @@ impl ReachStage {
         // Standing still while an instruction is said and before the reaction to it is
         // listening, not having stopped: judged then, the arrival's own "at 2 o'clock" was
         // followed by "Turn to 2 o'clock" as the user started to turn, which stopped them.
-        let stopped = t_s >= act_from_s + ORIENT_STILL_S
-            && self
-                .facing_changed
-                .is_some_and(|(at, _)| t_s - at >= ORIENT_STILL_S);
+        let stopped = t_s >= act_from_s + ORIENT_STILL_S && self.facing_changed.is_some_and(|(at, _)| t_s - at >= ORIENT_STILL_S);
         let asked_s = self.said_orient_s.unwrap_or(self.entered_s);
         let still = stopped || t_s - asked_s.max(act_from_s) >= ORIENT_WAIT_MAX_S;
         // Turned well away while reaching (an overshot turn), and stopped there: face it again first.
@@ -269,78 +229,46 @@ impl ReachStage {
             if !still && !facing_it_listening {
                 return out;
             }
-            if angle.abs() <= ORIENT_DONE_DEG
-                || (angle.abs() < ORIENT_START_DEG && self.said_orient_s.is_none())
-            {
+            if angle.abs() <= ORIENT_DONE_DEG || (angle.abs() < ORIENT_START_DEG && self.said_orient_s.is_none()) {
                 self.phase = Some(Phase::Guiding);
                 self.last_hand_s.get_or_insert(t_s);
                 if !self.told_context {
                     out.extend(self.context());
                 }
-            } else if self
-                .said_orient_s
-                .is_none_or(|s| t_s - s >= ORIENT_REPEAT_S)
-            {
+            } else if self.said_orient_s.is_none_or(|s| t_s - s >= ORIENT_REPEAT_S) {
                 self.said_orient_s = Some(t_s);
                 // "A little" is a small turn; a larger one is said as a clock hour, so it is
                 // made in one go rather than a little at a time.
                 let phrase = if angle.abs() >= ORIENT_CLOCK_DEG {
-                    Phrase::TurnTo {
-                        clock: clock_hour(angle),
-                    }
+                    Phrase::TurnTo { clock: clock_hour(angle) }
                 } else {
-                    Phrase::ReachTurn {
-                        side: if angle > 0.0 { Side::Right } else { Side::Left },
-                    }
+                    Phrase::ReachTurn { side: if angle > 0.0 { Side::Right } else { Side::Left } }
                 };
                 out.push(ReachEvent::Say(SpeechClass::Progress, phrase));
             }
             return out;
         }
         let since_hand = t_s - self.last_hand_s.unwrap_or(self.entered_s);
-        if since_hand >= HAND_LOST_S
-            && self
-                .said_show_hand_s
-                .is_none_or(|s| t_s - s >= SHOW_HAND_REPEAT_S)
-        {
+        if since_hand >= HAND_LOST_S && self.said_show_hand_s.is_none_or(|s| t_s - s >= SHOW_HAND_REPEAT_S) {
             self.said_show_hand_s = Some(t_s);
             // Near an object the camera cannot see, the hand cannot be seen either: asking to
             // hold it up in front would take it away from the object.
             // Sent toward it by a cue, or last seen close to it.
-            let sent = self.last_cue.is_some()
-                || self
-                    .filter
-                    .and_then(|f| f.value())
-                    .is_some_and(|h| distance_to_box(h, target) <= HAND_NEAR_UNSEEN_M);
+            let sent = self.last_cue.is_some() || self.filter.and_then(|f| f.value()).is_some_and(|h| distance_to_box(h, target) <= HAND_NEAR_UNSEEN_M);
             let unseen = sent && !in_view(frame, target);
-            let phrase = if unseen {
-                Phrase::HandOutOfView
-            } else {
-                Phrase::ShowHand
-            };
+            let phrase = if unseen { Phrase::HandOutOfView } else { Phrase::ShowHand };
             out.push(ReachEvent::Say(SpeechClass::Progress, phrase));
             // Where the camera cannot guide the hand, the touch route can: what to find first.
             if unseen && !self.told_route {
                 if let Some(r) = self.route.as_ref().filter(|r| !r.anchors.is_empty()) {
                     self.told_route = true;
-                    out.push(ReachEvent::Say(
-                        SpeechClass::Description,
-                        Phrase::TouchRoute {
-                            anchors: r.anchors.clone(),
-                            relation: r.relation.clone(),
-                        },
-                    ));
+                    out.push(ReachEvent::Say(SpeechClass::Description, Phrase::TouchRoute { anchors: r.anchors.clone(), relation: r.relation.clone() }));
                 }
             }
         }
         if t_s - self.best_at_s >= NO_PROGRESS_S {
             self.phase = None;
-            out.push(ReachEvent::Say(
-                SpeechClass::Correction,
-                Phrase::ReachRetry {
-                    object: self.object.clone(),
-                },
-            ));
+            out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::ReachRetry { object: self.object.clone() }));
             out.push(ReachEvent::BackToWalking);
         }
         out
@@ -358,44 +286,19 @@ impl ReachStage {
         // One utterance: the scheduler keeps one waiting item per class, and these belong together.
         // (Said without the touch route, the context is 5 s shorter, but the hand stages of the
         // simulated study took longer on average, 55 s against 50 s: docs/study.md.)
-        let (anchors, relation) = self
-            .route
-            .as_ref()
-            .map_or((Vec::new(), String::new()), |r| {
-                (r.anchors.clone(), r.relation.clone())
-            });
+        let (anchors, relation) = self.route.as_ref().map_or((Vec::new(), String::new()), |r| (r.anchors.clone(), r.relation.clone()));
         self.told_route = !anchors.is_empty();
         // The gist of how it feels: this is said while the user is about to reach, so it must be
         // short; "describe it" gives the whole description.
-        let tactile = self
-            .route
-            .as_ref()
-            .filter(|r| !r.description.is_empty())
-            .map(|r| (tactile_gist(&r.description), r.generic));
+        let tactile = self.route.as_ref().filter(|r| !r.description.is_empty()).map(|r| (tactile_gist(&r.description), r.generic));
         // Correction class: said before any hand cue (one waiting item per class would let the
         // first cue replace it), and it is what the user needs first at this scale.
-        out.push(ReachEvent::Say(
-            SpeechClass::Correction,
-            Phrase::ReachContext {
-                zone: self.zone,
-                posture,
-                anchors,
-                relation,
-                tactile,
-            },
-        ));
+        out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::ReachContext { zone: self.zone, posture, anchors, relation, tactile }));
         out
     }
 
     /// A hand pose while reaching, with the depth frame it was seen in.
-    pub fn on_hand(
-        &mut self,
-        t_s: f64,
-        pose: &HandPose,
-        depth: &CameraFrame,
-        target: &TargetBox,
-        user_height_m: f32,
-    ) -> Vec<ReachEvent> {
+    pub fn on_hand(&mut self, t_s: f64, pose: &HandPose, depth: &CameraFrame, target: &TargetBox, user_height_m: f32) -> Vec<ReachEvent> {
         let mut out = Vec::new();
         if self.phase != Some(Phase::Guiding) || depth.tracking != TrackingState::Normal {
             return out;
@@ -404,15 +307,11 @@ impl ReachStage {
             return out;
         };
         let camera = depth.world_from_camera.translation();
-        let target_far = Vec3::from_array(target.max_m)
-            .distance(camera)
-            .max(Vec3::from_array(target.min_m).distance(camera));
+        let target_far = Vec3::from_array(target.max_m).distance(camera).max(Vec3::from_array(target.min_m).distance(camera));
         if hand.range_m > target_far + BEHIND_TARGET_M {
             return out; // the lift went past the hand to what is behind it
         }
-        let filter = self
-            .filter
-            .get_or_insert_with(|| OneEuro::new(1.5, 4.0, 1.0));
+        let filter = self.filter.get_or_insert_with(|| OneEuro::new(1.5, 4.0, 1.0));
         if let (Some(prev), Some(last_s)) = (filter.value(), self.last_hand_s) {
             if prev.distance(hand.point_m) > JUMP_M && t_s - last_s < JUMP_WINDOW_S {
                 self.jumps += 1;
@@ -433,12 +332,7 @@ impl ReachStage {
                 self.phase = Some(Phase::Reached);
                 // Safety: said at once and never displaced by a later warning (one waiting item
                 // per class), since the user must stop moving the hand and take the object.
-                out.push(ReachEvent::Say(
-                    SpeechClass::Safety,
-                    Phrase::Reached {
-                        object: self.object.clone(),
-                    },
-                ));
+                out.push(ReachEvent::Say(SpeechClass::Safety, Phrase::Reached { object: self.object.clone() }));
                 out.push(ReachEvent::Reached);
                 return out;
             }
@@ -458,9 +352,7 @@ impl ReachStage {
         let cue = self.cues.cue(o, user_height_m);
         let due = match &self.last_cue {
             None => true,
-            Some((at, last)) => {
-                t_s - at >= CUE_INTERVAL_S && (*last != cue || t_s - at >= CUE_REPEAT_S)
-            }
+            Some((at, last)) => t_s - at >= CUE_INTERVAL_S && (*last != cue || t_s - at >= CUE_REPEAT_S),
         };
         if due && !cue.is_empty() {
             self.last_cue = Some((t_s, cue.clone()));
@@ -486,11 +378,7 @@ pub fn tactile_gist(description: &str) -> String {
     const ENOUGH_WORDS: usize = 6;
     let mut out = String::new();
     let mut words = 0;
-    for clause in description
-        .split([',', '.', ';', '\u{ff0c}', '\u{3002}', '\u{ff1b}'])
-        .map(str::trim)
-        .filter(|c| !c.is_empty())
-    {
+    for clause in description.split([',', '.', ';', '\u{ff0c}', '\u{3002}', '\u{ff1b}']).map(str::trim).filter(|c| !c.is_empty()) {
         let n = clause.split_whitespace().count().max(1);
         if !out.is_empty() && (words >= ENOUGH_WORDS || words + n > TACTILE_GIST_WORDS) {
             break;
@@ -499,11 +387,7 @@ pub fn tactile_gist(description: &str) -> String {
             out.push_str(if clause.is_ascii() { ", " } else { "\u{ff0c}" });
         }
         if out.is_empty() && n > TACTILE_GIST_WORDS {
-            out = clause
-                .split_whitespace()
-                .take(TACTILE_GIST_WORDS)
-                .collect::<Vec<_>>()
-                .join(" ");
+            out = clause.split_whitespace().take(TACTILE_GIST_WORDS).collect::<Vec<_>>().join(" ");
             break;
         }
         out.push_str(clause);
@@ -515,17 +399,8 @@ pub fn tactile_gist(description: &str) -> String {
 /// Whether the centre of the target box's image is in the camera's image.
 fn in_view(frame: &CameraFrame, target: &TargetBox) -> bool {
     let camera_from_world = frame.world_from_camera.to_affine().inverse();
-    project_box(
-        &camera_from_world,
-        frame,
-        Vec3::from_array(target.min_m),
-        Vec3::from_array(target.max_m),
-    )
-    .is_some_and(|p| {
-        let (u, v) = (
-            0.5 * (p.box_norm[0] + p.box_norm[2]),
-            0.5 * (p.box_norm[1] + p.box_norm[3]),
-        );
+    project_box(&camera_from_world, frame, Vec3::from_array(target.min_m), Vec3::from_array(target.max_m)).is_some_and(|p| {
+        let (u, v) = (0.5 * (p.box_norm[0] + p.box_norm[2]), 0.5 * (p.box_norm[1] + p.box_norm[3]));
         (0.0..=1.0).contains(&u) && (0.0..=1.0).contains(&v)
     })
 }
@@ -539,21 +414,14 @@ mod tests {
 
     /// A cup 0.6 m ahead of the camera (at the origin, looking down -z), a little below it (in view).
     fn target() -> TargetBox {
-        TargetBox {
-            label: "cup".into(),
-            min_m: [-0.04, -0.22, -0.64],
-            max_m: [0.04, -0.02, -0.56],
-        }
+        TargetBox { label: "cup".into(), min_m: [-0.04, -0.22, -0.64], max_m: [0.04, -0.02, -0.56] }
     }
 
     /// Depth with the cup and a hand-sized box at `hand` (camera frame), and the hand pose whose
     /// joints all sit on the hand's image position (Vision's bottom-left origin).
     fn scene(t: f64, hand: Option<Vec3>) -> (CameraFrame, Option<HandPose>) {
         let tb = target();
-        let cup = (
-            (Vec3::from_array(tb.min_m) + Vec3::from_array(tb.max_m)) * 0.5,
-            Vec3::new(0.04, 0.10, 0.04),
-        );
+        let cup = ((Vec3::from_array(tb.min_m) + Vec3::from_array(tb.max_m)) * 0.5, Vec3::new(0.04, 0.10, 0.04));
         let mut boxes = vec![cup];
         if let Some(h) = hand {
             boxes.push((h, Vec3::new(0.04, 0.04, 0.01)));
@@ -563,22 +431,12 @@ mod tests {
         let pose = hand.map(|h| {
             let front = Vec3::new(h.x, h.y, h.z + 0.01);
             let px = f.intrinsics.project(front).unwrap_or_default();
-            let (x, y) = (
-                px.x / f.intrinsics.width_px as f32,
-                1.0 - px.y / f.intrinsics.height_px as f32,
-            );
+            let (x, y) = (px.x / f.intrinsics.width_px as f32, 1.0 - px.y / f.intrinsics.height_px as f32);
             HandPose {
                 frame_timestamp_s: t,
                 chirality: None,
                 origin: ImageOrigin::BottomLeft,
-                joints: (0..21)
-                    .map(|_| HandJoint {
-                        x,
-                        y,
-                        confidence: 0.9,
-                        name: None,
-                    })
-                    .collect(),
+                joints: (0..21).map(|_| HandJoint { x, y, confidence: 0.9, name: None }).collect(),
             }
         });
         (f, pose)
@@ -587,24 +445,12 @@ mod tests {
     /// The scene at `t` with the camera turned `left_deg` to the left of the cup.
     fn at(t: f64, left_deg: f32) -> CameraFrame {
         let (mut f, _) = scene(t, None);
-        f.world_from_camera = Pose::from_rotation_translation(
-            glam::Quat::from_rotation_y(left_deg.to_radians()),
-            Vec3::ZERO,
-        );
+        f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(left_deg.to_radians()), Vec3::ZERO);
         f
     }
 
     fn said(events: &[ReachEvent]) -> Vec<Phrase> {
-        events
-            .iter()
-            .filter_map(|e| {
-                if let ReachEvent::Say(_, p) = e {
-                    Some(p.clone())
-                } else {
-                    None
-                }
-            })
-            .collect()
+        events.iter().filter_map(|e| if let ReachEvent::Say(_, p) = e { Some(p.clone()) } else { None }).collect()
     }
 
     fn entered() -> (ReachStage, Vec<ReachEvent>) {
@@ -632,22 +478,12 @@ mod tests {
         let (s, ev) = entered();
         assert_eq!(s.phase, Some(Phase::Guiding));
         let p = said(&ev);
-        assert!(
-            matches!(
-                &p[0],
-                Phrase::ReachContext {
-                    zone: Some(_),
-                    tactile: Some(_),
-                    ..
-                }
-            ),
-            "{p:?}"
-        );
-        assert_eq!(tactile_gist("Stainless steel, with tall cylinder, cool smooth metal, slightly textured screw lid."), "Stainless steel, with tall cylinder, cool smooth metal");
+        assert!(matches!(&p[0], Phrase::ReachContext { zone: Some(_), tactile: Some(_), .. }), "{p:?}");
         assert_eq!(
-            tactile_gist("About a hand tall, smooth and cool, metal, tall cylinder"),
-            "About a hand tall, smooth and cool"
+            tactile_gist("Stainless steel, with tall cylinder, cool smooth metal, slightly textured screw lid."),
+            "Stainless steel, with tall cylinder, cool smooth metal"
         );
+        assert_eq!(tactile_gist("About a hand tall, smooth and cool, metal, tall cylinder"), "About a hand tall, smooth and cool");
         assert_eq!(tactile_gist("smooth"), "smooth");
         assert_eq!(tactile_gist("a b c d e f g h i j"), "a b c d e f g h");
         assert_eq!(tactile_gist(""), "");
@@ -662,21 +498,12 @@ mod tests {
             &target(),
             None,
             1.7,
-            TouchRoute {
-                anchors: vec![],
-                relation: String::new(),
-                nearby: vec![],
-                description: String::new(),
-                generic: true,
-            },
+            TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true },
         );
         let (mut f, _) = scene(0.1, None);
         // Camera turned 35 degrees left: the cup is a little to the right. Nothing is said
         // before the user has stood still a moment (they may still be turning as asked).
-        f.world_from_camera = Pose::from_rotation_translation(
-            glam::Quat::from_rotation_y(35f32.to_radians()),
-            Vec3::ZERO,
-        );
+        f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_y(35f32.to_radians()), Vec3::ZERO);
         assert!(said(&s.on_frame(0.1, &f, &target(), 1.7, f64::NEG_INFINITY)).is_empty());
         let p = said(&s.on_frame(1.0, &f, &target(), 1.7, f64::NEG_INFINITY));
         assert_eq!(p, vec![Phrase::ReachTurn { side: Side::Right }]);
@@ -692,33 +519,16 @@ mod tests {
             &target(),
             None,
             1.7,
-            TouchRoute {
-                anchors: vec![],
-                relation: String::new(),
-                nearby: vec![],
-                description: String::new(),
-                generic: true,
-            },
+            TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true },
         );
         // Turned 90 degrees left: "Turn to 3 o'clock", in one go.
-        assert!(
-            said(&s.on_frame(0.1, &at(0.1, 90.0), &target(), 1.7, f64::NEG_INFINITY)).is_empty()
-        );
-        assert_eq!(
-            said(&s.on_frame(1.0, &at(1.0, 90.0), &target(), 1.7, f64::NEG_INFINITY)),
-            vec![Phrase::TurnTo { clock: 3 }]
-        );
+        assert!(said(&s.on_frame(0.1, &at(0.1, 90.0), &target(), 1.7, f64::NEG_INFINITY)).is_empty());
+        assert_eq!(said(&s.on_frame(1.0, &at(1.0, 90.0), &target(), 1.7, f64::NEG_INFINITY)), vec![Phrase::TurnTo { clock: 3 }]);
         // Turning toward it (slowly, 20 degrees a second) for 3 s: not told again.
         let mut t = 1.0;
         while t < 4.0 {
             t += 1.0 / 30.0;
-            let p = said(&s.on_frame(
-                t,
-                &at(t, 90.0 - 20.0 * (t - 1.0) as f32),
-                &target(),
-                1.7,
-                f64::NEG_INFINITY,
-            ));
+            let p = said(&s.on_frame(t, &at(t, 90.0 - 20.0 * (t - 1.0) as f32), &target(), 1.7, f64::NEG_INFINITY));
             assert!(p.is_empty(), "told again while turning at {t:.2}: {p:?}");
         }
         // Stopped at 30 degrees left, short of the 15 that count as facing it: told the rest,
@@ -726,13 +536,7 @@ mod tests {
         let mut told = Vec::new();
         while t < 6.9 {
             t += 1.0 / 30.0;
-            told.extend(said(&s.on_frame(
-                t,
-                &at(t, 30.0),
-                &target(),
-                1.7,
-                f64::NEG_INFINITY,
-            )));
+            told.extend(said(&s.on_frame(t, &at(t, 30.0), &target(), 1.7, f64::NEG_INFINITY)));
         }
         assert_eq!(told, vec![Phrase::ReachTurn { side: Side::Right }]);
     }
@@ -742,36 +546,17 @@ mod tests {
         // Entered 90 degrees off (the arrival said "at 3 o'clock"); the user stands still while
         // it is said and reacts (until 4 s), then turns right onto it in 1.5 s.
         let mut s = ReachStage::default();
-        let route = TouchRoute {
-            anchors: vec![],
-            relation: String::new(),
-            nearby: vec![],
-            description: String::new(),
-            generic: true,
-        };
+        let route = TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true };
         s.enter(0.0, "cup", &target(), None, 1.7, route);
         let mut told = Vec::new();
         let mut t = 0.0;
         while t < 7.0 {
             t += 1.0 / 30.0;
-            let yaw = if t < 4.0 {
-                90.0
-            } else {
-                (90.0 - 60.0 * (t - 4.0) as f32).max(0.0)
-            };
+            let yaw = if t < 4.0 { 90.0 } else { (90.0 - 60.0 * (t - 4.0) as f32).max(0.0) };
             told.extend(said(&s.on_frame(t, &at(t, yaw), &target(), 1.7, 4.0)));
         }
-        assert!(
-            !told
-                .iter()
-                .any(|p| matches!(p, Phrase::TurnTo { .. } | Phrase::ReachTurn { .. })),
-            "not told to turn while listening: {told:?}"
-        );
-        assert!(
-            told.iter()
-                .any(|p| matches!(p, Phrase::ReachContext { .. })),
-            "facing it: {told:?}"
-        );
+        assert!(!told.iter().any(|p| matches!(p, Phrase::TurnTo { .. } | Phrase::ReachTurn { .. })), "not told to turn while listening: {told:?}");
+        assert!(told.iter().any(|p| matches!(p, Phrase::ReachContext { .. })), "facing it: {told:?}");
     }
 
     #[test]
@@ -780,13 +565,7 @@ mod tests {
         // on to 40 degrees past it, then stands. Facing it for a moment mid-turn is not facing
         // it: the turn back comes once they stand, and the context only after that.
         let mut s = ReachStage::default();
-        let route = TouchRoute {
-            anchors: vec![],
-            relation: String::new(),
-            nearby: vec![],
-            description: String::new(),
-            generic: true,
-        };
+        let route = TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true };
         s.enter(0.0, "cup", &target(), None, 1.7, route);
         let mut told = Vec::new();
         let mut t = 0.0;
@@ -795,19 +574,8 @@ mod tests {
             let yaw = (90.0 - 60.0 * t as f32).max(-40.0);
             told.extend(said(&s.on_frame(t, &at(t, yaw), &target(), 1.7, 0.0)));
         }
-        assert!(
-            matches!(
-                told.first(),
-                Some(Phrase::TurnTo { .. } | Phrase::ReachTurn { side: Side::Left })
-            ),
-            "{told:?}"
-        );
-        assert!(
-            !told
-                .iter()
-                .any(|p| matches!(p, Phrase::ReachContext { .. })),
-            "{told:?}"
-        );
+        assert!(matches!(told.first(), Some(Phrase::TurnTo { .. } | Phrase::ReachTurn { side: Side::Left })), "{told:?}");
+        assert!(!told.iter().any(|p| matches!(p, Phrase::ReachContext { .. })), "{told:?}");
     }
 
     #[test]
@@ -834,28 +602,15 @@ mod tests {
             }
         }
         assert!(!cues.is_empty());
-        assert!(
-            cues.iter()
-                .all(|c| c.lateral.is_none_or(|(side, _)| side == Side::Right)),
-            "flipped: {cues:?}"
-        );
-        assert!(
-            matches!(cues[0].lateral, Some((Side::Right, Amount::Palms(2..=3)))),
-            "{:?}",
-            cues[0]
-        );
-        assert_eq!(
-            reached_at, None,
-            "6 cm beside the cup and 6 cm in front is not a touch"
-        );
+        assert!(cues.iter().all(|c| c.lateral.is_none_or(|(side, _)| side == Side::Right)), "flipped: {cues:?}");
+        assert!(matches!(cues[0].lateral, Some((Side::Right, Amount::Palms(2..=3)))), "{:?}", cues[0]);
+        assert_eq!(reached_at, None, "6 cm beside the cup and 6 cm in front is not a touch");
         // Now the hand reaches the cup's side.
         let mut reached = false;
         for _ in 0..3 {
             t += 0.1;
             let (f, pose) = scene(t, Some(Vec3::new(-0.06, -0.12, -0.58)));
-            reached |= s
-                .on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7)
-                .contains(&ReachEvent::Reached);
+            reached |= s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7).contains(&ReachEvent::Reached);
         }
         assert!(reached);
         assert_eq!(s.phase, Some(Phase::Reached));
@@ -884,20 +639,12 @@ mod tests {
     #[test]
     fn a_body_turned_away_while_reaching_is_turned_back_without_the_context_again() {
         let (mut s, ev) = entered();
-        assert!(said(&ev)
-            .iter()
-            .any(|p| matches!(p, Phrase::ReachContext { .. })));
+        assert!(said(&ev).iter().any(|p| matches!(p, Phrase::ReachContext { .. })));
         // Overshot a turn: now 90 degrees left of the cup, standing still.
         let mut told = Vec::new();
         for k in 0..30 {
             let t = 0.1 * k as f64;
-            told.extend(said(&s.on_frame(
-                t,
-                &at(t, 90.0),
-                &target(),
-                1.7,
-                f64::NEG_INFINITY,
-            )));
+            told.extend(said(&s.on_frame(t, &at(t, 90.0), &target(), 1.7, f64::NEG_INFINITY)));
         }
         assert_eq!(told, vec![Phrase::TurnTo { clock: 3 }]);
         assert_eq!(s.phase, Some(Phase::Orienting));
@@ -905,21 +652,10 @@ mod tests {
         let mut told = Vec::new();
         for k in 30..45 {
             let t = 0.1 * k as f64;
-            told.extend(said(&s.on_frame(
-                t,
-                &at(t, 0.0),
-                &target(),
-                1.7,
-                f64::NEG_INFINITY,
-            )));
+            told.extend(said(&s.on_frame(t, &at(t, 0.0), &target(), 1.7, f64::NEG_INFINITY)));
         }
         assert_eq!(s.phase, Some(Phase::Guiding));
-        assert!(
-            !told
-                .iter()
-                .any(|p| matches!(p, Phrase::ReachContext { .. })),
-            "{told:?}"
-        );
+        assert!(!told.iter().any(|p| matches!(p, Phrase::ReachContext { .. })), "{told:?}");
     }
 
     #[test]
@@ -932,9 +668,7 @@ mod tests {
         while t < 5.0 && !cued {
             t += 0.1;
             let (f, pose) = scene(t, Some(Vec3::new(-0.25, -0.12, -0.50)));
-            cued = said(&s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7))
-                .iter()
-                .any(|p| matches!(p, Phrase::HandCue(_)));
+            cued = said(&s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7)).iter().any(|p| matches!(p, Phrase::HandCue(_)));
         }
         assert!(cued);
         // ...then the chest tilts up and away (as it does in a squat over a low object): the cup
@@ -943,10 +677,7 @@ mod tests {
         while t < 12.0 {
             t += 0.1;
             let (mut f, _) = scene(t, None);
-            f.world_from_camera = Pose::from_rotation_translation(
-                glam::Quat::from_rotation_x(70f32.to_radians()),
-                Vec3::ZERO,
-            );
+            f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_x(70f32.to_radians()), Vec3::ZERO);
             assert!(!in_view(&f, &tb));
             told.extend(said(&s.on_frame(t, &f, &tb, 1.7, f64::NEG_INFINITY)));
         }
@@ -960,17 +691,10 @@ mod tests {
         let tb = target();
         // (entered at -1 s)
         let (mut f, _) = scene(0.0, None);
-        f.world_from_camera =
-            Pose::from_rotation_translation(glam::Quat::IDENTITY, Vec3::new(0.0, 0.0, 1.5));
-        assert!(
-            !s.on_frame(0.0, &f, &tb, 1.7, f64::NEG_INFINITY)
-                .contains(&ReachEvent::BackToWalking),
-            "within the dwell"
-        );
+        f.world_from_camera = Pose::from_rotation_translation(glam::Quat::IDENTITY, Vec3::new(0.0, 0.0, 1.5));
+        assert!(!s.on_frame(0.0, &f, &tb, 1.7, f64::NEG_INFINITY).contains(&ReachEvent::BackToWalking), "within the dwell");
         let ev = s.on_frame(1.0, &f, &tb, 1.7, f64::NEG_INFINITY);
         assert!(ev.contains(&ReachEvent::BackToWalking));
-        assert!(said(&ev).contains(&Phrase::MovedAway {
-            object: "cup".into()
-        }));
+        assert!(said(&ev).contains(&Phrase::MovedAway { object: "cup".into() }));
     }
 }

@@ -72,39 +72,19 @@ pub fn parse_touch_route(text: &str) -> Result<TouchRouteReport, ReplyError> {
     if text.len() > crate::ground::llm::MAX_REPLY_BYTES {
         return Err(ReplyError::TooLong(text.len()));
     }
-    let r: TouchRouteReport =
-        serde_json::from_str(text.trim()).map_err(|e| ReplyError::NotJson(e.to_string()))?;
+    let r: TouchRouteReport = serde_json::from_str(text.trim()).map_err(|e| ReplyError::NotJson(e.to_string()))?;
     let long = |s: &String| s.chars().count() > MAX_TEXT;
     if r.anchors.is_empty() || r.anchors.iter().any(|a| a.trim().is_empty()) {
-        return Err(ReplyError::Field {
-            field: "anchors",
-            problem: "empty".into(),
-        });
+        return Err(ReplyError::Field { field: "anchors", problem: "empty".into() });
     }
-    for (field, list) in [
-        ("anchors", &r.anchors),
-        ("nearby_objects", &r.nearby_objects),
-        ("tactile_features", &r.tactile_features),
-    ] {
+    for (field, list) in [("anchors", &r.anchors), ("nearby_objects", &r.nearby_objects), ("tactile_features", &r.tactile_features)] {
         if list.len() > MAX_ITEMS || list.iter().any(long) {
-            return Err(ReplyError::Field {
-                field,
-                problem: "too many or too long items".into(),
-            });
+            return Err(ReplyError::Field { field, problem: "too many or too long items".into() });
         }
     }
-    for (field, v) in [
-        ("object_position", &r.object_position),
-        ("material", &r.material),
-        ("shape", &r.shape),
-        ("texture", &r.texture),
-        ("size", &r.size),
-    ] {
+    for (field, v) in [("object_position", &r.object_position), ("material", &r.material), ("shape", &r.shape), ("texture", &r.texture), ("size", &r.size)] {
         if long(v) {
-            return Err(ReplyError::Field {
-                field,
-                problem: "too long".into(),
-            });
+            return Err(ReplyError::Field { field, problem: "too long".into() });
         }
     }
     Ok(r)
@@ -116,13 +96,7 @@ impl TouchRoute {
             anchors: r.anchors.iter().map(|a| a.trim().to_string()).collect(),
             relation: r.object_position.trim().to_string(),
             nearby: r.nearby_objects.clone(),
-            description: describe(
-                &r.size,
-                &r.texture,
-                &r.material,
-                &r.shape,
-                &r.tactile_features,
-            ),
+            description: describe(&r.size, &r.texture, &r.material, &r.shape, &r.tactile_features),
             generic: false,
         }
     }
@@ -130,18 +104,9 @@ impl TouchRoute {
 
 /// "Tall, smooth, metal cylinder, with a screw lid."
 fn describe(size: &str, texture: &str, material: &str, shape: &str, features: &[String]) -> String {
-    let words: Vec<&str> = [size, texture, material, shape]
-        .into_iter()
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .collect();
+    let words: Vec<&str> = [size, texture, material, shape].into_iter().map(str::trim).filter(|s| !s.is_empty()).collect();
     let mut s = words.join(", ");
-    let feats: Vec<&str> = features
-        .iter()
-        .map(|f| f.trim())
-        .filter(|f| !f.is_empty())
-        .take(2)
-        .collect();
+    let feats: Vec<&str> = features.iter().map(|f| f.trim()).filter(|f| !f.is_empty()).take(2).collect();
     if !feats.is_empty() {
         if !s.is_empty() {
             s.push_str(", with ");
@@ -174,41 +139,17 @@ pub struct Placement<'a> {
 /// The route without an LLM: the surface under the target (from the voxel map) and how far in
 /// from its edge nearest the user the object stands; the description from the LLM's
 /// identification answer when there is one, else from the knowledge base.
-pub fn offline_route(
-    wanted: &Wanted,
-    target: &TargetBox,
-    at: Placement<'_>,
-    user_height_m: f32,
-    identified: Option<&ObjectReport>,
-) -> TouchRoute {
-    let Placement {
-        support,
-        on_floor,
-        body_m,
-        voxels,
-    } = at;
+pub fn offline_route(wanted: &Wanted, target: &TargetBox, at: Placement<'_>, user_height_m: f32, identified: Option<&ObjectReport>) -> TouchRoute {
+    let Placement { support, on_floor, body_m, voxels } = at;
     let object = wanted.spoken.clone();
     let (anchors, relation) = if on_floor {
-        (
-            vec![
-                "the floor in front of your feet".to_string(),
-                object.clone(),
-            ],
-            String::new(),
-        )
+        (vec!["the floor in front of your feet".to_string(), object.clone()], String::new())
     } else {
-        let surface = support.map_or_else(
-            || "the edge of the surface".to_string(),
-            |s| format!("the {s} edge"),
-        );
+        let surface = support.map_or_else(|| "the edge of the surface".to_string(), |s| format!("the {s} edge"));
         let relation = match edge_distance_m(target, body_m, voxels) {
             Some(d) if d > 0.03 => {
-                let palms =
-                    ((d / (super::guide::PALM_RATIO * user_height_m)).round() as u32).max(1);
-                format!(
-                    "about {palms} palm{} in from the edge",
-                    if palms == 1 { "" } else { "s" }
-                )
+                let palms = ((d / (super::guide::PALM_RATIO * user_height_m)).round() as u32).max(1);
+                format!("about {palms} palm{} in from the edge", if palms == 1 { "" } else { "s" })
             }
             Some(_) => "right at the edge".to_string(),
             None => String::new(),
@@ -216,37 +157,19 @@ pub fn offline_route(
         (vec![surface, object.clone()], relation)
     };
     let description = match identified {
-        Some(r) => describe(
-            &r.size,
-            &r.texture,
-            &r.material,
-            &r.shape,
-            &r.tactile_features,
-        ),
+        Some(r) => describe(&r.size, &r.texture, &r.material, &r.shape, &r.tactile_features),
         None => wanted.concept.map_or_else(String::new, |c| {
             let t = c.tactile;
-            capital_sentence(&format!(
-                "{}, {}, {}, {}, with {}",
-                t.size, t.texture, t.material, t.shape, t.features
-            ))
+            capital_sentence(&format!("{}, {}, {}, {}, with {}", t.size, t.texture, t.material, t.shape, t.features))
         }),
     };
-    TouchRoute {
-        anchors,
-        relation,
-        nearby: Vec::new(),
-        description,
-        generic: identified.is_none(),
-    }
+    TouchRoute { anchors, relation, nearby: Vec::new(), description, generic: identified.is_none() }
 }
 
 /// Distance from the target's side nearest the user to the edge of the surface it stands on,
 /// following occupied voxels just under its base toward the user.
 fn edge_distance_m(target: &TargetBox, body_m: Vec2, voxels: &VoxelMap) -> Option<f32> {
-    let (lo, hi) = (
-        Vec3::from_array(target.min_m),
-        Vec3::from_array(target.max_m),
-    );
+    let (lo, hi) = (Vec3::from_array(target.min_m), Vec3::from_array(target.max_m));
     let centre = Vec2::new((lo.x + hi.x) * 0.5, (lo.z + hi.z) * 0.5);
     let dir = (body_m - centre).try_normalize()?;
     // Leave the target's own footprint first.
@@ -289,67 +212,29 @@ mod tests {
         let r = parse_touch_route(&report()).expect("valid");
         let route = TouchRoute::from_llm(&r);
         assert_eq!(route.anchors, vec!["the table edge", "the thermos cup"]);
-        assert_eq!(
-            route.description,
-            "About a hand tall, smooth, stainless steel, tall cylinder, with a screw lid."
-        );
+        assert_eq!(route.description, "About a hand tall, smooth, stainless steel, tall cylinder, with a screw lid.");
         assert!(!route.generic);
         assert!(parse_touch_route("{}").is_err());
-        assert!(parse_touch_route(
-            &report().replace("[\"the table edge\",\"the thermos cup\"]", "[]")
-        )
-        .is_err());
+        assert!(parse_touch_route(&report().replace("[\"the table edge\",\"the thermos cup\"]", "[]")).is_err());
         assert!(parse_touch_route(&report().replace('}', ",\"x\":1}")).is_err());
         assert!(parse_touch_route("the table edge").is_err());
         let schema = touch_route_schema();
         assert_eq!(schema["required"].as_array().map(Vec::len), Some(8));
     }
 
-    fn at<'a>(
-        support: Option<&'a str>,
-        on_floor: bool,
-        body_m: Vec2,
-        voxels: &'a VoxelMap,
-    ) -> Placement<'a> {
-        Placement {
-            support,
-            on_floor,
-            body_m,
-            voxels,
-        }
+    fn at<'a>(support: Option<&'a str>, on_floor: bool, body_m: Vec2, voxels: &'a VoxelMap) -> Placement<'a> {
+        Placement { support, on_floor, body_m, voxels }
     }
 
     #[test]
     fn offline_routes_use_the_knowledge_base_and_say_so() {
         let voxels = VoxelMap::new();
-        let t = TargetBox {
-            label: "thermos".into(),
-            min_m: [0.0, 0.74, 0.0],
-            max_m: [0.07, 0.94, 0.07],
-        };
-        let route = offline_route(
-            &Wanted::new("thermos"),
-            &t,
-            at(Some("table"), false, Vec2::new(0.0, 1.0), &voxels),
-            1.7,
-            None,
-        );
+        let t = TargetBox { label: "thermos".into(), min_m: [0.0, 0.74, 0.0], max_m: [0.07, 0.94, 0.07] };
+        let route = offline_route(&Wanted::new("thermos"), &t, at(Some("table"), false, Vec2::new(0.0, 1.0), &voxels), 1.7, None);
         assert_eq!(route.anchors[0], "the table edge");
         assert!(route.generic);
-        assert!(
-            route
-                .description
-                .starts_with("About a hand tall, smooth and cool, metal, tall cylinder"),
-            "{}",
-            route.description
-        );
-        let floor = offline_route(
-            &Wanted::new("keys"),
-            &t,
-            at(None, true, Vec2::ZERO, &voxels),
-            1.7,
-            None,
-        );
+        assert!(route.description.starts_with("About a hand tall, smooth and cool, metal, tall cylinder"), "{}", route.description);
+        let floor = offline_route(&Wanted::new("keys"), &t, at(None, true, Vec2::ZERO, &voxels), 1.7, None);
         assert_eq!(floor.anchors[0], "the floor in front of your feet");
     }
 }

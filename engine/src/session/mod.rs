@@ -45,10 +45,7 @@ impl SessionMeta {
         let mut m = BTreeMap::new();
         m.insert("format_version".into(), FORMAT_VERSION.to_string());
         m.insert("engine_version".into(), env!("CARGO_PKG_VERSION").into());
-        m.insert(
-            "config".into(),
-            serde_json::to_string(&self.config).unwrap_or_default(),
-        );
+        m.insert("config".into(), serde_json::to_string(&self.config).unwrap_or_default());
         m.insert("source".into(), self.source.clone());
         m.insert("description".into(), self.description.clone());
         m
@@ -58,22 +55,13 @@ impl SessionMeta {
         let version: u32 = m
             .get("format_version")
             .and_then(|v| v.parse().ok())
-            .ok_or_else(|| SessionError::Malformed {
-                offset: 0,
-                detail: "metadata has no format_version".into(),
-            })?;
+            .ok_or_else(|| SessionError::Malformed { offset: 0, detail: "metadata has no format_version".into() })?;
         if version != FORMAT_VERSION {
-            return Err(SessionError::UnsupportedVersion {
-                found: version,
-                supported: FORMAT_VERSION,
-            });
+            return Err(SessionError::UnsupportedVersion { found: version, supported: FORMAT_VERSION });
         }
         let config = match m.get("config") {
             Some(json) => serde_json::from_str::<Config>(json)
-                .map_err(|e| SessionError::Malformed {
-                    offset: 0,
-                    detail: format!("metadata config: {e}"),
-                })?
+                .map_err(|e| SessionError::Malformed { offset: 0, detail: format!("metadata config: {e}") })?
                 .sanitized(),
             None => Config::default(),
         };
@@ -91,15 +79,11 @@ pub enum SessionError {
     NotMcap,
     #[error("not a Touvigation session: {0}")]
     NotASession(String),
-    #[error(
-        "session format version {found} is not supported (this build reads version {supported})"
-    )]
+    #[error("session format version {found} is not supported (this build reads version {supported})")]
     UnsupportedVersion { found: u32, supported: u32 },
     #[error("malformed session at byte {offset}: {detail}")]
     Malformed { offset: u64, detail: String },
-    #[error(
-        "chunk compressed with {0} cannot be read by this build (write sessions uncompressed)"
-    )]
+    #[error("chunk compressed with {0} cannot be read by this build (write sessions uncompressed)")]
     CompressedChunk(String),
     #[error("cannot record input at session time {t_s}: times must be finite, non-negative and non-decreasing")]
     BadTime { t_s: f64 },

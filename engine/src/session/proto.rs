@@ -99,8 +99,7 @@ pub fn fields(mut buf: &[u8]) -> impl Iterator<Item = Result<(u32, Value<'_>), &
                 FIXED64 => Value::Fixed64(u64::from_le_bytes(take::<8>(&mut buf)?)),
                 FIXED32 => Value::Fixed32(u32::from_le_bytes(take::<4>(&mut buf)?)),
                 LEN => {
-                    let len =
-                        usize::try_from(read_varint(&mut buf)?).map_err(|_| "length too large")?;
+                    let len = usize::try_from(read_varint(&mut buf)?).map_err(|_| "length too large")?;
                     if len > buf.len() {
                         return Err("length past end of message");
                     }
@@ -153,15 +152,7 @@ pub struct RawImage<'a> {
     pub data: &'a [u8],
 }
 
-pub fn encode_raw_image(
-    t_ns: u64,
-    frame_id: &str,
-    width: u32,
-    height: u32,
-    encoding: &str,
-    step: u32,
-    data: &[u8],
-) -> Vec<u8> {
+pub fn encode_raw_image(t_ns: u64, frame_id: &str, width: u32, height: u32, encoding: &str, step: u32, data: &[u8]) -> Vec<u8> {
     let mut e = Enc::default();
     e.timestamp(1, t_ns);
     e.fixed32(2, width);
@@ -188,12 +179,7 @@ pub fn decode_raw_image(buf: &[u8]) -> Result<RawImage<'_>, &'static str> {
     Ok(img)
 }
 
-pub fn encode_pose_in_frame(
-    t_ns: u64,
-    frame_id: &str,
-    position: [f64; 3],
-    orientation_xyzw: [f64; 4],
-) -> Vec<u8> {
+pub fn encode_pose_in_frame(t_ns: u64, frame_id: &str, position: [f64; 3], orientation_xyzw: [f64; 4]) -> Vec<u8> {
     let mut e = Enc::default();
     e.timestamp(1, t_ns);
     e.string(2, frame_id);
@@ -213,16 +199,7 @@ pub fn encode_pose_in_frame(
 }
 
 /// `foxglove.CameraCalibration` for a pinhole camera without distortion.
-pub fn encode_camera_calibration(
-    t_ns: u64,
-    frame_id: &str,
-    width: u32,
-    height: u32,
-    fx: f64,
-    fy: f64,
-    cx: f64,
-    cy: f64,
-) -> Vec<u8> {
+pub fn encode_camera_calibration(t_ns: u64, frame_id: &str, width: u32, height: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Vec<u8> {
     let mut e = Enc::default();
     e.timestamp(1, t_ns);
     e.fixed32(2, width);
@@ -284,13 +261,7 @@ fn timestamp_file() -> Vec<u8> {
         "google/protobuf/timestamp.proto",
         "google.protobuf",
         &[],
-        &[descriptor(
-            "Timestamp",
-            &[
-                Field("seconds", 1, LABEL_OPTIONAL, TYPE_INT64, ""),
-                Field("nanos", 2, LABEL_OPTIONAL, TYPE_INT32, ""),
-            ],
-        )],
+        &[descriptor("Timestamp", &[Field("seconds", 1, LABEL_OPTIONAL, TYPE_INT64, ""), Field("nanos", 2, LABEL_OPTIONAL, TYPE_INT32, "")])],
     )
 }
 
@@ -317,28 +288,11 @@ pub fn raw_image_descriptor_set() -> Vec<u8> {
             Field("data", 6, LABEL_OPTIONAL, TYPE_BYTES, ""),
         ],
     );
-    set(&[
-        timestamp_file(),
-        file(
-            "foxglove/RawImage.proto",
-            "foxglove",
-            &["google/protobuf/timestamp.proto"],
-            &[msg],
-        ),
-    ])
+    set(&[timestamp_file(), file("foxglove/RawImage.proto", "foxglove", &["google/protobuf/timestamp.proto"], &[msg])])
 }
 
 pub fn pose_in_frame_descriptor_set() -> Vec<u8> {
-    let xyz = |name| {
-        descriptor(
-            name,
-            &[
-                Field("x", 1, LABEL_OPTIONAL, TYPE_DOUBLE, ""),
-                Field("y", 2, LABEL_OPTIONAL, TYPE_DOUBLE, ""),
-                Field("z", 3, LABEL_OPTIONAL, TYPE_DOUBLE, ""),
-            ],
-        )
-    };
+    let xyz = |name| descriptor(name, &[Field("x", 1, LABEL_OPTIONAL, TYPE_DOUBLE, ""), Field("y", 2, LABEL_OPTIONAL, TYPE_DOUBLE, ""), Field("z", 3, LABEL_OPTIONAL, TYPE_DOUBLE, "")]);
     let quat = descriptor(
         "Quaternion",
         &[
@@ -350,22 +304,7 @@ pub fn pose_in_frame_descriptor_set() -> Vec<u8> {
     );
     let pose = descriptor(
         "Pose",
-        &[
-            Field(
-                "position",
-                1,
-                LABEL_OPTIONAL,
-                TYPE_MESSAGE,
-                ".foxglove.Vector3",
-            ),
-            Field(
-                "orientation",
-                2,
-                LABEL_OPTIONAL,
-                TYPE_MESSAGE,
-                ".foxglove.Quaternion",
-            ),
-        ],
+        &[Field("position", 1, LABEL_OPTIONAL, TYPE_MESSAGE, ".foxglove.Vector3"), Field("orientation", 2, LABEL_OPTIONAL, TYPE_MESSAGE, ".foxglove.Quaternion")],
     );
     let pif = descriptor(
         "PoseInFrame",
@@ -379,18 +318,8 @@ pub fn pose_in_frame_descriptor_set() -> Vec<u8> {
         timestamp_file(),
         file("foxglove/Vector3.proto", "foxglove", &[], &[xyz("Vector3")]),
         file("foxglove/Quaternion.proto", "foxglove", &[], &[quat]),
-        file(
-            "foxglove/Pose.proto",
-            "foxglove",
-            &["foxglove/Quaternion.proto", "foxglove/Vector3.proto"],
-            &[pose],
-        ),
-        file(
-            "foxglove/PoseInFrame.proto",
-            "foxglove",
-            &["foxglove/Pose.proto", "google/protobuf/timestamp.proto"],
-            &[pif],
-        ),
+        file("foxglove/Pose.proto", "foxglove", &["foxglove/Quaternion.proto", "foxglove/Vector3.proto"], &[pose]),
+        file("foxglove/PoseInFrame.proto", "foxglove", &["foxglove/Pose.proto", "google/protobuf/timestamp.proto"], &[pif]),
     ])
 }
 
@@ -409,15 +338,7 @@ pub fn camera_calibration_descriptor_set() -> Vec<u8> {
             Field("P", 8, LABEL_REPEATED, TYPE_DOUBLE, ""),
         ],
     );
-    set(&[
-        timestamp_file(),
-        file(
-            "foxglove/CameraCalibration.proto",
-            "foxglove",
-            &["google/protobuf/timestamp.proto"],
-            &[msg],
-        ),
-    ])
+    set(&[timestamp_file(), file("foxglove/CameraCalibration.proto", "foxglove", &["google/protobuf/timestamp.proto"], &[msg])])
 }
 
 #[cfg(test)]
@@ -429,37 +350,19 @@ mod tests {
         let data = [1u8, 2, 3, 4, 5, 6];
         let bytes = encode_raw_image(1_500_000_000, "camera", 3, 1, "16UC1", 6, &data);
         let img = decode_raw_image(&bytes).unwrap();
-        assert_eq!(
-            (
-                img.width,
-                img.height,
-                img.step,
-                img.encoding.as_str(),
-                img.data
-            ),
-            (3, 1, 6, "16UC1", &data[..])
-        );
+        assert_eq!((img.width, img.height, img.step, img.encoding.as_str(), img.data), (3, 1, 6, "16UC1", &data[..]));
     }
 
     #[test]
     fn malformed_bytes_are_errors_not_panics() {
-        for bad in [
-            &[0x0a, 0xff][..],
-            &[0x32, 0x05, 1, 2][..],
-            &[0xff; 12][..],
-            &[0x0d, 1, 2][..],
-        ] {
+        for bad in [&[0x0a, 0xff][..], &[0x32, 0x05, 1, 2][..], &[0xff; 12][..], &[0x0d, 1, 2][..]] {
             assert!(decode_raw_image(bad).is_err(), "{bad:?}");
         }
     }
 
     #[test]
     fn descriptor_sets_parse_as_protobuf() {
-        for set in [
-            raw_image_descriptor_set(),
-            pose_in_frame_descriptor_set(),
-            camera_calibration_descriptor_set(),
-        ] {
+        for set in [raw_image_descriptor_set(), pose_in_frame_descriptor_set(), camera_calibration_descriptor_set()] {
             let files: Vec<_> = fields(&set).collect::<Result<_, _>>().unwrap();
             assert!(files.len() >= 2);
         }

@@ -6,9 +6,7 @@ use std::collections::BTreeMap;
 
 use mcap::records::Record;
 
-use super::{
-    proto, SessionError, SessionMeta, METADATA_NAME, TOPIC_CONFIDENCE, TOPIC_DEPTH, TOPIC_INPUT,
-};
+use super::{proto, SessionError, SessionMeta, METADATA_NAME, TOPIC_CONFIDENCE, TOPIC_DEPTH, TOPIC_INPUT};
 use crate::input::{DepthSize, Input};
 
 const MAGIC: &[u8] = mcap::MAGIC;
@@ -70,10 +68,7 @@ pub fn read_session(bytes: &[u8]) -> Result<Session, SessionError> {
     while offset < bytes.len() && !state.ended {
         let rest = &bytes[offset..];
         if rest.len() < RECORD_PREFIX_LEN {
-            truncated = Some(Truncation {
-                offset: offset as u64,
-                reason: "file ends inside a record header".into(),
-            });
+            truncated = Some(Truncation { offset: offset as u64, reason: "file ends inside a record header".into() });
             break;
         }
         let op = rest[0];
@@ -93,20 +88,10 @@ pub fn read_session(bytes: &[u8]) -> Result<Session, SessionError> {
         offset += RECORD_PREFIX_LEN + len as usize;
     }
     if truncated.is_none() && !state.ended {
-        truncated = Some(Truncation {
-            offset: bytes.len() as u64,
-            reason: "file ends without a data-end record".into(),
-        });
+        truncated = Some(Truncation { offset: bytes.len() as u64, reason: "file ends without a data-end record".into() });
     }
-    let meta = state
-        .meta
-        .ok_or_else(|| SessionError::NotASession(format!("no {METADATA_NAME} metadata record")))?;
-    Ok(Session {
-        meta,
-        inputs: state.inputs,
-        truncated,
-        skipped: state.skipped,
-    })
+    let meta = state.meta.ok_or_else(|| SessionError::NotASession(format!("no {METADATA_NAME} metadata record")))?;
+    Ok(Session { meta, inputs: state.inputs, truncated, skipped: state.skipped })
 }
 
 /// MCAP opcodes the reader uses; every other record (schemas, indexes, statistics, summary
@@ -145,9 +130,7 @@ fn fields_fit(op: u8, body: &[u8]) -> bool {
     };
     let mut at = 0usize;
     let take = |at: &mut usize, n: u64| -> Option<()> {
-        let end = (*at as u64)
-            .checked_add(n)
-            .filter(|e| *e <= body.len() as u64)?;
+        let end = (*at as u64).checked_add(n).filter(|e| *e <= body.len() as u64)?;
         *at = end as usize;
         Some(())
     };
@@ -162,9 +145,7 @@ fn fields_fit(op: u8, body: &[u8]) -> bool {
             Prefixed64 => le(at, 8).and_then(|n| take(&mut at, 8).and_then(|_| take(&mut at, n))),
             StringMap => le(at, 4).and_then(|n| {
                 take(&mut at, 4)?;
-                let end = (at as u64)
-                    .checked_add(n)
-                    .filter(|e| *e <= body.len() as u64)? as usize;
+                let end = (at as u64).checked_add(n).filter(|e| *e <= body.len() as u64)? as usize;
                 while at < end {
                     for _ in 0..2 {
                         let len = le(at, 4)?;
@@ -188,25 +169,16 @@ fn fields_fit(op: u8, body: &[u8]) -> bool {
 impl State {
     /// One record body: the ones a session needs are checked and parsed, the rest passed over.
     fn parse(&mut self, offset: u64, op: u8, body: &[u8]) -> Result<(), SessionError> {
-        if !matches!(
-            op,
-            OP_HEADER | OP_FOOTER | OP_CHANNEL | OP_MESSAGE | OP_CHUNK | OP_METADATA | OP_DATA_END
-        ) {
+        if !matches!(op, OP_HEADER | OP_FOOTER | OP_CHANNEL | OP_MESSAGE | OP_CHUNK | OP_METADATA | OP_DATA_END) {
             return Ok(());
         }
         if !fields_fit(op, body) {
-            self.skip(
-                offset,
-                format!("record (opcode {op:#04x}) has a length field past its end"),
-            );
+            self.skip(offset, format!("record (opcode {op:#04x}) has a length field past its end"));
             return Ok(());
         }
         match mcap::read::parse_record(op, body) {
             Ok(record) => self.record(offset, record)?,
-            Err(e) => self.skip(
-                offset,
-                format!("unparseable record (opcode {op:#04x}): {e}"),
-            ),
+            Err(e) => self.skip(offset, format!("unparseable record (opcode {op:#04x}): {e}")),
         }
         Ok(())
     }
@@ -217,15 +189,11 @@ impl State {
 
     fn record(&mut self, offset: u64, record: Record<'_>) -> Result<(), SessionError> {
         match record {
-            Record::Metadata(m) if m.name == METADATA_NAME => {
-                self.meta = Some(SessionMeta::from_record(&m.metadata)?)
-            }
+            Record::Metadata(m) if m.name == METADATA_NAME => self.meta = Some(SessionMeta::from_record(&m.metadata)?),
             Record::Channel(c) => {
                 self.topics.insert(c.id, c.topic);
             }
-            Record::Message { header, data } => {
-                self.message(offset, header.channel_id, header.sequence, &data)
-            }
+            Record::Message { header, data } => self.message(offset, header.channel_id, header.sequence, &data),
             Record::Chunk { header, data } => {
                 if !header.compression.is_empty() {
                     return Err(SessionError::CompressedChunk(header.compression));
@@ -244,18 +212,12 @@ impl State {
         let mut at = 0usize;
         while at < data.len() {
             let rest = &data[at..];
-            let len = rest
-                .get(1..RECORD_PREFIX_LEN)
-                .map(|b| b.iter().rev().fold(0u64, |v, &x| (v << 8) | x as u64));
+            let len = rest.get(1..RECORD_PREFIX_LEN).map(|b| b.iter().rev().fold(0u64, |v, &x| (v << 8) | x as u64));
             let Some(len) = len.filter(|n| *n <= (rest.len() - RECORD_PREFIX_LEN) as u64) else {
                 self.skip(offset, "bad record inside chunk: cut off".into());
                 break;
             };
-            self.parse(
-                offset,
-                rest[0],
-                &rest[RECORD_PREFIX_LEN..RECORD_PREFIX_LEN + len as usize],
-            )?;
+            self.parse(offset, rest[0], &rest[RECORD_PREFIX_LEN..RECORD_PREFIX_LEN + len as usize])?;
             at += RECORD_PREFIX_LEN + len as usize;
         }
         Ok(())
@@ -286,32 +248,15 @@ impl State {
     }
 
     fn input_message(&mut self, data: &[u8]) -> Result<(), String> {
-        let mut envelope: serde_json::Value =
-            serde_json::from_slice(data).map_err(|e| format!("invalid JSON: {e}"))?;
-        let t_s = envelope
-            .get("t_s")
-            .and_then(|v| v.as_f64())
-            .ok_or("no t_s")?;
-        let depth_seq = envelope
-            .get("depth_seq")
-            .and_then(|v| v.as_u64())
-            .map(|s| s as u32);
-        let input_json = envelope
-            .get_mut("input")
-            .map(serde_json::Value::take)
-            .ok_or("no input")?;
-        let mut input: Input =
-            serde_json::from_value(input_json).map_err(|e| format!("not an input: {e}"))?;
+        let mut envelope: serde_json::Value = serde_json::from_slice(data).map_err(|e| format!("invalid JSON: {e}"))?;
+        let t_s = envelope.get("t_s").and_then(|v| v.as_f64()).ok_or("no t_s")?;
+        let depth_seq = envelope.get("depth_seq").and_then(|v| v.as_u64()).map(|s| s as u32);
+        let input_json = envelope.get_mut("input").map(serde_json::Value::take).ok_or("no input")?;
+        let mut input: Input = serde_json::from_value(input_json).map_err(|e| format!("not an input: {e}"))?;
         if let (Input::Frame(frame), Some(seq)) = (&mut input, depth_seq) {
-            let (size, depth_m) = self
-                .depth
-                .remove(&seq)
-                .ok_or(format!("frame refers to missing depth map {seq}"))?;
+            let (size, depth_m) = self.depth.remove(&seq).ok_or(format!("frame refers to missing depth map {seq}"))?;
             if frame.depth_size != Some(size) {
-                return Err(format!(
-                    "frame says depth is {:?} but depth map {seq} is {size:?}",
-                    frame.depth_size
-                ));
+                return Err(format!("frame says depth is {:?} but depth map {seq} is {size:?}", frame.depth_size));
             }
             frame.depth_m = depth_m;
             frame.confidence = self.confidence.remove(&seq).unwrap_or_default();
@@ -324,27 +269,15 @@ impl State {
 fn decode_depth(data: &[u8]) -> Result<(DepthSize, Vec<f32>), String> {
     let img = proto::decode_raw_image(data)?;
     let pixels = img.width as usize * img.height as usize;
-    let size = DepthSize {
-        width_px: img.width,
-        height_px: img.height,
-    };
+    let size = DepthSize { width_px: img.width, height_px: img.height };
     let depth_m: Vec<f32> = match img.encoding.as_str() {
-        "16UC1" if img.data.len() == pixels * 2 => img
-            .data
-            .chunks_exact(2)
-            .map(|b| u16::from_le_bytes([b[0], b[1]]) as f32 / 1000.0)
-            .collect(),
-        "32FC1" if img.data.len() == pixels * 4 => img
-            .data
-            .chunks_exact(4)
-            .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-            .collect(),
-        other => {
-            return Err(format!(
-                "depth encoding {other} with {} bytes for {pixels} pixels",
-                img.data.len()
-            ))
+        "16UC1" if img.data.len() == pixels * 2 => {
+            img.data.chunks_exact(2).map(|b| u16::from_le_bytes([b[0], b[1]]) as f32 / 1000.0).collect()
         }
+        "32FC1" if img.data.len() == pixels * 4 => {
+            img.data.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect()
+        }
+        other => return Err(format!("depth encoding {other} with {} bytes for {pixels} pixels", img.data.len())),
     };
     Ok((size, depth_m))
 }
@@ -353,11 +286,7 @@ fn decode_confidence(data: &[u8]) -> Result<Vec<u8>, String> {
     let img = proto::decode_raw_image(data)?;
     let pixels = img.width as usize * img.height as usize;
     if img.encoding != "mono8" || img.data.len() != pixels {
-        return Err(format!(
-            "confidence encoding {} with {} bytes for {pixels} pixels",
-            img.encoding,
-            img.data.len()
-        ));
+        return Err(format!("confidence encoding {} with {} bytes for {pixels} pixels", img.encoding, img.data.len()));
     }
     Ok(img.data.to_vec())
 }

@@ -8,9 +8,7 @@ use mcap::{WriteOptions, Writer};
 use serde_json::json;
 
 use super::{log_time_ns, proto, SessionError, SessionMeta, PROFILE};
-use super::{
-    METADATA_NAME, TOPIC_CALIBRATION, TOPIC_CONFIDENCE, TOPIC_DEPTH, TOPIC_INPUT, TOPIC_POSE,
-};
+use super::{METADATA_NAME, TOPIC_CALIBRATION, TOPIC_CONFIDENCE, TOPIC_DEPTH, TOPIC_INPUT, TOPIC_POSE};
 use crate::input::{CameraFrame, Input};
 
 /// JSON schema for the input channel (documentation for Foxglove; the engine's serde types are
@@ -46,60 +44,22 @@ impl<W: Write + Seek> SessionWriter<W> {
             .compression(None)
             .create(w)
             .map_err(write_err)?;
-        mcap.write_metadata(&mcap::records::Metadata {
-            name: METADATA_NAME.into(),
-            metadata: meta.to_record(),
-        })
-        .map_err(write_err)?;
-        let input_schema = mcap
-            .add_schema("touvigation.Input", "jsonschema", INPUT_SCHEMA.as_bytes())
+        mcap.write_metadata(&mcap::records::Metadata { name: METADATA_NAME.into(), metadata: meta.to_record() })
             .map_err(write_err)?;
-        let image_schema = mcap
-            .add_schema(
-                "foxglove.RawImage",
-                "protobuf",
-                &proto::raw_image_descriptor_set(),
-            )
-            .map_err(write_err)?;
-        let pose_schema = mcap
-            .add_schema(
-                "foxglove.PoseInFrame",
-                "protobuf",
-                &proto::pose_in_frame_descriptor_set(),
-            )
-            .map_err(write_err)?;
-        let calib_schema = mcap
-            .add_schema(
-                "foxglove.CameraCalibration",
-                "protobuf",
-                &proto::camera_calibration_descriptor_set(),
-            )
-            .map_err(write_err)?;
+        let input_schema = mcap.add_schema("touvigation.Input", "jsonschema", INPUT_SCHEMA.as_bytes()).map_err(write_err)?;
+        let image_schema = mcap.add_schema("foxglove.RawImage", "protobuf", &proto::raw_image_descriptor_set()).map_err(write_err)?;
+        let pose_schema = mcap.add_schema("foxglove.PoseInFrame", "protobuf", &proto::pose_in_frame_descriptor_set()).map_err(write_err)?;
+        let calib_schema =
+            mcap.add_schema("foxglove.CameraCalibration", "protobuf", &proto::camera_calibration_descriptor_set()).map_err(write_err)?;
         let none = Default::default();
         let channels = Channels {
-            input: mcap
-                .add_channel(input_schema, TOPIC_INPUT, "json", &none)
-                .map_err(write_err)?,
-            depth: mcap
-                .add_channel(image_schema, TOPIC_DEPTH, "protobuf", &none)
-                .map_err(write_err)?,
-            confidence: mcap
-                .add_channel(image_schema, TOPIC_CONFIDENCE, "protobuf", &none)
-                .map_err(write_err)?,
-            pose: mcap
-                .add_channel(pose_schema, TOPIC_POSE, "protobuf", &none)
-                .map_err(write_err)?,
-            calibration: mcap
-                .add_channel(calib_schema, TOPIC_CALIBRATION, "protobuf", &none)
-                .map_err(write_err)?,
+            input: mcap.add_channel(input_schema, TOPIC_INPUT, "json", &none).map_err(write_err)?,
+            depth: mcap.add_channel(image_schema, TOPIC_DEPTH, "protobuf", &none).map_err(write_err)?,
+            confidence: mcap.add_channel(image_schema, TOPIC_CONFIDENCE, "protobuf", &none).map_err(write_err)?,
+            pose: mcap.add_channel(pose_schema, TOPIC_POSE, "protobuf", &none).map_err(write_err)?,
+            calibration: mcap.add_channel(calib_schema, TOPIC_CALIBRATION, "protobuf", &none).map_err(write_err)?,
         };
-        Ok(SessionWriter {
-            mcap,
-            channels,
-            last_t_s: 0.0,
-            depth_seq: 0,
-            input_seq: 0,
-        })
+        Ok(SessionWriter { mcap, channels, last_t_s: 0.0, depth_seq: 0, input_seq: 0 })
     }
 
     /// Append one input at session time `t_s` (seconds, non-negative, non-decreasing).
@@ -116,8 +76,7 @@ impl<W: Write + Seek> SessionWriter<W> {
                 envelope["depth_seq"] = json!(self.depth_seq);
             }
         }
-        let data =
-            serde_json::to_vec(&envelope).map_err(|e| SessionError::BadInput(e.to_string()))?;
+        let data = serde_json::to_vec(&envelope).map_err(|e| SessionError::BadInput(e.to_string()))?;
         self.input_seq = self.input_seq.wrapping_add(1);
         self.message(self.channels.input, self.input_seq, t_ns, &data)
     }
@@ -133,22 +92,9 @@ impl<W: Write + Seek> SessionWriter<W> {
         Ok(self.mcap.into_inner())
     }
 
-    fn message(
-        &mut self,
-        channel_id: u16,
-        sequence: u32,
-        t_ns: u64,
-        data: &[u8],
-    ) -> Result<(), SessionError> {
-        let header = MessageHeader {
-            channel_id,
-            sequence,
-            log_time: t_ns,
-            publish_time: t_ns,
-        };
-        self.mcap
-            .write_to_known_channel(&header, data)
-            .map_err(write_err)
+    fn message(&mut self, channel_id: u16, sequence: u32, t_ns: u64, data: &[u8]) -> Result<(), SessionError> {
+        let header = MessageHeader { channel_id, sequence, log_time: t_ns, publish_time: t_ns };
+        self.mcap.write_to_known_channel(&header, data).map_err(write_err)
     }
 
     fn write_frame_channels(&mut self, t_ns: u64, frame: &CameraFrame) -> Result<(), SessionError> {
@@ -159,9 +105,7 @@ impl<W: Write + Seek> SessionWriter<W> {
             return self.message(self.channels.pose, 0, t_ns, &pose);
         };
         let pixels = size.width_px as usize * size.height_px as usize;
-        if frame.depth_m.len() != pixels
-            || !(frame.confidence.is_empty() || frame.confidence.len() == pixels)
-        {
+        if frame.depth_m.len() != pixels || !(frame.confidence.is_empty() || frame.confidence.len() == pixels) {
             return Err(SessionError::BadInput(format!(
                 "depth {}x{} with {} depth and {} confidence values",
                 size.width_px,
@@ -173,26 +117,10 @@ impl<W: Write + Seek> SessionWriter<W> {
         self.depth_seq = self.depth_seq.wrapping_add(1);
         let seq = self.depth_seq;
         let (encoding, bytes_per_px, data) = encode_depth(&frame.depth_m);
-        let depth = proto::encode_raw_image(
-            t_ns,
-            "camera",
-            size.width_px,
-            size.height_px,
-            encoding,
-            size.width_px * bytes_per_px,
-            &data,
-        );
+        let depth = proto::encode_raw_image(t_ns, "camera", size.width_px, size.height_px, encoding, size.width_px * bytes_per_px, &data);
         self.message(self.channels.depth, seq, t_ns, &depth)?;
         if !frame.confidence.is_empty() {
-            let conf = proto::encode_raw_image(
-                t_ns,
-                "camera",
-                size.width_px,
-                size.height_px,
-                "mono8",
-                size.width_px,
-                &frame.confidence,
-            );
+            let conf = proto::encode_raw_image(t_ns, "camera", size.width_px, size.height_px, "mono8", size.width_px, &frame.confidence);
             self.message(self.channels.confidence, seq, t_ns, &conf)?;
         }
         let k = frame.intrinsics.scaled_to(size.width_px, size.height_px);
@@ -216,8 +144,7 @@ impl<W: Write + Seek> SessionWriter<W> {
 fn encode_depth(depth_m: &[f32]) -> (&'static str, u32, Vec<u8>) {
     let as_mm = |d: f32| -> Option<u16> {
         let mm = (d * 1000.0).round();
-        (d.is_finite() && (0.0..=65535.0).contains(&mm) && mm as f32 / 1000.0 == d)
-            .then_some(mm as u16)
+        (d.is_finite() && (0.0..=65535.0).contains(&mm) && mm as f32 / 1000.0 == d).then_some(mm as u16)
     };
     if depth_m.iter().all(|&d| as_mm(d).is_some()) {
         let mut out = Vec::with_capacity(depth_m.len() * 2);

@@ -115,8 +115,7 @@ pub struct BodyModel {
 impl BodyModel {
     /// `rng` draws the session's mount pitch and wobble phases.
     pub fn new(height_m: f32, camera: &CameraOptions, rng: &mut Rng) -> BodyModel {
-        let pitch =
-            camera.pitch_down_deg as f64 + rng.range(-1.0, 1.0) * camera.pitch_spread_deg as f64;
+        let pitch = camera.pitch_down_deg as f64 + rng.range(-1.0, 1.0) * camera.pitch_spread_deg as f64;
         let mut wobble_phase = [0.0f32; 6];
         for p in &mut wobble_phase {
             *p = rng.range(0.0, std::f64::consts::TAU) as f32;
@@ -157,15 +156,10 @@ impl BodyModel {
         let yaw = s.yaw_rad + a * self.sway_yaw_rad * libm::sinf(stride);
         let rot_yaw = Quat::from_rotation_y(yaw);
         let right = rot_yaw * Vec3::X;
-        let hip = Vec3::new(
-            s.position_m.x,
-            self.hip_height_m() - s.crouch_m,
-            s.position_m.y,
-        ) + right * (a * self.sway_lateral_m * libm::sinf(stride))
+        let hip = Vec3::new(s.position_m.x, self.hip_height_m() - s.crouch_m, s.position_m.y)
+            + right * (a * self.sway_lateral_m * libm::sinf(stride))
             + Vec3::Y * (a * self.bob_vertical_m * libm::cosf(step));
-        let rot = rot_yaw
-            * Quat::from_rotation_x(-s.lean_rad)
-            * Quat::from_rotation_z(a * self.sway_roll_rad * libm::sinf(stride));
+        let rot = rot_yaw * Quat::from_rotation_x(-s.lean_rad) * Quat::from_rotation_z(a * self.sway_roll_rad * libm::sinf(stride));
         (hip, rot)
     }
 
@@ -183,14 +177,7 @@ impl BodyModel {
 
     /// Where the right hand hangs at rest (beside the hip, out of the camera's view).
     pub fn hand_rest(&self, s: &BodyState) -> Vec3 {
-        self.torso_point(
-            s,
-            Vec3::new(
-                HALF_SHOULDER_RATIO * self.height_m * 1.1,
-                -0.02 * self.height_m,
-                -0.06,
-            ),
-        )
+        self.torso_point(s, Vec3::new(HALF_SHOULDER_RATIO * self.height_m * 1.1, -0.02 * self.height_m, -0.06))
     }
 
     /// True `world_from_camera` (room frame) for a body state at time `t_s`: ARKit camera axes
@@ -200,16 +187,12 @@ impl BodyModel {
         let up = self.chest_height_m - self.hip_height_m();
         let position = hip + rot * Vec3::new(0.0, up, -self.chest_forward_m);
         let t = t_s as f32;
-        let wob =
-            |i: usize, f: f32| libm::sinf(std::f32::consts::TAU * f * t + self.wobble_phase[i]);
+        let wob = |i: usize, f: f32| libm::sinf(std::f32::consts::TAU * f * t + self.wobble_phase[i]);
         let w = self.wobble_rad;
         let wobble_pitch = w * (0.7 * wob(0, 0.31) + 0.3 * wob(1, 0.83));
         let wobble_yaw = w * (0.7 * wob(2, 0.23) + 0.3 * wob(3, 0.67));
         let wobble_roll = w * 0.6 * (0.7 * wob(4, 0.27) + 0.3 * wob(5, 0.71));
-        let step_pitch = s.gait_amplitude
-            * 0.3
-            * self.sway_roll_rad
-            * libm::cosf(std::f32::consts::TAU * s.gait_progress);
+        let step_pitch = s.gait_amplitude * 0.3 * self.sway_roll_rad * libm::cosf(std::f32::consts::TAU * s.gait_progress);
         let orientation = rot
             * Quat::from_rotation_y(wobble_yaw)
             * Quat::from_rotation_x(-(self.pitch_down_rad + wobble_pitch + step_pitch))
@@ -235,11 +218,7 @@ impl BodyModel {
         let right = Vec3::new(-f.y, 0.0, f.x);
         let pole = (Vec3::NEG_Y + right * 0.5).normalize();
         let perp = pole - u * pole.dot(u);
-        let perp = if perp.length_squared() > 1e-8 {
-            perp.normalize()
-        } else {
-            right
-        };
+        let perp = if perp.length_squared() > 1e-8 { perp.normalize() } else { right };
         shoulder + u * a + perp * h
     }
 }
@@ -250,15 +229,7 @@ mod tests {
 
     #[test]
     fn camera_sits_on_the_chest_and_looks_down_ahead() {
-        let body = BodyModel::new(
-            1.70,
-            &CameraOptions {
-                pitch_spread_deg: 0.0,
-                wobble_deg: 0.0,
-                ..CameraOptions::default()
-            },
-            &mut Rng::new(1),
-        );
+        let body = BodyModel::new(1.70, &CameraOptions { pitch_spread_deg: 0.0, wobble_deg: 0.0, ..CameraOptions::default() }, &mut Rng::new(1));
         let s = BodyState::standing(Vec2::new(1.0, 2.0), 0.0);
         let (q, p) = body.camera_pose(&s, 0.0);
         assert!((p.y - 0.72 * 1.70).abs() < 1e-4, "{p}");

@@ -33,12 +33,7 @@ struct PixelHit {
     reflectivity: f32,
 }
 
-const NO_HIT: PixelHit = PixelHit {
-    depth_m: 0.0,
-    range_m: 0.0,
-    cos_incidence: 0.0,
-    reflectivity: 0.0,
-};
+const NO_HIT: PixelHit = PixelHit { depth_m: 0.0, range_m: 0.0, cos_incidence: 0.0, reflectivity: 0.0 };
 
 /// The depth camera: per-pixel ray directions (camera frame) and tile pyramids, computed once.
 #[derive(Debug, Clone)]
@@ -68,10 +63,7 @@ impl DepthCamera {
         for ty in 0..tiles_y {
             for tx in 0..tiles_x {
                 let (u0, v0) = ((tx * TILE_PX) as f32, (ty * TILE_PX) as f32);
-                let (u1, v1) = (
-                    ((tx + 1) * TILE_PX).min(w) as f32,
-                    ((ty + 1) * TILE_PX).min(h) as f32,
-                );
+                let (u1, v1) = (((tx + 1) * TILE_PX).min(w) as f32, ((ty + 1) * TILE_PX).min(h) as f32);
                 let corners = [ray(u0, v0), ray(u1, v0), ray(u1, v1), ray(u0, v1)];
                 let centre = ray((u0 + u1) / 2.0, (v0 + v1) / 2.0);
                 let mut planes = [Vec3::ZERO; 4];
@@ -82,13 +74,7 @@ impl DepthCamera {
                 tile_planes.push(planes);
             }
         }
-        DepthCamera {
-            intrinsics,
-            dirs,
-            tiles_x,
-            tiles_y,
-            tile_planes,
-        }
+        DepthCamera { intrinsics, dirs, tiles_x, tiles_y, tile_planes }
     }
 
     /// Render from the true camera pose (`rotation`, `position`, room frame). `extra` are moving
@@ -106,18 +92,8 @@ impl DepthCamera {
         self.sense(&hits, opts, rng)
     }
 
-    fn trace(
-        &self,
-        scene: &Scene,
-        extra: &[Primitive],
-        rotation: Quat,
-        origin: Vec3,
-        max_range_m: f32,
-    ) -> Vec<PixelHit> {
-        let (w, h) = (
-            self.intrinsics.width_px as usize,
-            self.intrinsics.height_px as usize,
-        );
+    fn trace(&self, scene: &Scene, extra: &[Primitive], rotation: Quat, origin: Vec3, max_range_m: f32) -> Vec<PixelHit> {
+        let (w, h) = (self.intrinsics.width_px as usize, self.intrinsics.height_px as usize);
         let statics = scene.primitives();
         let prim = |i: u32| -> &Primitive {
             let i = i as usize;
@@ -129,9 +105,7 @@ impl DepthCamera {
         };
         let all = (statics.len() + extra.len()) as u32;
         // Cull by range once, then per tile by its pyramid.
-        let near: Vec<u32> = (0..all)
-            .filter(|&i| prim(i).bounds.distance(origin) < max_range_m)
-            .collect();
+        let near: Vec<u32> = (0..all).filter(|&i| prim(i).bounds.distance(origin) < max_range_m).collect();
         let mut hits = vec![NO_HIT; w * h];
         let mut candidates: Vec<u32> = Vec::with_capacity(near.len());
         for ty in 0..self.tiles_y {
@@ -188,10 +162,7 @@ impl DepthCamera {
     }
 
     fn sense(&self, hits: &[PixelHit], o: &DepthOptions, rng: &mut Rng) -> DepthImage {
-        let (w, h) = (
-            self.intrinsics.width_px as usize,
-            self.intrinsics.height_px as usize,
-        );
+        let (w, h) = (self.intrinsics.width_px as usize, self.intrinsics.height_px as usize);
         let mut depth_m = vec![0.0f32; w * h];
         let mut confidence = vec![0u8; w * h];
         for (i, hit) in hits.iter().enumerate() {
@@ -200,14 +171,8 @@ impl DepthCamera {
                 continue;
             }
             // Dropouts: random, and more on dark surfaces far away.
-            let dark = hit.reflectivity < o.medium_reflectivity * 1.5
-                && hit.range_m > o.dark_dropout_range_m;
-            let p_drop = o.dropout_rate as f64
-                + if dark {
-                    o.dark_dropout_rate as f64
-                } else {
-                    0.0
-                };
+            let dark = hit.reflectivity < o.medium_reflectivity * 1.5 && hit.range_m > o.dark_dropout_range_m;
+            let p_drop = o.dropout_rate as f64 + if dark { o.dark_dropout_rate as f64 } else { 0.0 };
             if p_drop > 0.0 && rng.chance(p_drop) {
                 continue;
             }
@@ -238,12 +203,7 @@ impl DepthCamera {
             depth_m[i] = quantise_mm(value);
             confidence[i] = if depth_m[i] > 0.0 { conf } else { 0 };
         }
-        DepthImage {
-            width_px: w as u32,
-            height_px: h as u32,
-            depth_m,
-            confidence,
-        }
+        DepthImage { width_px: w as u32, height_px: h as u32, depth_m, confidence }
     }
 }
 
@@ -252,15 +212,9 @@ fn is_edge(d: f32, other: f32, ratio: f32) -> bool {
 }
 
 fn confidence_of(hit: &PixelHit, o: &DepthOptions) -> u8 {
-    if hit.range_m <= o.high_range_m
-        && hit.cos_incidence >= o.high_cos
-        && hit.reflectivity >= o.high_reflectivity
-    {
+    if hit.range_m <= o.high_range_m && hit.cos_incidence >= o.high_cos && hit.reflectivity >= o.high_reflectivity {
         2
-    } else if hit.range_m <= o.medium_range_m
-        && hit.cos_incidence >= o.medium_cos
-        && hit.reflectivity >= o.medium_reflectivity
-    {
+    } else if hit.range_m <= o.medium_range_m && hit.cos_incidence >= o.medium_cos && hit.reflectivity >= o.medium_reflectivity {
         1
     } else {
         0
@@ -294,14 +248,7 @@ mod tests {
     }
 
     fn camera() -> DepthCamera {
-        let k = Intrinsics {
-            fx: 1450.0,
-            fy: 1450.0,
-            cx: 960.0,
-            cy: 720.0,
-            width_px: 1920,
-            height_px: 1440,
-        };
+        let k = Intrinsics { fx: 1450.0, fy: 1450.0, cx: 960.0, cy: 720.0, width_px: 1920, height_px: 1440 };
         DepthCamera::new(k.scaled_to(256, 192))
     }
 
@@ -310,19 +257,7 @@ mod tests {
         let room = empty_room();
         let scene = Scene::new(&room, None);
         // Camera 2.0 m from the north wall (z = 0), looking straight at it (-z), level.
-        let depth = camera().render(
-            &scene,
-            &[],
-            Quat::IDENTITY,
-            Vec3::new(2.5, 1.5, 2.0),
-            &DepthOptions {
-                sigma_base_m: 0.0,
-                sigma_per_m: 0.0,
-                dropout_rate: 0.0,
-                ..DepthOptions::default()
-            },
-            &mut Rng::new(1),
-        );
+        let depth = camera().render(&scene, &[], Quat::IDENTITY, Vec3::new(2.5, 1.5, 2.0), &DepthOptions { sigma_base_m: 0.0, sigma_per_m: 0.0, dropout_rate: 0.0, ..DepthOptions::default() }, &mut Rng::new(1));
         let (w, h) = (256usize, 192usize);
         // Every pixel sees the wall (the image spans +-34 degrees, the wall is 6 m wide and 3 m high).
         for v in [0, h / 2, h - 1] {
@@ -338,40 +273,18 @@ mod tests {
         let room = empty_room();
         let scene = Scene::new(&room, None);
         let cam = camera();
-        let o = DepthOptions {
-            dropout_rate: 0.0,
-            flying_pixel_rate: 0.0,
-            ..DepthOptions::default()
-        };
+        let o = DepthOptions { dropout_rate: 0.0, flying_pixel_rate: 0.0, ..DepthOptions::default() };
         let sd_at = |dist: f32| {
-            let img = cam.render(
-                &scene,
-                &[],
-                Quat::IDENTITY,
-                Vec3::new(2.5, 1.5, dist),
-                &o,
-                &mut Rng::new(9),
-            );
+            let img = cam.render(&scene, &[], Quat::IDENTITY, Vec3::new(2.5, 1.5, dist), &o, &mut Rng::new(9));
             let w = 256usize;
-            let xs: Vec<f32> = (60..130)
-                .flat_map(|v| (90..160).map(move |u| (u, v)))
-                .map(|(u, v)| img.depth_m[v * w + u])
-                .collect();
-            assert!(xs
-                .iter()
-                .all(|&x| (x * 1000.0 - libm::roundf(x * 1000.0)).abs() < 1e-3));
+            let xs: Vec<f32> = (60..130).flat_map(|v| (90..160).map(move |u| (u, v))).map(|(u, v)| img.depth_m[v * w + u]).collect();
+            assert!(xs.iter().all(|&x| (x * 1000.0 - libm::roundf(x * 1000.0)).abs() < 1e-3));
             let mean = xs.iter().sum::<f32>() / xs.len() as f32;
-            (
-                (xs.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / xs.len() as f32).sqrt(),
-                mean,
-            )
+            ((xs.iter().map(|x| (x - mean).powi(2)).sum::<f32>() / xs.len() as f32).sqrt(), mean)
         };
         let (sd1, m1) = sd_at(1.0);
         let (sd4, m4) = sd_at(4.0);
-        assert!(
-            (m1 - 1.0).abs() < 0.002 && (m4 - 4.0).abs() < 0.005,
-            "{m1} {m4}"
-        );
+        assert!((m1 - 1.0).abs() < 0.002 && (m4 - 4.0).abs() < 0.005, "{m1} {m4}");
         assert!(sd4 > 2.0 * sd1, "sd at 1 m {sd1}, at 4 m {sd4}");
         assert!(sd1 > 0.003 && sd1 < 0.02, "{sd1}");
     }
@@ -380,35 +293,17 @@ mod tests {
     fn dark_and_grazing_surfaces_lose_confidence() {
         let room = empty_room();
         let scene = Scene::new(&room, None);
-        let o = DepthOptions {
-            dropout_rate: 0.0,
-            dark_dropout_rate: 0.0,
-            ..DepthOptions::default()
-        };
+        let o = DepthOptions { dropout_rate: 0.0, dark_dropout_rate: 0.0, ..DepthOptions::default() };
         // Look east at the black leather box from 1.5 m: reflectivity 0.08 is below medium's 0.1, so low.
         let q = Quat::from_rotation_y(-std::f32::consts::FRAC_PI_2);
-        let img = camera().render(
-            &scene,
-            &[],
-            q,
-            Vec3::new(3.0, 0.5, 1.0),
-            &o,
-            &mut Rng::new(3),
-        );
+        let img = camera().render(&scene, &[], q, Vec3::new(3.0, 0.5, 1.0), &o, &mut Rng::new(3));
         let c = img.confidence[96 * 256 + 128];
         let d = img.depth_m[96 * 256 + 128];
         assert!((d - 1.5).abs() < 0.05, "{d}");
         assert_eq!(c, 0);
         // The floor seen 5 degrees below the horizon from 0.3 m up (3.4 m away) is grazing: low confidence.
         let v = (96.0 + 1450.0 * 256.0 / 1920.0 * libm::tanf(5f32.to_radians())) as usize;
-        let img = camera().render(
-            &scene,
-            &[],
-            Quat::IDENTITY,
-            Vec3::new(3.0, 0.3, 7.5),
-            &o,
-            &mut Rng::new(3),
-        );
+        let img = camera().render(&scene, &[], Quat::IDENTITY, Vec3::new(3.0, 0.3, 7.5), &o, &mut Rng::new(3));
         let d = img.depth_m[v * 256 + 128];
         assert!((d - 3.43).abs() < 0.15, "{d}");
         assert_eq!(img.confidence[v * 256 + 128], 0);
@@ -420,9 +315,6 @@ mod tests {
         assert_eq!(quantise_mm(0.0), 0.0);
         assert_eq!(quantise_mm(f32::NAN), 0.0);
         assert_eq!(quantise_mm(100.0), 65.535);
-        assert_eq!(
-            ((quantise_mm(2.5) * 1000.0).round() as u16) as f32 / 1000.0,
-            quantise_mm(2.5)
-        );
+        assert_eq!(((quantise_mm(2.5) * 1000.0).round() as u16) as f32 / 1000.0, quantise_mm(2.5));
     }
 }

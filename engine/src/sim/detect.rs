@@ -16,18 +16,7 @@ use crate::rng::Rng;
 /// At most this many visibility samples per object.
 const MAX_SAMPLES: usize = 48;
 /// Classes a hallucinating detector reports in a room like these.
-const FALSE_POSITIVE_CLASSES: &[&str] = &[
-    "cup",
-    "bottle",
-    "chair",
-    "book",
-    "tv",
-    "potted plant",
-    "vase",
-    "cell phone",
-    "handbag",
-    "laptop",
-];
+const FALSE_POSITIVE_CLASSES: &[&str] = &["cup", "bottle", "chair", "book", "tv", "potted plant", "vase", "cell phone", "handbag", "laptop"];
 
 /// Classes a COCO detector confuses with each other (used when the room gives none).
 pub fn default_confusions(class: &str) -> &'static [&'static str] {
@@ -60,15 +49,11 @@ pub struct CameraView {
 impl CameraView {
     /// Pixel of a room point; `None` behind the camera.
     pub fn project(&self, p: Vec3) -> Option<Vec2> {
-        self.intrinsics
-            .project(self.rotation.inverse() * (p - self.position))
+        self.intrinsics.project(self.rotation.inverse() * (p - self.position))
     }
 
     pub fn in_image(&self, px: Vec2) -> bool {
-        px.x >= 0.0
-            && px.y >= 0.0
-            && px.x <= self.intrinsics.width_px as f32
-            && px.y <= self.intrinsics.height_px as f32
+        px.x >= 0.0 && px.y >= 0.0 && px.x <= self.intrinsics.width_px as f32 && px.y <= self.intrinsics.height_px as f32
     }
 
     /// Whether a ray from the camera toward `p` first meets `owner` (or nothing) — i.e. `p`,
@@ -133,28 +118,14 @@ impl DetectorModel {
         for (i, o) in room.objects.iter().enumerate() {
             let Some(class) = &o.class else { continue };
             let shapes: Vec<Shape> = o.parts.iter().map(|p| p.shape).collect();
-            items.push(detectable(
-                Owner::Object(i as u32),
-                class,
-                &o.confusable_classes,
-                &shapes,
-            ));
+            items.push(detectable(Owner::Object(i as u32), class, &o.confusable_classes, &shapes));
         }
         let mut target_index = None;
         if let Some(t) = target {
             target_index = Some(items.len());
-            items.push(detectable(
-                Owner::Target,
-                &room.target_object.class,
-                &[],
-                &[room.target_shape(t)],
-            ));
+            items.push(detectable(Owner::Target, &room.target_object.class, &[], &[room.target_shape(t)]));
         }
-        DetectorModel {
-            items,
-            target_index,
-            confusion_seed: 0,
-        }
+        DetectorModel { items, target_index, confusion_seed: 0 }
     }
 
     /// Seed the view-dependent confusions (the simulator passes the session seed).
@@ -165,39 +136,20 @@ impl DetectorModel {
 
     /// The wrong label object `k` gets from the 60 degree viewing direction of `cam`, if that
     /// direction has one.
-    fn view_confusion<'a>(
-        &self,
-        k: usize,
-        item: &'a Detectable,
-        cam: &CameraView,
-        o: &DetectorOptions,
-    ) -> Option<&'a str> {
+    fn view_confusion<'a>(&self, k: usize, item: &'a Detectable, cam: &CameraView, o: &DetectorOptions) -> Option<&'a str> {
         if item.confusable.is_empty() || o.view_confusion_rate <= 0.0 {
             return None;
         }
         let d = cam.position - item.centre;
         let bin = (libm::atan2f(d.x, d.z).to_degrees().rem_euclid(360.0) / 60.0) as u64 % 6;
-        let h = splitmix(
-            self.confusion_seed
-                ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
-                ^ bin.wrapping_mul(0xbf58_476d_1ce4_e5b9),
-        );
+        let h = splitmix(self.confusion_seed ^ (k as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ bin.wrapping_mul(0xbf58_476d_1ce4_e5b9));
         let u = (h >> 11) as f64 / (1u64 << 53) as f64;
-        (u < o.view_confusion_rate)
-            .then(|| item.confusable[(h % item.confusable.len() as u64) as usize].as_str())
+        (u < o.view_confusion_rate).then(|| item.confusable[(h % item.confusable.len() as u64) as usize].as_str())
     }
 
     /// True visibility of every detectable object.
-    pub fn observe(
-        &self,
-        scene: &Scene,
-        extra: &[Primitive],
-        cam: &CameraView,
-    ) -> Vec<Observation> {
-        self.items
-            .iter()
-            .map(|d| observe_one(d, scene, extra, cam))
-            .collect()
+    pub fn observe(&self, scene: &Scene, extra: &[Primitive], cam: &CameraView) -> Vec<Observation> {
+        self.items.iter().map(|d| observe_one(d, scene, extra, cam)).collect()
     }
 
     /// Run the simulated detector. `angular_speed_rad_s` of the camera blurs the image.
@@ -213,48 +165,25 @@ impl DetectorModel {
         let blur = 1.0 / (1.0 + (angular_speed_rad_s / o.blur_half_rad_s).powi(2));
         let w = cam.intrinsics.width_px as f32;
         let mut detections: Vec<(Detection, Option<Owner>)> = Vec::new();
-        let mut target_obs = Observation {
-            owner: Owner::Target,
-            visible_fraction: 0.0,
-            box_norm: None,
-        };
+        let mut target_obs = Observation { owner: Owner::Target, visible_fraction: 0.0, box_norm: None };
         let mut target_detection = None;
         for (k, item) in self.items.iter().enumerate() {
             let obs = observe_one(item, scene, extra, cam);
             let is_target = Some(k) == self.target_index;
             let detection = obs.box_norm.and_then(|b| {
-                let vis = smoothstep(
-                    (obs.visible_fraction - o.min_visible_fraction)
-                        / (o.full_visible_fraction - o.min_visible_fraction).max(1e-6),
-                );
-                let vis = if obs.visible_fraction < o.min_visible_fraction {
-                    0.0
-                } else {
-                    vis
-                };
-                let (bw, bh) = (
-                    (b[2] - b[0]) * w,
-                    (b[3] - b[1]) * cam.intrinsics.height_px as f32,
-                );
+                let vis = smoothstep((obs.visible_fraction - o.min_visible_fraction) / (o.full_visible_fraction - o.min_visible_fraction).max(1e-6));
+                let vis = if obs.visible_fraction < o.min_visible_fraction { 0.0 } else { vis };
+                let (bw, bh) = ((b[2] - b[0]) * w, (b[3] - b[1]) * cam.intrinsics.height_px as f32);
                 let side = (bw.max(0.0) * bh.max(0.0)).sqrt() / w;
-                let size = if side < o.min_box_side {
-                    0.0
-                } else {
-                    smoothstep(
-                        (side - o.min_box_side) / (o.full_box_side - o.min_box_side).max(1e-6),
-                    )
-                };
+                let size = if side < o.min_box_side { 0.0 } else { smoothstep((side - o.min_box_side) / (o.full_box_side - o.min_box_side).max(1e-6)) };
                 let quality = vis * size;
                 let p = (1.0 - o.miss_rate) * (quality * blur) as f64;
                 if !(p > 0.0 && (p >= 1.0 || rng.chance(p))) {
                     return None;
                 }
-                let score = (0.3 + 0.65 * quality + 0.05 * rng.normal() as f32)
-                    .clamp(o.score_threshold, 0.99);
+                let score = (0.3 + 0.65 * quality + 0.05 * rng.normal() as f32).clamp(o.score_threshold, 0.99);
                 let mut label = item.class.clone();
-                let flicker = (o.flicker_rate
-                    + o.motion_flicker_per_rad_s * angular_speed_rad_s as f64)
-                    .min(0.9);
+                let flicker = (o.flicker_rate + o.motion_flicker_per_rad_s * angular_speed_rad_s as f64).min(0.9);
                 if let Some(wrong) = self.view_confusion(k, item, cam, o) {
                     if rng.chance(o.view_confusion_strength) {
                         label = wrong.to_string();
@@ -263,11 +192,7 @@ impl DetectorModel {
                     let i = rng.below(item.confusable.len() as u64) as usize;
                     label = item.confusable[i].clone();
                 }
-                Some(Detection {
-                    label,
-                    score,
-                    box_norm: jitter_box(b, o, rng),
-                })
+                Some(Detection { label, score, box_norm: jitter_box(b, o, rng) })
             });
             if is_target {
                 target_obs = obs;
@@ -286,40 +211,23 @@ impl DetectorModel {
         }
         detections.sort_by(|a, b| b.0.score.total_cmp(&a.0.score));
         let (detections, owners) = detections.into_iter().unzip();
-        DetectorRun {
-            detections,
-            owners,
-            target: target_obs,
-            target_detection,
-        }
+        DetectorRun { detections, owners, target: target_obs, target_detection }
     }
 }
 
 fn detectable(owner: Owner, class: &str, confusable: &[String], shapes: &[Shape]) -> Detectable {
     let per_axis = if shapes.len() > 2 { 2 } else { 3 };
-    let mut samples: Vec<Vec3> = shapes
-        .iter()
-        .flat_map(|s| s.interior_samples(per_axis))
-        .collect();
+    let mut samples: Vec<Vec3> = shapes.iter().flat_map(|s| s.interior_samples(per_axis)).collect();
     if samples.len() > MAX_SAMPLES {
         let stride = samples.len() as f32 / MAX_SAMPLES as f32;
-        samples = (0..MAX_SAMPLES)
-            .filter_map(|i| samples.get((i as f32 * stride) as usize).copied())
-            .collect();
+        samples = (0..MAX_SAMPLES).filter_map(|i| samples.get((i as f32 * stride) as usize).copied()).collect();
     }
     let confusable = if confusable.is_empty() {
-        default_confusions(class)
-            .iter()
-            .map(|s| s.to_string())
-            .collect()
+        default_confusions(class).iter().map(|s| s.to_string()).collect()
     } else {
         confusable.to_vec()
     };
-    let centre = if samples.is_empty() {
-        Vec3::ZERO
-    } else {
-        samples.iter().copied().sum::<Vec3>() / samples.len() as f32
-    };
+    let centre = if samples.is_empty() { Vec3::ZERO } else { samples.iter().copied().sum::<Vec3>() / samples.len() as f32 };
     Detectable {
         owner,
         centre,
@@ -330,21 +238,9 @@ fn detectable(owner: Owner, class: &str, confusable: &[String], shapes: &[Shape]
     }
 }
 
-fn observe_one(
-    d: &Detectable,
-    scene: &Scene,
-    extra: &[Primitive],
-    cam: &CameraView,
-) -> Observation {
-    let none = Observation {
-        owner: d.owner,
-        visible_fraction: 0.0,
-        box_norm: None,
-    };
-    let (w, h) = (
-        cam.intrinsics.width_px as f32,
-        cam.intrinsics.height_px as f32,
-    );
+fn observe_one(d: &Detectable, scene: &Scene, extra: &[Primitive], cam: &CameraView) -> Observation {
+    let none = Observation { owner: d.owner, visible_fraction: 0.0, box_norm: None };
+    let (w, h) = (cam.intrinsics.width_px as f32, cam.intrinsics.height_px as f32);
     // Cheap rejection: the outline's projection misses the image entirely.
     let mut lo = Vec2::splat(f32::MAX);
     let mut hi = Vec2::splat(f32::MIN);
@@ -381,12 +277,7 @@ fn observe_one(
     }
     let frac = visible as f32 / d.samples.len().max(1) as f32;
     let clip = |a: Vec2, b: Vec2| -> [f32; 4] {
-        [
-            (a.x / w).clamp(0.0, 1.0),
-            (a.y / h).clamp(0.0, 1.0),
-            (b.x / w).clamp(0.0, 1.0),
-            (b.y / h).clamp(0.0, 1.0),
-        ]
+        [(a.x / w).clamp(0.0, 1.0), (a.y / h).clamp(0.0, 1.0), (b.x / w).clamp(0.0, 1.0), (b.y / h).clamp(0.0, 1.0)]
     };
     let mostly_unoccluded = visible as f32 >= 0.8 * in_image as f32;
     let b = if all_in_front && mostly_unoccluded {
@@ -405,11 +296,7 @@ fn observe_one(
     if b[2] <= b[0] || b[3] <= b[1] {
         return none;
     }
-    Observation {
-        owner: d.owner,
-        visible_fraction: frac,
-        box_norm: Some(b),
-    }
+    Observation { owner: d.owner, visible_fraction: frac, box_norm: Some(b) }
 }
 
 fn jitter_box(b: [f32; 4], o: &DetectorOptions, rng: &mut Rng) -> [f32; 4] {
@@ -432,12 +319,7 @@ fn false_positive(o: &DetectorOptions, rng: &mut Rng) -> Detection {
     Detection {
         label: class.to_string(),
         score,
-        box_norm: [
-            (cx - hw).max(0.0),
-            (cy - hh).max(0.0),
-            (cx + hw).min(1.0),
-            (cy + hh).min(1.0),
-        ],
+        box_norm: [(cx - hw).max(0.0), (cy - hh).max(0.0), (cx + hw).min(1.0), (cy + hh).min(1.0)],
     }
 }
 

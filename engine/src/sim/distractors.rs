@@ -14,13 +14,7 @@ pub const DISTRACTOR_LABEL: &str = "steel water bottle";
 const BESIDE_GAP_M: (f64, f64) = (0.18, 0.30);
 
 /// A copy of `room` with `beside` (0 or 1) distractors next to `target` and `others` at other target positions.
-pub fn with_similar_distractors(
-    room: &Room,
-    target: &Target,
-    beside: bool,
-    others: usize,
-    seed: u64,
-) -> Room {
+pub fn with_similar_distractors(room: &Room, target: &Target, beside: bool, others: usize, seed: u64) -> Room {
     let mut rng = Rng::fork(seed, "distractors");
     let mut out = room.clone();
     let t = &room.target_object;
@@ -41,11 +35,7 @@ pub fn with_similar_distractors(
             confusable_classes: vec!["cup".into(), "vase".into()],
             parts: vec![Part {
                 name: Some("body".into()),
-                shape: Shape::Cylinder {
-                    center_m: base + Vec3::Y * (height_m * 0.5),
-                    radius_m,
-                    half_height_m: height_m * 0.5,
-                },
+                shape: Shape::Cylinder { center_m: base + Vec3::Y * (height_m * 0.5), radius_m, half_height_m: height_m * 0.5 },
                 reflectivity: default_reflectivity(&material),
                 material,
             }],
@@ -57,16 +47,11 @@ pub fn with_similar_distractors(
         let base = target.position_m + Vec3::new(angle.cos(), 0.0, angle.sin()) * gap;
         out.objects.push(make("distractor_beside".into(), base));
     }
-    let mut spots: Vec<&Target> = room
-        .targets
-        .iter()
-        .filter(|o| o.id != target.id && o.position_m.distance(target.position_m) > 0.5)
-        .collect();
+    let mut spots: Vec<&Target> = room.targets.iter().filter(|o| o.id != target.id && o.position_m.distance(target.position_m) > 0.5).collect();
     for i in 0..others.min(spots.len()) {
         let k = rng.below(spots.len() as u64) as usize;
         let spot = spots.remove(k);
-        out.objects
-            .push(make(format!("distractor_{i}"), spot.position_m));
+        out.objects.push(make(format!("distractor_{i}"), spot.position_m));
     }
     out
 }

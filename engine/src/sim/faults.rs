@@ -10,8 +10,8 @@
 use std::collections::VecDeque;
 
 use super::ground_eval::answer_request;
-use super::options::SimOptions;
 use super::oracle::{LlmOracle, OracleOptions};
+use super::options::SimOptions;
 use super::room::Room;
 use super::run::{SceneChange, Simulator};
 use super::{session_meta, simulator, SimError};
@@ -100,15 +100,7 @@ struct Injector {
 impl Injector {
     fn new(faults: Vec<SensorFault>) -> Injector {
         let n = faults.len();
-        Injector {
-            faults,
-            last_good_pose: None,
-            held: None,
-            kept_period: vec![None; n],
-            thinned: VecDeque::new(),
-            bad_count: 0,
-            latest_t_s: 0.0,
-        }
+        Injector { faults, last_good_pose: None, held: None, kept_period: vec![None; n], thinned: VecDeque::new(), bad_count: 0, latest_t_s: 0.0 }
     }
 
     /// What reaches the engine for one input from the simulator (nothing, it, or more).
@@ -121,10 +113,7 @@ impl Injector {
                 Input::HandPose(h) => Some(h.frame_timestamp_s),
                 _ => None,
             };
-            let frozen = self
-                .faults
-                .iter()
-                .any(|f| matches!(f, SensorFault::FrozenCamera { .. }) && f.active(t_s));
+            let frozen = self.faults.iter().any(|f| matches!(f, SensorFault::FrozenCamera { .. }) && f.active(t_s));
             let thinned = of_frame.is_some_and(|ts| self.thinned.iter().any(|d| *d == ts));
             if !(of_frame.is_some() && (frozen || thinned)) {
                 self.deliver(t_s, input, out);
@@ -132,11 +121,7 @@ impl Injector {
             return;
         };
         // Detector and hand latencies are well under a second.
-        while self
-            .thinned
-            .front()
-            .is_some_and(|ts| *ts < frame.timestamp_s - 2.0)
-        {
+        while self.thinned.front().is_some_and(|ts| *ts < frame.timestamp_s - 2.0) {
             self.thinned.pop_front();
         }
         let mut hold = false;
@@ -177,13 +162,7 @@ impl Injector {
         if tracking_lost {
             frame.world_from_camera = self.last_good_pose.unwrap_or(frame.world_from_camera);
             frame.tracking = TrackingState::NotAvailable;
-        } else if frame.tracking == TrackingState::Normal
-            && frame
-                .world_from_camera
-                .position_m
-                .iter()
-                .all(|c| c.is_finite() && c.abs() < 1e3)
-        {
+        } else if frame.tracking == TrackingState::Normal && frame.world_from_camera.position_m.iter().all(|c| c.is_finite() && c.abs() < 1e3) {
             self.last_good_pose = Some(frame.world_from_camera);
         }
         if hold {
@@ -216,18 +195,12 @@ pub fn run(room: &Room, scenario: &Scenario) -> Result<ScenarioRun, SimError> {
     let mut outputs = Vec::new();
     let mut oracle = match &scenario.oracle {
         Some(o) => {
-            let target =
-                room.target(scenario.target_number)
-                    .cloned()
-                    .ok_or(SimError::NoSuchTarget {
-                        room: room.name.clone(),
-                        number: scenario.target_number,
-                        count: room.targets.len(),
-                    })?;
-            let settings = Input::Settings(SettingsPatch {
-                llm_enabled: Some(true),
-                ..Default::default()
-            });
+            let target = room.target(scenario.target_number).cloned().ok_or(SimError::NoSuchTarget {
+                room: room.name.clone(),
+                number: scenario.target_number,
+                count: room.targets.len(),
+            })?;
+            let settings = Input::Settings(SettingsPatch { llm_enabled: Some(true), ..Default::default() });
             let _ = engine.handle_input(0.0, settings.clone());
             inputs.push((0.0, settings));
             Some(LlmOracle::new(room, &target, o.clone(), scenario.opts.seed))
@@ -244,9 +217,7 @@ pub fn run(room: &Room, scenario: &Scenario) -> Result<ScenarioRun, SimError> {
         while let Some((t_s, input)) = queue.pop_front() {
             // The host wakes the engine at its deadlines between inputs (bounded, as in replay).
             for _ in 0..16 {
-                let Some(deadline) = engine.next_timeout().filter(|d| *d <= t_s) else {
-                    break;
-                };
+                let Some(deadline) = engine.next_timeout().filter(|d| *d <= t_s) else { break };
                 engine.handle_timeout(deadline);
                 pass_outputs(&mut engine, &mut sim, &mut oracle, &mut outputs);
             }
@@ -255,20 +226,10 @@ pub fn run(room: &Room, scenario: &Scenario) -> Result<ScenarioRun, SimError> {
             pass_outputs(&mut engine, &mut sim, &mut oracle, &mut outputs);
         }
     }
-    Ok(ScenarioRun {
-        meta,
-        inputs,
-        outputs,
-        target_room_m: sim.target_position_m().to_array(),
-    })
+    Ok(ScenarioRun { meta, inputs, outputs, target_room_m: sim.target_position_m().to_array() })
 }
 
-fn pass_outputs(
-    engine: &mut Engine,
-    sim: &mut Simulator<'_>,
-    oracle: &mut Option<LlmOracle>,
-    outputs: &mut Vec<Emitted>,
-) {
+fn pass_outputs(engine: &mut Engine, sim: &mut Simulator<'_>, oracle: &mut Option<LlmOracle>, outputs: &mut Vec<Emitted>) {
     while let Some(e) = engine.poll_output() {
         if let (Output::LlmRequest(req), Some(o)) = (&e.output, oracle.as_mut()) {
             answer_request(sim, o, e.t_s, req);

@@ -12,21 +12,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "shape", rename_all = "snake_case")]
 pub enum Shape {
-    Box {
-        center_m: Vec3,
-        half_extents_m: Vec3,
-        yaw_rad: f32,
-    },
-    Cylinder {
-        center_m: Vec3,
-        radius_m: f32,
-        half_height_m: f32,
-    },
-    Capsule {
-        a_m: Vec3,
-        b_m: Vec3,
-        radius_m: f32,
-    },
+    Box { center_m: Vec3, half_extents_m: Vec3, yaw_rad: f32 },
+    Cylinder { center_m: Vec3, radius_m: f32, half_height_m: f32 },
+    Capsule { a_m: Vec3, b_m: Vec3, radius_m: f32 },
 }
 
 /// An axis-aligned box `[min_m, max_m]`.
@@ -37,16 +25,10 @@ pub struct Bounds {
 }
 
 impl Bounds {
-    pub const EMPTY: Bounds = Bounds {
-        min_m: Vec3::splat(f32::MAX),
-        max_m: Vec3::splat(f32::MIN),
-    };
+    pub const EMPTY: Bounds = Bounds { min_m: Vec3::splat(f32::MAX), max_m: Vec3::splat(f32::MIN) };
 
     pub fn union(self, other: Bounds) -> Bounds {
-        Bounds {
-            min_m: self.min_m.min(other.min_m),
-            max_m: self.max_m.max(other.max_m),
-        }
+        Bounds { min_m: self.min_m.min(other.min_m), max_m: self.max_m.max(other.max_m) }
     }
 
     pub fn center(&self) -> Vec3 {
@@ -108,37 +90,20 @@ pub fn rotate_y(v: Vec3, cos: f32, sin: f32) -> Vec3 {
 impl Shape {
     pub fn bounds(&self) -> Bounds {
         match *self {
-            Shape::Box {
-                center_m,
-                half_extents_m,
-                yaw_rad,
-            } => {
+            Shape::Box { center_m, half_extents_m, yaw_rad } => {
                 let (s, c) = (libm::sinf(yaw_rad).abs(), libm::cosf(yaw_rad).abs());
                 let hx = half_extents_m.x * c + half_extents_m.z * s;
                 let hz = half_extents_m.x * s + half_extents_m.z * c;
                 let h = Vec3::new(hx, half_extents_m.y, hz);
-                Bounds {
-                    min_m: center_m - h,
-                    max_m: center_m + h,
-                }
+                Bounds { min_m: center_m - h, max_m: center_m + h }
             }
-            Shape::Cylinder {
-                center_m,
-                radius_m,
-                half_height_m,
-            } => {
+            Shape::Cylinder { center_m, radius_m, half_height_m } => {
                 let h = Vec3::new(radius_m, half_height_m, radius_m);
-                Bounds {
-                    min_m: center_m - h,
-                    max_m: center_m + h,
-                }
+                Bounds { min_m: center_m - h, max_m: center_m + h }
             }
             Shape::Capsule { a_m, b_m, radius_m } => {
                 let r = Vec3::splat(radius_m);
-                Bounds {
-                    min_m: a_m.min(b_m) - r,
-                    max_m: a_m.max(b_m) + r,
-                }
+                Bounds { min_m: a_m.min(b_m) - r, max_m: a_m.max(b_m) + r }
             }
         }
     }
@@ -153,11 +118,7 @@ impl Shape {
     /// A ray starting inside the solid hits at distance 0.
     pub fn cast_ray(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<RayHit> {
         match *self {
-            Shape::Box {
-                center_m,
-                half_extents_m,
-                yaw_rad,
-            } => {
+            Shape::Box { center_m, half_extents_m, yaw_rad } => {
                 let (s, c) = (libm::sinf(yaw_rad), libm::cosf(yaw_rad));
                 self.cast_box(origin, dir, max_m, center_m, half_extents_m, c, s)
             }
@@ -167,102 +128,50 @@ impl Shape {
 
     /// [`Shape::cast_ray`] with the box's yaw cosine and sine already computed (hot path).
     #[inline]
-    pub fn cast_ray_prepared(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        max_m: f32,
-        cos_yaw: f32,
-        sin_yaw: f32,
-    ) -> Option<RayHit> {
+    pub fn cast_ray_prepared(&self, origin: Vec3, dir: Vec3, max_m: f32, cos_yaw: f32, sin_yaw: f32) -> Option<RayHit> {
         match *self {
-            Shape::Box {
-                center_m,
-                half_extents_m,
-                ..
-            } => self.cast_box(
-                origin,
-                dir,
-                max_m,
-                center_m,
-                half_extents_m,
-                cos_yaw,
-                sin_yaw,
-            ),
-            Shape::Cylinder {
-                center_m,
-                radius_m,
-                half_height_m,
-            } => {
+            Shape::Box { center_m, half_extents_m, .. } => {
+                self.cast_box(origin, dir, max_m, center_m, half_extents_m, cos_yaw, sin_yaw)
+            }
+            Shape::Cylinder { center_m, radius_m, half_height_m } => {
                 let ray = Ray::new(origin - center_m, dir);
-                let hit = Cylinder::new(half_height_m, radius_m)
-                    .cast_local_ray_and_get_normal(&ray, max_m, true)?;
-                Some(RayHit {
-                    distance_m: hit.time_of_impact,
-                    normal: hit.normal,
-                })
+                let hit = Cylinder::new(half_height_m, radius_m).cast_local_ray_and_get_normal(&ray, max_m, true)?;
+                Some(RayHit { distance_m: hit.time_of_impact, normal: hit.normal })
             }
             Shape::Capsule { a_m, b_m, radius_m } => {
                 let ray = Ray::new(origin, dir);
-                let hit = Capsule::new(a_m, b_m, radius_m)
-                    .cast_local_ray_and_get_normal(&ray, max_m, true)?;
-                Some(RayHit {
-                    distance_m: hit.time_of_impact,
-                    normal: hit.normal,
-                })
+                let hit = Capsule::new(a_m, b_m, radius_m).cast_local_ray_and_get_normal(&ray, max_m, true)?;
+                Some(RayHit { distance_m: hit.time_of_impact, normal: hit.normal })
             }
         }
     }
 
     #[allow(clippy::too_many_arguments)]
     #[inline]
-    fn cast_box(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        max_m: f32,
-        center: Vec3,
-        half: Vec3,
-        c: f32,
-        s: f32,
-    ) -> Option<RayHit> {
+    fn cast_box(&self, origin: Vec3, dir: Vec3, max_m: f32, center: Vec3, half: Vec3, c: f32, s: f32) -> Option<RayHit> {
         // Into the box frame: rotate by -yaw.
         let o = rotate_y(origin - center, c, -s);
         let d = rotate_y(dir, c, -s);
         let hit = Cuboid::new(half).cast_local_ray_and_get_normal(&Ray::new(o, d), max_m, true)?;
-        Some(RayHit {
-            distance_m: hit.time_of_impact,
-            normal: rotate_y(hit.normal, c, s),
-        })
+        Some(RayHit { distance_m: hit.time_of_impact, normal: rotate_y(hit.normal, c, s) })
     }
 
     /// Horizontal distance from floor point `p` (x, z) to the shape's footprint (0 inside).
     pub fn footprint_distance(&self, p: Vec2) -> f32 {
         match *self {
-            Shape::Box {
-                center_m,
-                half_extents_m,
-                yaw_rad,
-            } => {
+            Shape::Box { center_m, half_extents_m, yaw_rad } => {
                 let (s, c) = (libm::sinf(yaw_rad), libm::cosf(yaw_rad));
                 let local = rotate_y(Vec3::new(p.x - center_m.x, 0.0, p.y - center_m.z), c, -s);
-                let q = Vec2::new(
-                    local.x.abs() - half_extents_m.x,
-                    local.z.abs() - half_extents_m.z,
-                );
+                let q = Vec2::new(local.x.abs() - half_extents_m.x, local.z.abs() - half_extents_m.z);
                 q.max(Vec2::ZERO).length()
             }
-            Shape::Cylinder {
-                center_m, radius_m, ..
-            } => ((p - Vec2::new(center_m.x, center_m.z)).length() - radius_m).max(0.0),
+            Shape::Cylinder { center_m, radius_m, .. } => {
+                ((p - Vec2::new(center_m.x, center_m.z)).length() - radius_m).max(0.0)
+            }
             Shape::Capsule { a_m, b_m, radius_m } => {
                 let a = Vec2::new(a_m.x, a_m.z);
                 let ab = Vec2::new(b_m.x, b_m.z) - a;
-                let t = if ab.length_squared() > 0.0 {
-                    ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
+                let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
                 ((p - (a + ab * t)).length() - radius_m).max(0.0)
             }
         }
@@ -272,20 +181,10 @@ impl Shape {
     /// one of them reaches it only through the shape's own surface).
     pub fn interior_samples(&self, per_axis: usize) -> Vec<Vec3> {
         let n = per_axis.clamp(1, 5);
-        let frac = |i: usize| {
-            if n == 1 {
-                0.0
-            } else {
-                -0.8 + 1.6 * i as f32 / (n - 1) as f32
-            }
-        };
+        let frac = |i: usize| if n == 1 { 0.0 } else { -0.8 + 1.6 * i as f32 / (n - 1) as f32 };
         let mut out = Vec::new();
         match *self {
-            Shape::Box {
-                center_m,
-                half_extents_m,
-                yaw_rad,
-            } => {
+            Shape::Box { center_m, half_extents_m, yaw_rad } => {
                 let (s, c) = (libm::sinf(yaw_rad), libm::cosf(yaw_rad));
                 for i in 0..n {
                     for j in 0..n {
@@ -296,11 +195,7 @@ impl Shape {
                     }
                 }
             }
-            Shape::Cylinder {
-                center_m,
-                radius_m,
-                half_height_m,
-            } => {
+            Shape::Cylinder { center_m, radius_m, half_height_m } => {
                 let around = 2 * n + 2;
                 for j in 0..n {
                     let y = half_height_m * frac(j);
@@ -314,11 +209,7 @@ impl Shape {
             }
             Shape::Capsule { a_m, b_m, .. } => {
                 for i in 0..n {
-                    let t = if n == 1 {
-                        0.5
-                    } else {
-                        i as f32 / (n - 1) as f32
-                    };
+                    let t = if n == 1 { 0.5 } else { i as f32 / (n - 1) as f32 };
                     out.push(a_m.lerp(b_m, t));
                 }
             }
@@ -329,41 +220,24 @@ impl Shape {
     /// Points on the shape's outline used to project its image-space box.
     pub fn outline_points(&self) -> Vec<Vec3> {
         match *self {
-            Shape::Box {
-                center_m,
-                half_extents_m,
-                yaw_rad,
-            } => {
+            Shape::Box { center_m, half_extents_m, yaw_rad } => {
                 let (s, c) = (libm::sinf(yaw_rad), libm::cosf(yaw_rad));
                 let mut out = Vec::with_capacity(8);
                 for sx in [-1.0f32, 1.0] {
                     for sy in [-1.0f32, 1.0] {
                         for sz in [-1.0f32, 1.0] {
-                            out.push(
-                                center_m + rotate_y(half_extents_m * Vec3::new(sx, sy, sz), c, s),
-                            );
+                            out.push(center_m + rotate_y(half_extents_m * Vec3::new(sx, sy, sz), c, s));
                         }
                     }
                 }
                 out
             }
-            Shape::Cylinder {
-                center_m,
-                radius_m,
-                half_height_m,
-            } => {
+            Shape::Cylinder { center_m, radius_m, half_height_m } => {
                 let mut out = Vec::with_capacity(24);
                 for y in [-half_height_m, half_height_m] {
                     for a in 0..12 {
                         let ang = std::f32::consts::TAU * a as f32 / 12.0;
-                        out.push(
-                            center_m
-                                + Vec3::new(
-                                    radius_m * libm::cosf(ang),
-                                    y,
-                                    radius_m * libm::sinf(ang),
-                                ),
-                        );
+                        out.push(center_m + Vec3::new(radius_m * libm::cosf(ang), y, radius_m * libm::sinf(ang)));
                     }
                 }
                 out
@@ -377,25 +251,14 @@ impl Shape {
         use parry3d::math::Pose;
         use parry3d::shape::SharedShape;
         match *self {
-            Shape::Box {
-                center_m,
-                half_extents_m,
-                yaw_rad,
-            } => (
+            Shape::Box { center_m, half_extents_m, yaw_rad } => (
                 Pose::from_parts(center_m, Quat::from_rotation_y(yaw_rad)),
                 SharedShape::cuboid(half_extents_m.x, half_extents_m.y, half_extents_m.z),
             ),
-            Shape::Cylinder {
-                center_m,
-                radius_m,
-                half_height_m,
-            } => (
-                Pose::from_translation(center_m),
-                SharedShape::cylinder(half_height_m, radius_m),
-            ),
-            Shape::Capsule { a_m, b_m, radius_m } => {
-                (Pose::identity(), SharedShape::capsule(a_m, b_m, radius_m))
+            Shape::Cylinder { center_m, radius_m, half_height_m } => {
+                (Pose::from_translation(center_m), SharedShape::cylinder(half_height_m, radius_m))
             }
+            Shape::Capsule { a_m, b_m, radius_m } => (Pose::identity(), SharedShape::capsule(a_m, b_m, radius_m)),
         }
     }
 
@@ -403,8 +266,7 @@ impl Shape {
     pub fn intersects(&self, other: &Shape) -> bool {
         let (pa, sa) = self.to_parry();
         let (pb, sb) = other.to_parry();
-        parry3d::query::intersection_test(&pa, sa.as_ref(), &pb, sb.as_ref())
-            .is_ok_and(|i| i.intersecting)
+        parry3d::query::intersection_test(&pa, sa.as_ref(), &pb, sb.as_ref()).is_ok_and(|i| i.intersecting)
     }
 }
 
@@ -442,41 +304,21 @@ mod tests {
 
     #[test]
     fn box_ray_hits_rotated_face() {
-        let b = Shape::Box {
-            center_m: Vec3::new(0.0, 1.0, -3.0),
-            half_extents_m: Vec3::new(1.0, 1.0, 0.5),
-            yaw_rad: 0.3,
-        };
-        let hit = b
-            .cast_ray(Vec3::new(0.0, 1.0, 0.0), Vec3::NEG_Z, 10.0)
-            .unwrap();
+        let b = Shape::Box { center_m: Vec3::new(0.0, 1.0, -3.0), half_extents_m: Vec3::new(1.0, 1.0, 0.5), yaw_rad: 0.3 };
+        let hit = b.cast_ray(Vec3::new(0.0, 1.0, 0.0), Vec3::NEG_Z, 10.0).unwrap();
         // Face at local z = +0.5 rotated by 0.3 rad: along the ray through the centre it is 0.5/cos(0.3) away.
-        assert!(
-            (hit.distance_m - (3.0 - 0.5 / libm::cosf(0.3))).abs() < 1e-4,
-            "{hit:?}"
-        );
+        assert!((hit.distance_m - (3.0 - 0.5 / libm::cosf(0.3))).abs() < 1e-4, "{hit:?}");
         assert!(hit.normal.z > 0.9);
         assert!(b.footprint_distance(Vec2::new(0.0, -3.0)) == 0.0);
-        assert!(
-            (b.footprint_distance(Vec2::new(0.0, 0.0))
-                - (3.0 - 0.5 / libm::cosf(0.3)) * libm::cosf(0.3))
-            .abs()
-                < 1e-3
-        );
+        assert!((b.footprint_distance(Vec2::new(0.0, 0.0)) - (3.0 - 0.5 / libm::cosf(0.3)) * libm::cosf(0.3)).abs() < 1e-3);
     }
 
     #[test]
     fn cylinder_ray_and_bounds() {
-        let c = Shape::Cylinder {
-            center_m: Vec3::new(2.0, 0.1, 0.0),
-            radius_m: 0.04,
-            half_height_m: 0.1,
-        };
+        let c = Shape::Cylinder { center_m: Vec3::new(2.0, 0.1, 0.0), radius_m: 0.04, half_height_m: 0.1 };
         let hit = c.cast_ray(Vec3::new(0.0, 0.1, 0.0), Vec3::X, 10.0).unwrap();
         assert!((hit.distance_m - 1.96).abs() < 1e-3, "{hit:?}");
-        assert!(c
-            .cast_ray(Vec3::new(0.0, 0.5, 0.0), Vec3::X, 10.0)
-            .is_none());
+        assert!(c.cast_ray(Vec3::new(0.0, 0.5, 0.0), Vec3::X, 10.0).is_none());
         let b = c.bounds();
         assert!((b.max_m.y - 0.2).abs() < 1e-6 && (b.min_m.x - 1.96).abs() < 1e-6);
     }
@@ -484,9 +326,7 @@ mod tests {
     #[test]
     fn yaw_conventions() {
         assert!(yaw_of_direction(Vec2::new(0.0, -1.0)).abs() < 1e-6);
-        assert!(
-            (yaw_of_direction(Vec2::new(-1.0, 0.0)) - std::f32::consts::FRAC_PI_2).abs() < 1e-6
-        );
+        assert!((yaw_of_direction(Vec2::new(-1.0, 0.0)) - std::f32::consts::FRAC_PI_2).abs() < 1e-6);
         let d = direction_of_yaw(0.7);
         assert!((yaw_of_direction(d) - 0.7).abs() < 1e-5);
         // Quat::from_rotation_y agrees with direction_of_yaw for the -z forward axis.
@@ -497,22 +337,10 @@ mod tests {
 
     #[test]
     fn intersection_test_works() {
-        let a = Shape::Box {
-            center_m: Vec3::ZERO,
-            half_extents_m: Vec3::splat(0.5),
-            yaw_rad: 0.0,
-        };
-        let b = Shape::Cylinder {
-            center_m: Vec3::new(0.0, 0.6, 0.0),
-            radius_m: 0.04,
-            half_height_m: 0.09,
-        };
+        let a = Shape::Box { center_m: Vec3::ZERO, half_extents_m: Vec3::splat(0.5), yaw_rad: 0.0 };
+        let b = Shape::Cylinder { center_m: Vec3::new(0.0, 0.6, 0.0), radius_m: 0.04, half_height_m: 0.09 };
         assert!(!a.intersects(&b));
-        let c = Shape::Cylinder {
-            center_m: Vec3::new(0.0, 0.55, 0.0),
-            radius_m: 0.04,
-            half_height_m: 0.09,
-        };
+        let c = Shape::Cylinder { center_m: Vec3::new(0.0, 0.55, 0.0), radius_m: 0.04, half_height_m: 0.09 };
         assert!(a.intersects(&c));
     }
 }

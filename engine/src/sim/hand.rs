@@ -63,8 +63,7 @@ pub fn hand_joints(arm: &ArmState, height_m: f32) -> [Vec3; HAND_JOINT_COUNT] {
         let mut dir = f;
         out[base] = p;
         for (j, seg) in phalanges.iter().enumerate() {
-            dir = (dir * libm::cosf(FINGER_CURL_RAD) + palm_normal * libm::sinf(FINGER_CURL_RAD))
-                .normalize_or(f);
+            dir = (dir * libm::cosf(FINGER_CURL_RAD) + palm_normal * libm::sinf(FINGER_CURL_RAD)).normalize_or(f);
             p += dir * (seg * len);
             out[base + 1 + j] = p;
         }
@@ -78,25 +77,14 @@ pub fn arm_primitives(body: &BodyModel, state: &BodyState) -> Vec<Primitive> {
         return Vec::new();
     };
     let shoulder = body.right_shoulder(state);
-    let fingertips =
-        arm.palm_center_m + arm.palm_forward * (0.5 * HAND_LENGTH_RATIO * body.height_m);
+    let fingertips = arm.palm_center_m + arm.palm_forward * (0.5 * HAND_LENGTH_RATIO * body.height_m);
     [
         (shoulder, arm.elbow_m, UPPER_ARM_RADIUS_M),
         (arm.elbow_m, arm.wrist_m, FOREARM_RADIUS_M),
         (arm.wrist_m, fingertips, HAND_RADIUS_M),
     ]
     .into_iter()
-    .map(|(a, b, r)| {
-        Primitive::new(
-            Shape::Capsule {
-                a_m: a,
-                b_m: b,
-                radius_m: r,
-            },
-            Owner::Arm,
-            ARM_REFLECTIVITY,
-        )
-    })
+    .map(|(a, b, r)| Primitive::new(Shape::Capsule { a_m: a, b_m: b, radius_m: r }, Owner::Arm, ARM_REFLECTIVITY))
     .collect()
 }
 
@@ -126,14 +114,8 @@ pub fn detect_hand(
         return Err(HandMiss::NoArm);
     };
     let joints = hand_joints(&arm_state, body.height_m);
-    let (w, h) = (
-        cam.intrinsics.width_px as f32,
-        cam.intrinsics.height_px as f32,
-    );
-    let pixels: Vec<Option<glam::Vec2>> = joints
-        .iter()
-        .map(|p| cam.project(*p).filter(|px| cam.in_image(*px)))
-        .collect();
+    let (w, h) = (cam.intrinsics.width_px as f32, cam.intrinsics.height_px as f32);
+    let pixels: Vec<Option<glam::Vec2>> = joints.iter().map(|p| cam.project(*p).filter(|px| cam.in_image(*px))).collect();
     let in_view = pixels.iter().filter(|p| p.is_some()).count();
     if (in_view as f32) < o.min_joints_in_view * HAND_JOINT_COUNT as f32 {
         return Err(HandMiss::OutOfView);
@@ -151,37 +133,21 @@ pub fn detect_hand(
         let (x, y, confidence) = match px {
             Some(px) => {
                 // Fingertips are the hardest joints to place.
-                let conf = if matches!(i, 4 | 8 | 12 | 16 | 20) {
-                    0.75
-                } else {
-                    0.9
-                };
+                let conf = if matches!(i, 4 | 8 | 12 | 16 | 20) { 0.75 } else { 0.9 };
                 let c = (conf + 0.05 * rng.normal() as f32).clamp(0.3, 1.0);
                 (px.x / w, 1.0 - px.y / h, c)
             }
             None => {
                 // Outside the image the detector extrapolates: clamp to the border, low confidence.
-                let raw = cam
-                    .project(joints[i])
-                    .unwrap_or(glam::Vec2::new(w * 0.5, h));
+                let raw = cam.project(joints[i]).unwrap_or(glam::Vec2::new(w * 0.5, h));
                 (raw.x / w, 1.0 - raw.y / h, 0.1)
             }
         };
         let jx = o.jitter_norm * rng.normal() as f32;
         let jy = o.jitter_norm * rng.normal() as f32;
-        out.push(HandJoint {
-            x: (x + jx).clamp(0.0, 1.0),
-            y: (y + jy).clamp(0.0, 1.0),
-            confidence,
-            name: None,
-        });
+        out.push(HandJoint { x: (x + jx).clamp(0.0, 1.0), y: (y + jy).clamp(0.0, 1.0), confidence, name: None });
     }
-    Ok(HandPose {
-        frame_timestamp_s,
-        chirality: Some(Chirality::Right),
-        origin: Default::default(),
-        joints: out,
-    })
+    Ok(HandPose { frame_timestamp_s, chirality: Some(Chirality::Right), origin: Default::default(), joints: out })
 }
 
 #[cfg(test)]

@@ -48,17 +48,8 @@ pub struct Controls {
 
 impl Controls {
     fn clamped(self) -> Controls {
-        let clamp = |v: f32, max: f32| {
-            if v.is_finite() {
-                v.clamp(-max, max)
-            } else {
-                0.0
-            }
-        };
-        Controls {
-            turn_rad_s: clamp(self.turn_rad_s, MAX_TURN_RAD_S),
-            walk_m_s: clamp(self.walk_m_s, MAX_WALK_M_S),
-        }
+        let clamp = |v: f32, max: f32| if v.is_finite() { v.clamp(-max, max) } else { 0.0 };
+        Controls { turn_rad_s: clamp(self.turn_rad_s, MAX_TURN_RAD_S), walk_m_s: clamp(self.walk_m_s, MAX_WALK_M_S) }
     }
 }
 
@@ -95,9 +86,7 @@ struct ControlledWalker {
 impl Walker for ControlledWalker {
     fn body_at(&mut self, t_s: f64) -> BodyState {
         let mut b = self.body.borrow_mut();
-        let dt_s = b
-            .last_t_s
-            .map_or(0.0, |last| (t_s - last).clamp(0.0, MAX_STEP_S)) as f32;
+        let dt_s = b.last_t_s.map_or(0.0, |last| (t_s - last).clamp(0.0, MAX_STEP_S)) as f32;
         b.last_t_s = Some(t_s);
         let c = b.controls;
         let yaw = b.state.yaw_rad + c.turn_rad_s * dt_s;
@@ -105,9 +94,7 @@ impl Walker for ControlledWalker {
         let from = b.state.position_m;
         let to = from + heading * (c.walk_m_s * dt_s);
         // Blocked by walls and furniture: the person stops against them rather than passing through.
-        let moved = if self.room.clearance_m(to) >= BODY_RADIUS_M
-            || self.room.clearance_m(to) > self.room.clearance_m(from)
-        {
+        let moved = if self.room.clearance_m(to) >= BODY_RADIUS_M || self.room.clearance_m(to) > self.room.clearance_m(from) {
             to
         } else {
             from
@@ -119,11 +106,7 @@ impl Walker for ControlledWalker {
         s.yaw_rad = yaw;
         s.position_m = moved;
         let turning = walked_m == 0.0 && c.turn_rad_s != 0.0;
-        s.gait_progress += if turning {
-            (c.turn_rad_s * dt_s).abs() / TURN_STEP_RAD
-        } else {
-            walked_m / step_m
-        };
+        s.gait_progress += if turning { (c.turn_rad_s * dt_s).abs() / TURN_STEP_RAD } else { walked_m / step_m };
         s.steps = s.gait_progress.max(0.0) as u64;
         s.turning_steps = turning;
         s.gait_amplitude = (walked_m / dt_s.max(1e-3) / 0.55).clamp(0.0, 1.0);
@@ -156,20 +139,8 @@ pub struct InteractiveSim {
 
 impl InteractiveSim {
     /// `target_number` is 1-based, as the CLI counts.
-    pub fn new(
-        room: &Room,
-        target_number: usize,
-        seed: u64,
-        user_height_m: f32,
-    ) -> Result<InteractiveSim, SimError> {
-        let target = room
-            .target(target_number)
-            .ok_or_else(|| SimError::NoSuchTarget {
-                room: room.name.clone(),
-                number: target_number,
-                count: room.targets.len(),
-            })?
-            .clone();
+    pub fn new(room: &Room, target_number: usize, seed: u64, user_height_m: f32) -> Result<InteractiveSim, SimError> {
+        let target = room.target(target_number).ok_or_else(|| SimError::NoSuchTarget { room: room.name.clone(), number: target_number, count: room.targets.len() })?.clone();
         let opts = SimOptions {
             seed,
             user_height_m: user_height_m.clamp(1.0, 2.3),
@@ -179,11 +150,7 @@ impl InteractiveSim {
             target_lock_at_s: None,
             ..SimOptions::default()
         };
-        let body_model = BodyModel::new(
-            opts.user_height_m,
-            &opts.camera,
-            &mut Rng::fork(seed, "body"),
-        );
+        let body_model = BodyModel::new(opts.user_height_m, &opts.camera, &mut Rng::fork(seed, "body"));
         let body = Rc::new(RefCell::new(Body {
             controls: Controls::default(),
             state: BodyState::standing(room.start.position_m, room.start.yaw_rad),
@@ -191,34 +158,19 @@ impl InteractiveSim {
             step_m: opts.walk.step_length_ratio * opts.user_height_m,
             blocked: false,
         }));
-        let walker = ControlledWalker {
-            room: room.clone(),
-            body: body.clone(),
-        };
+        let walker = ControlledWalker { room: room.clone(), body: body.clone() };
         let sim = Simulator::new(room, &target, &opts, Box::new(walker), body_model);
         let description = format!(
             "interactive simulated walk in room {} to target {} ({}), seed {seed}, user height {:.2} m",
             room.name, target_number, target.id, opts.user_height_m
         );
         let meta = SessionMeta {
-            config: Config {
-                user_height_m: opts.user_height_m,
-                seed,
-                ..Config::default()
-            },
+            config: Config { user_height_m: opts.user_height_m, seed, ..Config::default() },
             source: "simulator".to_string(),
             description,
         };
         let oracle = LlmOracle::new(room, &target, OracleOptions::default(), seed);
-        Ok(InteractiveSim {
-            sim,
-            body,
-            held: None,
-            t_s: 0.0,
-            target_m: target.position_m,
-            oracle,
-            meta,
-        })
+        Ok(InteractiveSim { sim, body, held: None, t_s: 0.0, target_m: target.position_m, oracle, meta })
     }
 
     pub fn meta(&self) -> &SessionMeta {
@@ -233,18 +185,12 @@ impl InteractiveSim {
     /// Move the body with `controls` for `dt_s` (clamped to 0..MAX_STEP_S) and return the sensor
     /// inputs made in that interval, in time order.
     pub fn step(&mut self, dt_s: f64, controls: Controls) -> Vec<(f64, Input)> {
-        let dt_s = if dt_s.is_finite() {
-            dt_s.clamp(0.0, MAX_STEP_S)
-        } else {
-            0.0
-        };
+        let dt_s = if dt_s.is_finite() { dt_s.clamp(0.0, MAX_STEP_S) } else { 0.0 };
         self.body.borrow_mut().controls = controls.clamped();
         let until_s = self.t_s + dt_s;
         let mut out = Vec::new();
         loop {
-            let Some((t, input)) = self.held.take().or_else(|| self.sim.next()) else {
-                break;
-            };
+            let Some((t, input)) = self.held.take().or_else(|| self.sim.next()) else { break };
             if t > until_s {
                 self.held = Some((t, input));
                 break;
@@ -295,13 +241,7 @@ mod tests {
         let mut frames = 0;
         let mut last_t = -1.0;
         for _ in 0..20 {
-            for (t, input) in sim.step(
-                0.1,
-                Controls {
-                    turn_rad_s: 0.0,
-                    walk_m_s: 0.5,
-                },
-            ) {
+            for (t, input) in sim.step(0.1, Controls { turn_rad_s: 0.0, walk_m_s: 0.5 }) {
                 assert!(t >= last_t, "inputs in time order");
                 last_t = t;
                 frames += matches!(input, Input::Frame(_)) as usize;
@@ -309,10 +249,7 @@ mod tests {
         }
         let end = sim.truth();
         let moved = Vec2::from(end.position_m).distance(Vec2::from(start.position_m));
-        assert!(
-            (0.5..=1.05).contains(&moved) || end.blocked,
-            "walked {moved} m in 2 s at 0.5 m/s"
-        );
+        assert!((0.5..=1.05).contains(&moved) || end.blocked, "walked {moved} m in 2 s at 0.5 m/s");
         assert!((115..=121).contains(&frames), "60 Hz for 2 s: {frames}");
     }
 
@@ -323,22 +260,13 @@ mod tests {
         let mut engine = Engine::new(sim.meta().config.clone());
         let yaw0 = sim.truth().yaw_rad;
         for _ in 0..30 {
-            for (t, input) in sim.step(
-                0.1,
-                Controls {
-                    turn_rad_s: 0.5,
-                    walk_m_s: 0.0,
-                },
-            ) {
+            for (t, input) in sim.step(0.1, Controls { turn_rad_s: 0.5, walk_m_s: 0.0 }) {
                 assert!(engine.handle_input(t, input).is_ok());
             }
         }
         assert!((sim.truth().yaw_rad - yaw0 - 1.5).abs() < 0.05);
         while let Some(e) = engine.poll_output() {
-            assert!(
-                !matches!(e.output, Output::Warning(_)),
-                "no warnings: {e:?}"
-            );
+            assert!(!matches!(e.output, Output::Warning(_)), "no warnings: {e:?}");
         }
         assert!(engine.snapshot().frames_accepted > 170);
     }
@@ -349,16 +277,7 @@ mod tests {
         let mut sim = InteractiveSim::new(&room, 2, 1, 1.7).expect("sim");
         let p0 = sim.truth().position_m;
         // Only what is due at t = 0 (the first frame and what comes with it).
-        assert!(sim
-            .step(
-                f64::NAN,
-                Controls {
-                    turn_rad_s: f32::NAN,
-                    walk_m_s: f32::INFINITY
-                }
-            )
-            .iter()
-            .all(|(t, _)| *t == 0.0));
+        assert!(sim.step(f64::NAN, Controls { turn_rad_s: f32::NAN, walk_m_s: f32::INFINITY }).iter().all(|(t, _)| *t == 0.0));
         assert_eq!(sim.t_s(), 0.0);
         assert_eq!(sim.truth().position_m, p0);
         // A huge step is one of at most MAX_STEP_S.
@@ -372,19 +291,10 @@ mod tests {
         let room = room();
         let mut sim = InteractiveSim::new(&room, 1, 5, 1.7).expect("sim");
         for _ in 0..400 {
-            sim.step(
-                0.1,
-                Controls {
-                    turn_rad_s: 0.0,
-                    walk_m_s: 1.2,
-                },
-            );
+            sim.step(0.1, Controls { turn_rad_s: 0.0, walk_m_s: 1.2 });
         }
         let t = sim.truth();
-        assert!(
-            room.clearance_m(Vec2::from(t.position_m)) >= BODY_RADIUS_M * 0.9,
-            "inside the free space"
-        );
+        assert!(room.clearance_m(Vec2::from(t.position_m)) >= BODY_RADIUS_M * 0.9, "inside the free space");
         assert!(t.blocked, "40 s of walking ends against something");
     }
 }

@@ -52,10 +52,10 @@ use serde::Serialize;
 pub use body::{Activity, ArmState, BodyModel, BodyState, Walker};
 pub use depth::{DepthCamera, DepthImage};
 pub use detect::{CameraView, DetectorModel, DetectorRun};
-pub use options::{Overshoot, WrongTurn};
 pub use options::{SimOptions, WorldFrame};
 pub use room::{Room, RoomError, RoomFile, Target};
 pub use route::{Route, RouteError};
+pub use options::{Overshoot, WrongTurn};
 pub use run::{FrameTruth, SceneChange, SimCounts, Simulator, TargetLock};
 pub use scene::Scene;
 pub use walk::{Deviation, DeviationKind, ScriptedWalk};
@@ -73,11 +73,7 @@ pub enum SimError {
     #[error("bad simulator option {field}: {detail}")]
     Options { field: &'static str, detail: String },
     #[error("room {room:?} has no target {number} (targets are numbered 1..={count})")]
-    NoSuchTarget {
-        room: String,
-        number: usize,
-        count: usize,
-    },
+    NoSuchTarget { room: String, number: usize, count: usize },
     #[error("cannot plan the walk: {0}")]
     Route(#[from] RouteError),
     #[error("cannot write the session: {0}")]
@@ -142,40 +138,17 @@ struct Plan<'r> {
 }
 
 fn plan<'r>(room: &'r Room, target_number: usize, opts: &SimOptions) -> Result<Plan<'r>, SimError> {
-    opts.check().map_err(|p| SimError::Options {
-        field: p.field,
-        detail: p.detail,
+    opts.check().map_err(|p| SimError::Options { field: p.field, detail: p.detail })?;
+    let target = room.target(target_number).ok_or_else(|| SimError::NoSuchTarget {
+        room: room.name.clone(),
+        number: target_number,
+        count: room.targets.len(),
     })?;
-    let target = room
-        .target(target_number)
-        .ok_or_else(|| SimError::NoSuchTarget {
-            room: room.name.clone(),
-            number: target_number,
-            count: room.targets.len(),
-        })?;
-    let body = BodyModel::new(
-        opts.user_height_m,
-        &opts.camera,
-        &mut Rng::fork(opts.seed, "body"),
-    );
+    let body = BodyModel::new(opts.user_height_m, &opts.camera, &mut Rng::fork(opts.seed, "body"));
     // The reach is planned with the nominal calibration; the per-session offset is a few pixels.
     let c = &opts.camera;
-    let k = crate::input::Intrinsics {
-        fx: c.fx,
-        fy: c.fy,
-        cx: c.cx,
-        cy: c.cy,
-        width_px: c.image_width_px,
-        height_px: c.image_height_px,
-    };
-    let walk = ScriptedWalk::plan(
-        room,
-        target,
-        &opts.walk,
-        body,
-        &k,
-        &mut Rng::fork(opts.seed, "walk"),
-    )?;
+    let k = crate::input::Intrinsics { fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy, width_px: c.image_width_px, height_px: c.image_height_px };
+    let walk = ScriptedWalk::plan(room, target, &opts.walk, body, &k, &mut Rng::fork(opts.seed, "walk"))?;
     Ok(Plan { target, walk })
 }
 
@@ -193,11 +166,7 @@ pub fn session_meta(room: &Room, target_number: usize, opts: &SimOptions) -> Ses
         opts.depth_hz,
     );
     SessionMeta {
-        config: Config {
-            user_height_m: opts.user_height_m,
-            seed: opts.seed,
-            ..Config::default()
-        },
+        config: Config { user_height_m: opts.user_height_m, seed: opts.seed, ..Config::default() },
         source: SOURCE.to_string(),
         description,
     }
@@ -205,11 +174,7 @@ pub fn session_meta(room: &Room, target_number: usize, opts: &SimOptions) -> Ses
 
 /// A streaming simulator for `target_number` (1-based) with the scripted walker, plus its summary
 /// skeleton (counts and duration are filled in by [`finish_summary`]).
-pub fn simulator<'r>(
-    room: &'r Room,
-    target_number: usize,
-    opts: &SimOptions,
-) -> Result<(Simulator<'r>, SimSummary), SimError> {
+pub fn simulator<'r>(room: &'r Room, target_number: usize, opts: &SimOptions) -> Result<(Simulator<'r>, SimSummary), SimError> {
     let Plan { target, walk } = plan(room, target_number, opts)?;
     let summary = SimSummary {
         room: room.name.clone(),
@@ -241,20 +206,11 @@ pub fn finish_summary(summary: &mut SimSummary, sim: &Simulator<'_>) {
 }
 
 /// Simulate the scripted walk to target `target_number` (1-based, as the CLI counts) in memory.
-pub fn simulate(
-    room: &Room,
-    target_number: usize,
-    opts: &SimOptions,
-) -> Result<Simulation, SimError> {
+pub fn simulate(room: &Room, target_number: usize, opts: &SimOptions) -> Result<Simulation, SimError> {
     let (mut sim, mut summary) = simulator(room, target_number, opts)?;
     let inputs: Vec<(f64, Input)> = sim.by_ref().collect();
     finish_summary(&mut summary, &sim);
-    Ok(Simulation {
-        meta: session_meta(room, target_number, opts),
-        inputs,
-        summary,
-        truth: sim.take_truth(),
-    })
+    Ok(Simulation { meta: session_meta(room, target_number, opts), inputs, summary, truth: sim.take_truth() })
 }
 
 /// Write a simulation as a session file (MCAP).
@@ -263,12 +219,7 @@ pub fn write_session<W: Write + Seek>(sim: &Simulation, w: W) -> Result<W, SimEr
 }
 
 /// Simulate straight into a session file without keeping the inputs (long, depth-heavy walks).
-pub fn stream_session<W: Write + Seek>(
-    room: &Room,
-    target_number: usize,
-    opts: &SimOptions,
-    w: W,
-) -> Result<(W, SimSummary), SimError> {
+pub fn stream_session<W: Write + Seek>(room: &Room, target_number: usize, opts: &SimOptions, w: W) -> Result<(W, SimSummary), SimError> {
     let (mut sim, mut summary) = simulator(room, target_number, opts)?;
     let meta = session_meta(room, target_number, opts);
     let mut writer = SessionWriter::new(w, &meta)?;
@@ -292,39 +243,23 @@ pub fn stream_session_with_llm<W: Write + Seek>(
 ) -> Result<(W, SimSummary), SimError> {
     let (mut sim, mut summary) = simulator(room, target_number, opts)?;
     let meta = session_meta(room, target_number, opts);
-    let target = room
-        .target(target_number)
-        .cloned()
-        .ok_or_else(|| SimError::NoSuchTarget {
-            room: room.name.clone(),
-            number: target_number,
-            count: room.targets.len(),
-        })?;
+    let target = room.target(target_number).cloned().ok_or_else(|| SimError::NoSuchTarget {
+        room: room.name.clone(),
+        number: target_number,
+        count: room.targets.len(),
+    })?;
     let mut writer = SessionWriter::new(w, &meta)?;
     let mut engine = crate::Engine::new(meta.config.clone());
-    let settings = Input::Settings(crate::input::SettingsPatch {
-        llm_enabled: Some(true),
-        ..Default::default()
-    });
+    let settings = Input::Settings(crate::input::SettingsPatch { llm_enabled: Some(true), ..Default::default() });
     writer.write(0.0, &settings)?;
     let _ = engine.handle_input(0.0, settings);
     let mut oracle = Some(oracle::LlmOracle::new(room, &target, oracle, opts.seed));
-    ground_eval::drive(
-        &mut sim,
-        &mut engine,
-        &mut oracle,
-        |t, input| writer.write(t, input),
-        |_, _| false,
-    )?;
+    ground_eval::drive(&mut sim, &mut engine, &mut oracle, |t, input| writer.write(t, input), |_, _| false)?;
     finish_summary(&mut summary, &sim);
     Ok((writer.finish()?, summary))
 }
 
-fn write_inputs<'a, W: Write + Seek>(
-    meta: &SessionMeta,
-    inputs: impl Iterator<Item = (f64, &'a Input)>,
-    w: W,
-) -> Result<W, SimError> {
+fn write_inputs<'a, W: Write + Seek>(meta: &SessionMeta, inputs: impl Iterator<Item = (f64, &'a Input)>, w: W) -> Result<W, SimError> {
     let mut writer = SessionWriter::new(w, meta)?;
     for (t, input) in inputs {
         writer.write(t, input)?;

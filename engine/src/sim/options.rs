@@ -394,12 +394,7 @@ pub struct HandOptions {
 
 impl Default for HandOptions {
     fn default() -> Self {
-        HandOptions {
-            latency_s: 0.02,
-            miss_rate: 0.1,
-            jitter_norm: 0.004,
-            min_joints_in_view: 0.7,
-        }
+        HandOptions { latency_s: 0.02, miss_rate: 0.1, jitter_norm: 0.004, min_joints_in_view: 0.7 }
     }
 }
 
@@ -415,10 +410,7 @@ pub struct PedometerOptions {
 
 impl Default for PedometerOptions {
     fn default() -> Self {
-        PedometerOptions {
-            walk_miss_rate: 0.03,
-            turn_miss_rate: 0.5,
-        }
+        PedometerOptions { walk_miss_rate: 0.03, turn_miss_rate: 0.5 }
     }
 }
 
@@ -436,10 +428,7 @@ pub struct OptionProblem {
 impl SimOptions {
     /// Defaults with this seed.
     pub fn with_seed(seed: u64) -> SimOptions {
-        SimOptions {
-            seed,
-            ..SimOptions::default()
-        }
+        SimOptions { seed, ..SimOptions::default() }
     }
 
     /// No noise and no faults: exact depth (still whole millimetres), every visible object
@@ -482,15 +471,8 @@ impl SimOptions {
             blur_half_rad_s: 1e6,
             ..DetectorOptions::default()
         };
-        o.hand = HandOptions {
-            miss_rate: 0.0,
-            jitter_norm: 0.0,
-            ..HandOptions::default()
-        };
-        o.pedometer = PedometerOptions {
-            walk_miss_rate: 0.0,
-            turn_miss_rate: 0.0,
-        };
+        o.hand = HandOptions { miss_rate: 0.0, jitter_norm: 0.0, ..HandOptions::default() };
+        o.pedometer = PedometerOptions { walk_miss_rate: 0.0, turn_miss_rate: 0.0 };
         o
     }
 
@@ -515,59 +497,25 @@ impl SimOptions {
             range64("target_lock_at_s", at, 0.0, 3600.0)?;
         }
         if self.command_text.len() > 1024 {
-            return Err(problem(
-                "command_text",
-                format!("{} bytes is too long", self.command_text.len()),
-            ));
+            return Err(problem("command_text", format!("{} bytes is too long", self.command_text.len())));
         }
-        range64(
-            "frame_clock_offset_s",
-            self.frame_clock_offset_s,
-            0.0,
-            1.0e9,
-        )?;
-        range(
-            "user_height_m",
-            self.user_height_m,
-            MIN_USER_HEIGHT_M,
-            MAX_USER_HEIGHT_M,
-        )?;
+        range64("frame_clock_offset_s", self.frame_clock_offset_s, 0.0, 1.0e9)?;
+        range("user_height_m", self.user_height_m, MIN_USER_HEIGHT_M, MAX_USER_HEIGHT_M)?;
         range("camera.fx", c.fx, 100.0, 10_000.0)?;
         range("camera.fy", c.fy, 100.0, 10_000.0)?;
-        for (f, v) in [
-            ("camera.image_width_px", c.image_width_px),
-            ("camera.image_height_px", c.image_height_px),
-        ] {
+        for (f, v) in [("camera.image_width_px", c.image_width_px), ("camera.image_height_px", c.image_height_px)] {
             if !(16..=16_384).contains(&v) {
                 return Err(problem(f, format!("{v} px")));
             }
         }
-        for (f, v) in [
-            ("camera.depth_width_px", c.depth_width_px),
-            ("camera.depth_height_px", c.depth_height_px),
-        ] {
+        for (f, v) in [("camera.depth_width_px", c.depth_width_px), ("camera.depth_height_px", c.depth_height_px)] {
             if !(4..=1024).contains(&v) {
                 return Err(problem(f, format!("{v} px")));
             }
         }
-        range(
-            "camera.principal_jitter_px",
-            c.principal_jitter_px,
-            0.0,
-            50.0,
-        )?;
-        range(
-            "camera.cx",
-            c.cx,
-            c.principal_jitter_px,
-            c.image_width_px as f32 - c.principal_jitter_px,
-        )?;
-        range(
-            "camera.cy",
-            c.cy,
-            c.principal_jitter_px,
-            c.image_height_px as f32 - c.principal_jitter_px,
-        )?;
+        range("camera.principal_jitter_px", c.principal_jitter_px, 0.0, 50.0)?;
+        range("camera.cx", c.cx, c.principal_jitter_px, c.image_width_px as f32 - c.principal_jitter_px)?;
+        range("camera.cy", c.cy, c.principal_jitter_px, c.image_height_px as f32 - c.principal_jitter_px)?;
         range("camera.focal_jitter_px", c.focal_jitter_px, 0.0, 50.0)?;
         range("camera.chest_height_ratio", c.chest_height_ratio, 0.4, 0.95)?;
         range("camera.chest_forward_m", c.chest_forward_m, 0.0, 0.4)?;
@@ -593,20 +541,12 @@ impl SimOptions {
         range("walk.grid_cell_m", w.grid_cell_m, 0.02, 0.5)?;
         range("walk.reach_min_m", w.reach_min_m, 0.1, 2.0)?;
         range("walk.reach_max_m", w.reach_max_m, w.reach_min_m, 2.0)?;
-        range(
-            "walk.reach_preferred_m",
-            w.reach_preferred_m,
-            w.reach_min_m,
-            w.reach_max_m,
-        )?;
+        range("walk.reach_preferred_m", w.reach_preferred_m, w.reach_min_m, w.reach_max_m)?;
         range("walk.hold_s", w.hold_s, 0.0, 60.0)?;
         range("walk.look_s", w.look_s, 0.0, 3600.0)?;
         if let Some(d) = &w.wrong_turn {
             if d.at_corner == 0 {
-                return Err(problem(
-                    "walk.wrong_turn.at_corner",
-                    "corners are numbered from 1".into(),
-                ));
+                return Err(problem("walk.wrong_turn.at_corner", "corners are numbered from 1".into()));
             }
             range("walk.wrong_turn.turn_deg", d.turn_deg, -180.0, 180.0)?;
             if d.turn_deg.abs() < MIN_WRONG_TURN_DEG {
@@ -619,19 +559,13 @@ impl SimOptions {
         }
         if let Some(d) = &w.overshoot {
             if d.at_corner == 0 {
-                return Err(problem(
-                    "walk.overshoot.at_corner",
-                    "corners are numbered from 1".into(),
-                ));
+                return Err(problem("walk.overshoot.at_corner", "corners are numbered from 1".into()));
             }
             range("walk.overshoot.extra_m", d.extra_m, 0.1, 20.0)?;
         }
         if let (Some(a), Some(b)) = (&w.wrong_turn, &w.overshoot) {
             if a.at_corner == b.at_corner {
-                return Err(problem(
-                    "walk.overshoot.at_corner",
-                    format!("corner {} already has the wrong turn", b.at_corner),
-                ));
+                return Err(problem("walk.overshoot.at_corner", format!("corner {} already has the wrong turn", b.at_corner)));
             }
         }
         range("depth.sigma_base_m", d.sigma_base_m, 0.0, 1.0)?;
@@ -655,75 +589,30 @@ impl SimOptions {
         ] {
             range(f, v, 0.0, 1.0)?;
         }
-        range(
-            "depth.dark_dropout_range_m",
-            d.dark_dropout_range_m,
-            0.0,
-            100.0,
-        )?;
+        range("depth.dark_dropout_range_m", d.dark_dropout_range_m, 0.0, 100.0)?;
         range("depth.edge_jump_ratio", d.edge_jump_ratio, 0.0, 10.0)?;
         range64("tracking.init_limited_s", t.init_limited_s, 0.0, 60.0)?;
         range64("tracking.loss_rate_per_min", t.loss_rate_per_min, 0.0, 60.0)?;
         range64("tracking.loss_min_s", t.loss_min_s, 0.0, 60.0)?;
         range64("tracking.loss_max_s", t.loss_max_s, t.loss_min_s, 60.0)?;
         range("tracking.loss_drift_m_s", t.loss_drift_m_s, 0.0, 10.0)?;
-        range(
-            "tracking.loss_yaw_drift_deg_s",
-            t.loss_yaw_drift_deg_s,
-            0.0,
-            90.0,
-        )?;
+        range("tracking.loss_yaw_drift_deg_s", t.loss_yaw_drift_deg_s, 0.0, 90.0)?;
         range("tracking.drift_per_m", t.drift_per_m, 0.0, 1.0)?;
-        range(
-            "tracking.drift_walk_m_per_sqrt_m",
-            t.drift_walk_m_per_sqrt_m,
-            0.0,
-            1.0,
-        )?;
+        range("tracking.drift_walk_m_per_sqrt_m", t.drift_walk_m_per_sqrt_m, 0.0, 1.0)?;
         range64("tracking.frame_drop_rate", t.frame_drop_rate, 0.0, 0.5)?;
         range64("detector.latency_s", det.latency_s, 0.0, 5.0)?;
         range64("detector.miss_rate", det.miss_rate, 0.0, 1.0)?;
-        range(
-            "detector.full_visible_fraction",
-            det.full_visible_fraction,
-            det.min_visible_fraction,
-            1.0,
-        )?;
+        range("detector.full_visible_fraction", det.full_visible_fraction, det.min_visible_fraction, 1.0)?;
         range("detector.min_box_side", det.min_box_side, 0.0, 1.0)?;
-        range(
-            "detector.full_box_side",
-            det.full_box_side,
-            det.min_box_side,
-            1.0,
-        )?;
+        range("detector.full_box_side", det.full_box_side, det.min_box_side, 1.0)?;
         range("detector.blur_half_rad_s", det.blur_half_rad_s, 0.01, 1.0e9)?;
         range("detector.jitter_frac", det.jitter_frac, 0.0, 1.0)?;
         range("detector.jitter_abs", det.jitter_abs, 0.0, 0.5)?;
         range64("detector.flicker_rate", det.flicker_rate, 0.0, 1.0)?;
-        range64(
-            "detector.motion_flicker_per_rad_s",
-            det.motion_flicker_per_rad_s,
-            0.0,
-            10.0,
-        )?;
-        range64(
-            "detector.view_confusion_rate",
-            det.view_confusion_rate,
-            0.0,
-            1.0,
-        )?;
-        range64(
-            "detector.view_confusion_strength",
-            det.view_confusion_strength,
-            0.0,
-            1.0,
-        )?;
-        range64(
-            "detector.false_positive_rate",
-            det.false_positive_rate,
-            0.0,
-            10.0,
-        )?;
+        range64("detector.motion_flicker_per_rad_s", det.motion_flicker_per_rad_s, 0.0, 10.0)?;
+        range64("detector.view_confusion_rate", det.view_confusion_rate, 0.0, 1.0)?;
+        range64("detector.view_confusion_strength", det.view_confusion_strength, 0.0, 1.0)?;
+        range64("detector.false_positive_rate", det.false_positive_rate, 0.0, 10.0)?;
         range("detector.score_threshold", det.score_threshold, 0.0, 1.0)?;
         range64("hand.latency_s", h.latency_s, 0.0, 5.0)?;
         range64("hand.miss_rate", h.miss_rate, 0.0, 1.0)?;
@@ -767,10 +656,7 @@ mod tests {
     fn defaults_and_ideal_pass_and_bad_values_fail() {
         assert_eq!(SimOptions::default().check(), Ok(()));
         assert_eq!(SimOptions::ideal(3).check(), Ok(()));
-        let o = SimOptions {
-            depth_hz: f64::NAN,
-            ..SimOptions::default()
-        };
+        let o = SimOptions { depth_hz: f64::NAN, ..SimOptions::default() };
         assert_eq!(o.check().map_err(|p| p.field), Err("depth_hz"));
         let mut o = SimOptions::default();
         o.walk.reach_max_m = 0.1;
@@ -778,18 +664,11 @@ mod tests {
         let json = serde_json::to_string(&SimOptions::default()).unwrap();
         let back: SimOptions = serde_json::from_str(&json).unwrap();
         assert_eq!(back, SimOptions::default());
-        let partial: SimOptions =
-            serde_json::from_str(r#"{"seed": 5, "walk": {"speed_m_s": 0.7}}"#).unwrap();
+        let partial: SimOptions = serde_json::from_str(r#"{"seed": 5, "walk": {"speed_m_s": 0.7}}"#).unwrap();
         assert_eq!(partial.seed, 5);
         assert_eq!(partial.walk.speed_m_s, 0.7);
-        assert_eq!(
-            partial.walk.turn_rate_deg_s,
-            WalkOptions::default().turn_rate_deg_s
-        );
-        assert!(
-            serde_json::from_str::<SimOptions>(r#"{"sed": 5}"#).is_err(),
-            "a misspelt field is an error"
-        );
+        assert_eq!(partial.walk.turn_rate_deg_s, WalkOptions::default().turn_rate_deg_s);
+        assert!(serde_json::from_str::<SimOptions>(r#"{"sed": 5}"#).is_err(), "a misspelt field is an error");
         assert!(serde_json::from_str::<SimOptions>(r#"{"walk": {"sped_m_s": 1}}"#).is_err());
     }
 }

@@ -78,18 +78,7 @@ pub struct LlmOracle {
 
 impl LlmOracle {
     pub fn new(room: &Room, target: &Target, opts: OracleOptions, seed: u64) -> LlmOracle {
-        let support_label = |id: &str| {
-            room.object(id).map_or_else(
-                || {
-                    if id == "floor" {
-                        "floor".to_string()
-                    } else {
-                        String::new()
-                    }
-                },
-                |o| o.label.clone(),
-            )
-        };
+        let support_label = |id: &str| room.object(id).map_or_else(|| if id == "floor" { "floor".to_string() } else { String::new() }, |o| o.label.clone());
         let mut objects: Vec<Known> = room
             .objects
             .iter()
@@ -118,114 +107,46 @@ impl LlmOracle {
             max_m: centre + half,
             support: support_label(&target.support),
         });
-        LlmOracle {
-            objects,
-            target_label: t.label.clone(),
-            target_class: t.class.clone(),
-            opts,
-            rng: Rng::fork(seed, "llm-oracle"),
-            answers: Vec::new(),
-        }
+        LlmOracle { objects, target_label: t.label.clone(), target_class: t.class.clone(), opts, rng: Rng::fork(seed, "llm-oracle"), answers: Vec::new() }
     }
 
     /// The host's answer to `req` sent at `t_s`: when it arrives and what it is. `to_room` maps a
     /// session world point to the room frame. `seen` is what each of its views really shows (the owner of the detector box
     /// it was cropped from): the model judges the images, whatever the engine's box has become.
     /// Without it (no view resolved), the object at the entity's box is what it sees.
-    pub fn answer(
-        &mut self,
-        t_s: f64,
-        req: &LlmRequest,
-        seen: &[Option<Owner>],
-        to_room: impl Fn(Vec3) -> Vec3,
-    ) -> (f64, Input) {
-        let centre = to_room(
-            (Vec3::from_array(req.entity_min_m) + Vec3::from_array(req.entity_max_m)) * 0.5,
-        );
+    pub fn answer(&mut self, t_s: f64, req: &LlmRequest, seen: &[Option<Owner>], to_room: impl Fn(Vec3) -> Vec3) -> (f64, Input) {
+        let centre = to_room((Vec3::from_array(req.entity_min_m) + Vec3::from_array(req.entity_max_m)) * 0.5);
         let truth = match self.most_seen(seen) {
             Some(k) => Some(k.clone()),
             None => self.object_at(centre).cloned(),
         };
         let truth = truth.as_ref();
         if self.opts.timeout_rate > 0.0 && self.rng.chance(self.opts.timeout_rate) {
-            self.answers.push(OracleAnswer {
-                request_id: req.id,
-                truth: truth.map(|k| k.label.clone()),
-                said: None,
-                erred: false,
-            });
+            self.answers.push(OracleAnswer { request_id: req.id, truth: truth.map(|k| k.label.clone()), said: None, erred: false });
             let at = t_s + self.opts.timeout_after_s;
-            return (
-                at,
-                Input::LlmError(LlmError {
-                    id: req.id,
-                    kind: LlmErrorKind::Timeout,
-                    message: "simulated timeout".into(),
-                }),
-            );
+            return (at, Input::LlmError(LlmError { id: req.id, kind: LlmErrorKind::Timeout, message: "simulated timeout".into() }));
         }
         let latency = self.latency();
         if req.purpose == crate::ground::llm::LlmPurpose::TouchRoute {
-            return (
-                t_s + latency,
-                Input::LlmReply(LlmReply {
-                    id: req.id,
-                    text: self.touch_route(truth),
-                }),
-            );
+            return (t_s + latency, Input::LlmReply(LlmReply { id: req.id, text: self.touch_route(truth) }));
         }
         if self.opts.malformed_rate > 0.0 && self.rng.chance(self.opts.malformed_rate) {
-            self.answers.push(OracleAnswer {
-                request_id: req.id,
-                truth: truth.map(|k| k.label.clone()),
-                said: None,
-                erred: true,
-            });
-            return (
-                t_s + latency,
-                Input::LlmReply(LlmReply {
-                    id: req.id,
-                    text: "I think this is a thermos cup.".into(),
-                }),
-            );
+            self.answers.push(OracleAnswer { request_id: req.id, truth: truth.map(|k| k.label.clone()), said: None, erred: true });
+            return (t_s + latency, Input::LlmReply(LlmReply { id: req.id, text: "I think this is a thermos cup.".into() }));
         }
         let erred = self.opts.error_rate > 0.0 && self.rng.chance(self.opts.error_rate);
         let (label, material, tactile, support) = match truth {
-            Some(k) if !erred => (
-                k.label.clone(),
-                k.material.clone(),
-                k.tactile.clone(),
-                k.support.clone(),
-            ),
+            Some(k) if !erred => (k.label.clone(), k.material.clone(), k.tactile.clone(), k.support.clone()),
             Some(k) => {
                 let wrong = self.wrong_label(k);
                 (wrong, k.material.clone(), String::new(), k.support.clone())
             }
-            None if erred => (
-                self.target_label.clone(),
-                String::new(),
-                String::new(),
-                String::new(),
-            ),
-            None => (
-                "no distinct object".to_string(),
-                String::new(),
-                String::new(),
-                String::new(),
-            ),
+            None if erred => (self.target_label.clone(), String::new(), String::new(), String::new()),
+            None => ("no distinct object".to_string(), String::new(), String::new(), String::new()),
         };
         let truth_label = truth.map(|k| k.label.clone());
-        let confidence = if erred {
-            self.rng.range(0.6, 0.9)
-        } else {
-            self.rng.range(0.75, 0.97)
-        };
-        self.answers.push(OracleAnswer {
-            request_id: req.id,
-            truth: truth_label,
-            said: Some(label.clone()),
-            erred,
-        });
+        let confidence = if erred { self.rng.range(0.6, 0.9) } else { self.rng.range(0.75, 0.97) };
+        self.answers.push(OracleAnswer { request_id: req.id, truth: truth_label, said: Some(label.clone()), erred });
         let text = serde_json::json!({
             "label": label,
             "confidence": (confidence * 100.0).round() / 100.0,
@@ -238,10 +159,7 @@ impl LlmOracle {
             "nearby_objects": Vec::<String>::new(),
         })
         .to_string();
-        (
-            t_s + latency,
-            Input::LlmReply(LlmReply { id: req.id, text }),
-        )
+        (t_s + latency, Input::LlmReply(LlmReply { id: req.id, text }))
     }
 
     /// A touch route from ground truth: the surface the object stands on, then the object.
@@ -254,17 +172,9 @@ impl LlmOracle {
                     "floor" => "the floor in front of your feet".to_string(),
                     s => format!("the {s} edge"),
                 };
-                (
-                    vec![surface, format!("the {}", k.label)],
-                    k.material.clone(),
-                    k.tactile.clone(),
-                )
+                (vec![surface, format!("the {}", k.label)], k.material.clone(), k.tactile.clone())
             }
-            None => (
-                vec!["the surface in front of you".to_string()],
-                String::new(),
-                String::new(),
-            ),
+            None => (vec!["the surface in front of you".to_string()], String::new(), String::new()),
         };
         serde_json::json!({
             "anchors": anchors,
@@ -280,15 +190,10 @@ impl LlmOracle {
     }
 
     fn latency(&mut self) -> f64 {
-        let (m, s) = (
-            self.opts.latency_mean_s.max(1e-3),
-            self.opts.latency_sd_s.max(0.0),
-        );
+        let (m, s) = (self.opts.latency_mean_s.max(1e-3), self.opts.latency_sd_s.max(0.0));
         let sigma2 = (1.0 + (s / m).powi(2)).ln();
         let mu = m.ln() - 0.5 * sigma2;
-        (mu + sigma2.sqrt() * self.rng.normal())
-            .exp()
-            .max(self.opts.min_latency_s)
+        (mu + sigma2.sqrt() * self.rng.normal()).exp().max(self.opts.min_latency_s)
     }
 
     /// The object whose box holds `p` (grown 5 cm), else the nearest centre within 25 cm.
@@ -301,23 +206,17 @@ impl LlmOracle {
         };
         let resolved: Vec<usize> = seen.iter().flatten().filter_map(index).collect();
         let count = |i: usize| resolved.iter().filter(|j| **j == i).count();
-        let best = resolved
-            .iter()
-            .copied()
-            .fold(None, |best: Option<usize>, i| match best {
-                Some(b) if count(b) >= count(i) => Some(b),
-                _ => Some(i),
-            })?;
+        let best = resolved.iter().copied().fold(None, |best: Option<usize>, i| match best {
+            Some(b) if count(b) >= count(i) => Some(b),
+            _ => Some(i),
+        })?;
         self.objects.get(best)
     }
 
     fn object_at(&self, p: Vec3) -> Option<&Known> {
-        let inside = self.objects.iter().filter(|k| {
-            p.cmpge(k.min_m - Vec3::splat(0.05)).all() && p.cmple(k.max_m + Vec3::splat(0.05)).all()
-        });
+        let inside = self.objects.iter().filter(|k| p.cmpge(k.min_m - Vec3::splat(0.05)).all() && p.cmple(k.max_m + Vec3::splat(0.05)).all());
         // Small things sit inside furniture boxes (a cup on a table): the smallest box wins.
-        let volume =
-            |k: &Known| (k.max_m - k.min_m).x * (k.max_m - k.min_m).y * (k.max_m - k.min_m).z;
+        let volume = |k: &Known| (k.max_m - k.min_m).x * (k.max_m - k.min_m).y * (k.max_m - k.min_m).z;
         if let Some(k) = inside.min_by(|a, b| volume(a).total_cmp(&volume(b))) {
             return Some(k);
         }
@@ -333,25 +232,13 @@ impl LlmOracle {
     fn wrong_label(&mut self, truth: &Known) -> String {
         let truth = truth.clone();
         let truth = &truth;
-        if truth.label != self.target_label
-            && truth.class.as_deref() == Some(self.target_class.as_str())
-            || similar_class(truth.class.as_deref(), &self.target_class)
-        {
+        if truth.label != self.target_label && truth.class.as_deref() == Some(self.target_class.as_str()) || similar_class(truth.class.as_deref(), &self.target_class) {
             return self.target_label.clone();
         }
         if truth.label == self.target_label {
-            let similar: Vec<&Known> = self
-                .objects
-                .iter()
-                .filter(|k| {
-                    k.label != self.target_label
-                        && similar_class(k.class.as_deref(), &self.target_class)
-                })
-                .collect();
+            let similar: Vec<&Known> = self.objects.iter().filter(|k| k.label != self.target_label && similar_class(k.class.as_deref(), &self.target_class)).collect();
             if !similar.is_empty() {
-                return similar[self.rng.below(similar.len() as u64) as usize]
-                    .label
-                    .clone();
+                return similar[self.rng.below(similar.len() as u64) as usize].label.clone();
             }
             return "vase".into();
         }
@@ -362,13 +249,7 @@ impl LlmOracle {
 /// Classes a thermos-like target is confused with.
 fn similar_class(class: Option<&str>, target_class: &str) -> bool {
     match class {
-        Some(c) => {
-            c == target_class
-                || matches!(
-                    (c, target_class),
-                    ("bottle", "cup") | ("cup", "bottle") | ("vase", "cup") | ("vase", "bottle")
-                )
-        }
+        Some(c) => c == target_class || matches!((c, target_class), ("bottle", "cup") | ("cup", "bottle") | ("vase", "cup") | ("vase", "bottle")),
         None => false,
     }
 }

@@ -45,17 +45,9 @@ pub enum RoomError {
     #[error("{field} is out of range: {detail}")]
     OutOfRange { field: String, detail: String },
     #[error("{field} is too long ({len} > {max} bytes)")]
-    TooLong {
-        field: String,
-        len: usize,
-        max: usize,
-    },
+    TooLong { field: String, len: usize, max: usize },
     #[error("too many {what}: {count} > {max}")]
-    TooMany {
-        what: &'static str,
-        count: usize,
-        max: usize,
-    },
+    TooMany { what: &'static str, count: usize, max: usize },
     #[error("duplicate id {id:?}")]
     DuplicateId { id: String },
     #[error("object {object:?} uses unknown template {template:?}")]
@@ -67,11 +59,7 @@ pub enum RoomError {
     #[error("target {target:?} rests on unknown support {support:?}")]
     UnknownSupport { target: String, support: String },
     #[error("target {target:?}: the {label} placed there would intersect {object:?}")]
-    TargetCollides {
-        target: String,
-        label: String,
-        object: String,
-    },
+    TargetCollides { target: String, label: String, object: String },
     #[error("the start position is inside or against {object:?}")]
     StartBlocked { object: String },
     #[error("the room has no targets")]
@@ -336,11 +324,7 @@ pub struct RoomObject {
 
 impl RoomObject {
     pub fn bounds(&self) -> super::geometry::Bounds {
-        self.parts
-            .iter()
-            .fold(super::geometry::Bounds::EMPTY, |b, p| {
-                b.union(p.shape.bounds())
-            })
+        self.parts.iter().fold(super::geometry::Bounds::EMPTY, |b, p| b.union(p.shape.bounds()))
     }
 }
 
@@ -371,8 +355,7 @@ pub struct Room {
 impl Room {
     /// Parse and validate a room file.
     pub fn from_json(text: &str) -> Result<Room, RoomError> {
-        let file: RoomFile =
-            serde_json::from_str(text).map_err(|e| RoomError::Json(e.to_string()))?;
+        let file: RoomFile = serde_json::from_str(text).map_err(|e| RoomError::Json(e.to_string()))?;
         Room::from_file(&file)
     }
 
@@ -402,26 +385,16 @@ impl Room {
 
     /// Horizontal distance from floor point `p` to the nearest walking obstacle or wall.
     pub fn clearance_m(&self, p: Vec2) -> f32 {
-        let walls =
-            p.x.min(p.y)
-                .min(self.size_m.x - p.x)
-                .min(self.size_m.y - p.y);
-        self.obstacle_parts()
-            .map(|s| s.footprint_distance(p))
-            .fold(walls, f32::min)
+        let walls = p.x.min(p.y).min(self.size_m.x - p.x).min(self.size_m.y - p.y);
+        self.obstacle_parts().map(|s| s.footprint_distance(p)).fold(walls, f32::min)
     }
 
     /// Shapes that block walking: parts of obstacle objects that reach into the body's height band.
     pub fn obstacle_parts(&self) -> impl Iterator<Item = &Shape> + '_ {
-        self.objects
-            .iter()
-            .filter(|o| o.obstacle)
-            .flat_map(|o| o.parts.iter())
-            .map(|p| &p.shape)
-            .filter(|s| {
-                let (lo, hi) = s.y_range();
-                hi > OBSTACLE_MIN_HEIGHT_M && lo < OBSTACLE_MAX_HEIGHT_M
-            })
+        self.objects.iter().filter(|o| o.obstacle).flat_map(|o| o.parts.iter()).map(|p| &p.shape).filter(|s| {
+            let (lo, hi) = s.y_range();
+            hi > OBSTACLE_MIN_HEIGHT_M && lo < OBSTACLE_MAX_HEIGHT_M
+        })
     }
 }
 
@@ -455,11 +428,7 @@ pub fn default_reflectivity(material: &str) -> f32 {
         ("wood", 0.50),
     ];
     let m = material.to_ascii_lowercase();
-    TABLE
-        .iter()
-        .find(|(k, _)| m.contains(k))
-        .map(|(_, r)| *r)
-        .unwrap_or(0.5)
+    TABLE.iter().find(|(k, _)| m.contains(k)).map(|(_, r)| *r).unwrap_or(0.5)
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -470,9 +439,7 @@ fn finite(field: impl Into<String>, values: &[f32]) -> Result<(), RoomError> {
     if values.iter().all(|v| v.is_finite()) {
         Ok(())
     } else {
-        Err(RoomError::NonFinite {
-            field: field.into(),
-        })
+        Err(RoomError::NonFinite { field: field.into() })
     }
 }
 
@@ -480,21 +447,14 @@ fn range(field: impl Into<String>, v: f32, lo: f32, hi: f32) -> Result<(), RoomE
     let field = field.into();
     finite(field.clone(), &[v])?;
     if v < lo || v > hi {
-        return Err(RoomError::OutOfRange {
-            field,
-            detail: format!("{v} is not in [{lo}, {hi}]"),
-        });
+        return Err(RoomError::OutOfRange { field, detail: format!("{v} is not in [{lo}, {hi}]") });
     }
     Ok(())
 }
 
 fn text(field: impl Into<String>, s: &str, max: usize) -> Result<(), RoomError> {
     if s.len() > max {
-        return Err(RoomError::TooLong {
-            field: field.into(),
-            len: s.len(),
-            max,
-        });
+        return Err(RoomError::TooLong { field: field.into(), len: s.len(), max });
     }
     Ok(())
 }
@@ -502,19 +462,12 @@ fn text(field: impl Into<String>, s: &str, max: usize) -> Result<(), RoomError> 
 fn id_text(field: impl Into<String>, s: &str) -> Result<(), RoomError> {
     let field = field.into();
     if s.is_empty() {
-        return Err(RoomError::OutOfRange {
-            field,
-            detail: "empty id".into(),
-        });
+        return Err(RoomError::OutOfRange { field, detail: "empty id".into() });
     }
     text(field, s, MAX_ID_BYTES)
 }
 
-fn reflectivity(
-    field: impl Into<String>,
-    given: Option<f32>,
-    material: &str,
-) -> Result<f32, RoomError> {
+fn reflectivity(field: impl Into<String>, given: Option<f32>, material: &str) -> Result<f32, RoomError> {
     match given {
         Some(r) => {
             range(field, r, 0.0, 1.0)?;
@@ -526,25 +479,17 @@ fn reflectivity(
 
 fn count(what: &'static str, n: usize, max: usize) -> Result<(), RoomError> {
     if n > max {
-        return Err(RoomError::TooMany {
-            what,
-            count: n,
-            max,
-        });
+        return Err(RoomError::TooMany { what, count: n, max });
     }
     Ok(())
 }
 
 fn resolve(file: &RoomFile) -> Result<Room, RoomError> {
     if file.format != ROOM_FORMAT {
-        return Err(RoomError::WrongFormat {
-            found: file.format.clone(),
-        });
+        return Err(RoomError::WrongFormat { found: file.format.clone() });
     }
     if file.version != ROOM_VERSION {
-        return Err(RoomError::UnsupportedVersion {
-            found: file.version,
-        });
+        return Err(RoomError::UnsupportedVersion { found: file.version });
     }
     text("name", &file.name, MAX_ID_BYTES)?;
     text("description", &file.description, MAX_TEXT_BYTES)?;
@@ -567,18 +512,11 @@ fn resolve(file: &RoomFile) -> Result<Room, RoomError> {
     for spec in &file.objects {
         id_text("objects[].id", &spec.id)?;
         if !ids.insert(spec.id.clone()) {
-            return Err(RoomError::DuplicateId {
-                id: spec.id.clone(),
-            });
+            return Err(RoomError::DuplicateId { id: spec.id.clone() });
         }
         let object = resolve_object(spec, &file.templates)?;
         for part in &object.parts {
-            inside_room(
-                &format!("object {:?}", object.id),
-                &part.shape,
-                size,
-                ceiling,
-            )?;
+            inside_room(&format!("object {:?}", object.id), &part.shape, size, ceiling)?;
         }
         objects.push(object);
     }
@@ -605,9 +543,7 @@ fn resolve(file: &RoomFile) -> Result<Room, RoomError> {
     for spec in &file.targets {
         id_text("targets[].id", &spec.id)?;
         if !target_ids.insert(spec.id.clone()) {
-            return Err(RoomError::DuplicateId {
-                id: spec.id.clone(),
-            });
+            return Err(RoomError::DuplicateId { id: spec.id.clone() });
         }
         let target = resolve_target(spec, &room)?;
         room.targets.push(target);
@@ -617,32 +553,16 @@ fn resolve(file: &RoomFile) -> Result<Room, RoomError> {
 
 fn surface(field: &str, spec: &SurfaceSpec, default_material: &str) -> Result<Surface, RoomError> {
     text(format!("{field}.material"), &spec.material, MAX_TEXT_BYTES)?;
-    let material = if spec.material.is_empty() {
-        default_material.to_string()
-    } else {
-        spec.material.clone()
-    };
-    let reflectivity = reflectivity(
-        format!("{field}.reflectivity"),
-        spec.reflectivity,
-        &material,
-    )?;
-    Ok(Surface {
-        material,
-        reflectivity,
-    })
+    let material = if spec.material.is_empty() { default_material.to_string() } else { spec.material.clone() };
+    let reflectivity = reflectivity(format!("{field}.reflectivity"), spec.reflectivity, &material)?;
+    Ok(Surface { material, reflectivity })
 }
 
 fn target_object(spec: &TargetObjectSpec) -> Result<TargetObject, RoomError> {
     text("target_object.label", &spec.label, MAX_TEXT_BYTES)?;
     id_text("target_object.class", &spec.class)?;
     text("target_object.class", &spec.class, MAX_CLASS_BYTES)?;
-    for (f, s) in [
-        ("material", &spec.material),
-        ("color", &spec.color),
-        ("surface", &spec.surface),
-        ("tactile", &spec.tactile),
-    ] {
+    for (f, s) in [("material", &spec.material), ("color", &spec.color), ("surface", &spec.surface), ("tactile", &spec.tactile)] {
         text(format!("target_object.{f}"), s, MAX_TEXT_BYTES)?;
     }
     range("target_object.radius_m", spec.radius_m, 0.01, 0.3)?;
@@ -656,11 +576,7 @@ fn target_object(spec: &TargetObjectSpec) -> Result<TargetObject, RoomError> {
         color: spec.color.clone(),
         surface: spec.surface.clone(),
         tactile: spec.tactile.clone(),
-        reflectivity: reflectivity(
-            "target_object.reflectivity",
-            spec.reflectivity,
-            &spec.material,
-        )?,
+        reflectivity: reflectivity("target_object.reflectivity", spec.reflectivity, &spec.material)?,
     })
 }
 
@@ -668,19 +584,12 @@ fn pick(own: &Option<String>, template: Option<&Option<String>>) -> Option<Strin
     own.clone().or_else(|| template.and_then(|t| t.clone()))
 }
 
-fn resolve_object(
-    spec: &ObjectSpec,
-    templates: &BTreeMap<String, TemplateSpec>,
-) -> Result<RoomObject, RoomError> {
+fn resolve_object(spec: &ObjectSpec, templates: &BTreeMap<String, TemplateSpec>) -> Result<RoomObject, RoomError> {
     let tpl = match &spec.template {
-        Some(name) => Some(
-            templates
-                .get(name)
-                .ok_or_else(|| RoomError::UnknownTemplate {
-                    object: spec.id.clone(),
-                    template: name.clone(),
-                })?,
-        ),
+        Some(name) => Some(templates.get(name).ok_or_else(|| RoomError::UnknownTemplate {
+            object: spec.id.clone(),
+            template: name.clone(),
+        })?),
         None => None,
     };
     let field = |f: &str| format!("object {:?} {f}", spec.id);
@@ -693,13 +602,7 @@ fn resolve_object(
     let color = pick(&spec.color, tpl.map(|t| &t.color)).unwrap_or_default();
     let surface = pick(&spec.surface, tpl.map(|t| &t.surface)).unwrap_or_default();
     let tactile = pick(&spec.tactile, tpl.map(|t| &t.tactile)).unwrap_or_default();
-    for (f, s) in [
-        ("label", &label),
-        ("material", &material),
-        ("color", &color),
-        ("surface", &surface),
-        ("tactile", &tactile),
-    ] {
+    for (f, s) in [("label", &label), ("material", &material), ("color", &color), ("surface", &surface), ("tactile", &tactile)] {
         text(field(f), s, MAX_TEXT_BYTES)?;
     }
     if let Some(c) = &class {
@@ -718,25 +621,16 @@ fn resolve_object(
         id_text(field("confusable_classes[]"), c)?;
     }
     let object_reflectivity = spec.reflectivity.or(tpl.and_then(|t| t.reflectivity));
-    let obstacle = spec
-        .obstacle
-        .or(tpl.and_then(|t| t.obstacle))
-        .unwrap_or(kind.default_obstacle());
+    let obstacle = spec.obstacle.or(tpl.and_then(|t| t.obstacle)).unwrap_or(kind.default_obstacle());
     let part_specs: &[PartSpec] = match (&spec.parts, tpl) {
         (Some(p), _) => p,
         (None, Some(t)) => &t.parts,
         (None, None) => &[],
     };
     if part_specs.is_empty() {
-        return Err(RoomError::NoParts {
-            object: spec.id.clone(),
-        });
+        return Err(RoomError::NoParts { object: spec.id.clone() });
     }
-    count(
-        "parts in one object",
-        part_specs.len(),
-        MAX_PARTS_PER_OBJECT,
-    )?;
+    count("parts in one object", part_specs.len(), MAX_PARTS_PER_OBJECT)?;
     let origin = Vec3::from_array(spec.position_m);
     let yaw = spec.yaw_deg.to_radians();
     let rot = Quat::from_rotation_y(yaw);
@@ -744,14 +638,7 @@ fn resolve_object(
     for (i, ps) in part_specs.iter().enumerate() {
         let pf = |f: &str| format!("object {:?} parts[{i}].{f}", spec.id);
         let (name, part_material, part_reflectivity, shape) = match ps {
-            PartSpec::Box {
-                name,
-                center_m,
-                size_m,
-                yaw_deg,
-                material,
-                reflectivity,
-            } => {
+            PartSpec::Box { name, center_m, size_m, yaw_deg, material, reflectivity } => {
                 finite(pf("center_m"), center_m)?;
                 finite(pf("yaw_deg"), &[*yaw_deg])?;
                 for (k, s) in size_m.iter().enumerate() {
@@ -764,14 +651,7 @@ fn resolve_object(
                 };
                 (name, material, reflectivity, shape)
             }
-            PartSpec::Cylinder {
-                name,
-                center_m,
-                radius_m,
-                height_m,
-                material,
-                reflectivity,
-            } => {
+            PartSpec::Cylinder { name, center_m, radius_m, height_m, material, reflectivity } => {
                 finite(pf("center_m"), center_m)?;
                 range(pf("radius_m"), *radius_m, 0.001, MAX_ROOM_SIDE_M)?;
                 range(pf("height_m"), *height_m, 0.001, 10.0)?;
@@ -788,20 +668,11 @@ fn resolve_object(
         }
         let material = part_material.clone().unwrap_or_else(|| material.clone());
         text(pf("material"), &material, MAX_TEXT_BYTES)?;
-        let r = match part_reflectivity.or(if part_material.is_some() {
-            None
-        } else {
-            object_reflectivity
-        }) {
+        let r = match part_reflectivity.or(if part_material.is_some() { None } else { object_reflectivity }) {
             Some(r) => reflectivity(pf("reflectivity"), Some(r), &material)?,
             None => default_reflectivity(&material),
         };
-        parts.push(Part {
-            name: name.clone(),
-            shape,
-            material,
-            reflectivity: r,
-        });
+        parts.push(Part { name: name.clone(), shape, material, reflectivity: r });
     }
     Ok(RoomObject {
         id: spec.id.clone(),
@@ -833,10 +704,7 @@ fn inside_room(what: &str, shape: &Shape, size: Vec2, ceiling: f32) -> Result<()
     } else {
         Err(RoomError::OutsideRoom {
             what: what.to_string(),
-            detail: format!(
-                "bounds {:?}..{:?} leave the {}x{} m room (ceiling {ceiling} m)",
-                b.min_m, b.max_m, size.x, size.y
-            ),
+            detail: format!("bounds {:?}..{:?} leave the {}x{} m room (ceiling {ceiling} m)", b.min_m, b.max_m, size.x, size.y),
         })
     }
 }
@@ -847,15 +715,9 @@ fn resolve_start(spec: &StartSpec, size: Vec2) -> Result<StartPose, RoomError> {
     text("start.description", &spec.description, MAX_TEXT_BYTES)?;
     let p = Vec2::from_array(spec.position_m);
     if p.x <= 0.0 || p.y <= 0.0 || p.x >= size.x || p.y >= size.y {
-        return Err(RoomError::OutsideRoom {
-            what: "start".into(),
-            detail: format!("{p:?}"),
-        });
+        return Err(RoomError::OutsideRoom { what: "start".into(), detail: format!("{p:?}") });
     }
-    Ok(StartPose {
-        position_m: p,
-        yaw_rad: super::geometry::wrap_angle(spec.yaw_deg.to_radians()),
-    })
+    Ok(StartPose { position_m: p, yaw_rad: super::geometry::wrap_angle(spec.yaw_deg.to_radians()) })
 }
 
 /// The start must leave room for a body: nothing within this distance.
@@ -863,25 +725,15 @@ pub const START_MIN_CLEARANCE_M: f32 = 0.25;
 
 fn check_start(room: &Room) -> Result<(), RoomError> {
     let p = room.start.position_m;
-    let walls =
-        p.x.min(p.y)
-            .min(room.size_m.x - p.x)
-            .min(room.size_m.y - p.y);
+    let walls = p.x.min(p.y).min(room.size_m.x - p.x).min(room.size_m.y - p.y);
     if walls < START_MIN_CLEARANCE_M {
-        return Err(RoomError::StartBlocked {
-            object: "wall".into(),
-        });
+        return Err(RoomError::StartBlocked { object: "wall".into() });
     }
     for o in room.objects.iter().filter(|o| o.obstacle) {
         for part in &o.parts {
             let (lo, hi) = part.shape.y_range();
-            if hi > OBSTACLE_MIN_HEIGHT_M
-                && lo < OBSTACLE_MAX_HEIGHT_M
-                && part.shape.footprint_distance(p) < START_MIN_CLEARANCE_M
-            {
-                return Err(RoomError::StartBlocked {
-                    object: o.id.clone(),
-                });
+            if hi > OBSTACLE_MIN_HEIGHT_M && lo < OBSTACLE_MAX_HEIGHT_M && part.shape.footprint_distance(p) < START_MIN_CLEARANCE_M {
+                return Err(RoomError::StartBlocked { object: o.id.clone() });
             }
         }
     }
@@ -894,10 +746,7 @@ fn resolve_target(spec: &TargetSpec, room: &Room) -> Result<Target, RoomError> {
     text(field("description"), &spec.description, MAX_TEXT_BYTES)?;
     id_text(field("support"), &spec.support)?;
     if spec.support != "floor" && room.object(&spec.support).is_none() {
-        return Err(RoomError::UnknownSupport {
-            target: spec.id.clone(),
-            support: spec.support.clone(),
-        });
+        return Err(RoomError::UnknownSupport { target: spec.id.clone(), support: spec.support.clone() });
     }
     let target = Target {
         id: spec.id.clone(),
@@ -906,19 +755,10 @@ fn resolve_target(spec: &TargetSpec, room: &Room) -> Result<Target, RoomError> {
         position_m: Vec3::from_array(spec.position_m),
     };
     let shape = room.target_shape(&target);
-    inside_room(
-        &format!("target {:?}", spec.id),
-        &shape,
-        room.size_m,
-        room.ceiling_height_m,
-    )?;
+    inside_room(&format!("target {:?}", spec.id), &shape, room.size_m, room.ceiling_height_m)?;
     // The object must rest in free space: shrink it a little (it may touch its support).
     let probe = match shape {
-        Shape::Cylinder {
-            center_m,
-            radius_m,
-            half_height_m,
-        } => Shape::Cylinder {
+        Shape::Cylinder { center_m, radius_m, half_height_m } => Shape::Cylinder {
             center_m: center_m + Vec3::new(0.0, 0.004, 0.0),
             radius_m: (radius_m - 0.002).max(0.001),
             half_height_m: (half_height_m - 0.003).max(0.001),
@@ -926,10 +766,7 @@ fn resolve_target(spec: &TargetSpec, room: &Room) -> Result<Target, RoomError> {
         other => other,
     };
     if probe.bounds().min_m.y < -ROOM_TOLERANCE_M {
-        return Err(RoomError::OutsideRoom {
-            what: field("position_m"),
-            detail: "below the floor".into(),
-        });
+        return Err(RoomError::OutsideRoom { what: field("position_m"), detail: "below the floor".into() });
     }
     for o in &room.objects {
         if o.parts.iter().any(|p| p.shape.intersects(&probe)) {
@@ -981,67 +818,20 @@ mod tests {
         let cases: Vec<(String, Check)> = vec![
             ("{".into(), |e| matches!(e, RoomError::Json(_))),
             ("[]".into(), |e| matches!(e, RoomError::Json(_))),
-            (good.replace("\"version\": 1", "\"version\": 9"), |e| {
-                matches!(e, RoomError::UnsupportedVersion { found: 9 })
-            }),
-            (good.replace("touvigation-room", "other"), |e| {
-                matches!(e, RoomError::WrongFormat { .. })
-            }),
-            (
-                good.replace("\"size_m\": [4.0, 5.0]", "\"size_m\": [-4.0, 5.0]"),
-                |e| matches!(e, RoomError::OutOfRange { .. }),
-            ),
-            (
-                good.replace("\"template\": \"table\"", "\"template\": \"nope\""),
-                |e| matches!(e, RoomError::UnknownTemplate { .. }),
-            ),
-            (
-                good.replace("\"support\": \"t1\"", "\"support\": \"t9\""),
-                |e| matches!(e, RoomError::UnknownSupport { .. }),
-            ),
-            (good.replace("[2.0, 0.74, 1.5]", "[2.0, 0.70, 1.5]"), |e| {
-                matches!(e, RoomError::TargetCollides { .. })
-            }),
-            (good.replace("[2.0, 0.74, 1.5]", "[9.0, 0.74, 1.5]"), |e| {
-                matches!(e, RoomError::OutsideRoom { .. })
-            }),
-            (
-                good.replace("\"position_m\": [2.0, 4.0]", "\"position_m\": [2.0, 1.5]"),
-                |e| matches!(e, RoomError::StartBlocked { .. }),
-            ),
-            (
-                good.replace("\"name\": \"tiny\"", "\"name\": \"tiny\", \"colour\": 3"),
-                |e| matches!(e, RoomError::Json(_)),
-            ),
-            (
-                good.replace("\"shape\": \"box\"", "\"shape\": \"sphere\""),
-                |e| matches!(e, RoomError::Json(_)),
-            ),
-            (
-                good.replace("\"name\": \"top\",", "\"name\": \"top\", \"radius_m\": 1,"),
-                |e| matches!(e, RoomError::Json(_)),
-            ),
-            (good.replace("\"id\": \"T1\"", "\"id\": \"\""), |e| {
-                matches!(e, RoomError::OutOfRange { .. })
-            }),
-            (
-                good.replace(
-                    "[{\"id\": \"T1\", \"support\": \"t1\", \"position_m\": [2.0, 0.74, 1.5]}]",
-                    "[]",
-                ),
-                |e| matches!(e, RoomError::NoTargets),
-            ),
-            (
-                good.replace("\"radius_m\": 0.04", "\"radius_m\": 1e39"),
-                |e| {
-                    matches!(
-                        e,
-                        RoomError::Json(_)
-                            | RoomError::NonFinite { .. }
-                            | RoomError::OutOfRange { .. }
-                    )
-                },
-            ),
+            (good.replace("\"version\": 1", "\"version\": 9"), |e| matches!(e, RoomError::UnsupportedVersion { found: 9 })),
+            (good.replace("touvigation-room", "other"), |e| matches!(e, RoomError::WrongFormat { .. })),
+            (good.replace("\"size_m\": [4.0, 5.0]", "\"size_m\": [-4.0, 5.0]"), |e| matches!(e, RoomError::OutOfRange { .. })),
+            (good.replace("\"template\": \"table\"", "\"template\": \"nope\""), |e| matches!(e, RoomError::UnknownTemplate { .. })),
+            (good.replace("\"support\": \"t1\"", "\"support\": \"t9\""), |e| matches!(e, RoomError::UnknownSupport { .. })),
+            (good.replace("[2.0, 0.74, 1.5]", "[2.0, 0.70, 1.5]"), |e| matches!(e, RoomError::TargetCollides { .. })),
+            (good.replace("[2.0, 0.74, 1.5]", "[9.0, 0.74, 1.5]"), |e| matches!(e, RoomError::OutsideRoom { .. })),
+            (good.replace("\"position_m\": [2.0, 4.0]", "\"position_m\": [2.0, 1.5]"), |e| matches!(e, RoomError::StartBlocked { .. })),
+            (good.replace("\"name\": \"tiny\"", "\"name\": \"tiny\", \"colour\": 3"), |e| matches!(e, RoomError::Json(_))),
+            (good.replace("\"shape\": \"box\"", "\"shape\": \"sphere\""), |e| matches!(e, RoomError::Json(_))),
+            (good.replace("\"name\": \"top\",", "\"name\": \"top\", \"radius_m\": 1,"), |e| matches!(e, RoomError::Json(_))),
+            (good.replace("\"id\": \"T1\"", "\"id\": \"\""), |e| matches!(e, RoomError::OutOfRange { .. })),
+            (good.replace("[{\"id\": \"T1\", \"support\": \"t1\", \"position_m\": [2.0, 0.74, 1.5]}]", "[]"), |e| matches!(e, RoomError::NoTargets)),
+            (good.replace("\"radius_m\": 0.04", "\"radius_m\": 1e39"), |e| matches!(e, RoomError::Json(_) | RoomError::NonFinite { .. } | RoomError::OutOfRange { .. })),
         ];
         for (i, (json, check)) in cases.iter().enumerate() {
             assert_ne!(json, &good, "case {i} did not change the file");

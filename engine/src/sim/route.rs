@@ -60,10 +60,7 @@ pub enum RouteError {
     Unreachable,
     /// A deliberate deviation (`walk.wrong_turn`, `walk.overshoot`) that cannot be walked here.
     #[error("cannot place {option}: {detail}")]
-    Deviation {
-        option: &'static str,
-        detail: String,
-    },
+    Deviation { option: &'static str, detail: String },
 }
 
 /// Clearance (horizontal distance to the nearest obstacle footprint or wall) at cell centres.
@@ -80,19 +77,11 @@ impl ClearanceGrid {
     pub fn build(room: &Room, cell_m: f32, cap_m: f32) -> ClearanceGrid {
         let nx = (room.size_m.x / cell_m).ceil().max(1.0) as usize;
         let nz = (room.size_m.y / cell_m).ceil().max(1.0) as usize;
-        let mut grid = ClearanceGrid {
-            cell_m,
-            nx,
-            nz,
-            clearance_m: vec![cap_m; nx * nz],
-        };
+        let mut grid = ClearanceGrid { cell_m, nx, nz, clearance_m: vec![cap_m; nx * nz] };
         for iz in 0..nz {
             for ix in 0..nx {
                 let p = grid.center(ix, iz);
-                let walls =
-                    p.x.min(p.y)
-                        .min(room.size_m.x - p.x)
-                        .min(room.size_m.y - p.y);
+                let walls = p.x.min(p.y).min(room.size_m.x - p.x).min(room.size_m.y - p.y);
                 grid.clearance_m[iz * nx + ix] = walls.min(cap_m);
             }
         }
@@ -114,10 +103,7 @@ impl ClearanceGrid {
     }
 
     pub fn center(&self, ix: usize, iz: usize) -> Vec2 {
-        Vec2::new(
-            (ix as f32 + 0.5) * self.cell_m,
-            (iz as f32 + 0.5) * self.cell_m,
-        )
+        Vec2::new((ix as f32 + 0.5) * self.cell_m, (iz as f32 + 0.5) * self.cell_m)
     }
 
     /// The cell containing `p`, clamped into the grid.
@@ -182,20 +168,12 @@ pub fn plan_route(room: &Room, target_m: Vec3, opts: &RouteOptions) -> Result<Ro
         Some(((d - opts.reach_preferred_m).abs() as f64 * STANDING_WEIGHT * COST_ONE_M) as u64)
     };
     if !(0..nx * nz).any(|i| goal_cost(i).is_some()) {
-        return Err(RouteError::NoStandingPoint {
-            min_m: opts.reach_min_m,
-            max_m: opts.reach_max_m,
-        });
+        return Err(RouteError::NoStandingPoint { min_m: opts.reach_min_m, max_m: opts.reach_max_m });
     }
 
     let step_cost = |i: usize, diagonal: bool| -> u64 {
-        let base = if diagonal {
-            std::f64::consts::SQRT_2
-        } else {
-            1.0
-        } * opts.cell_m as f64;
-        let extra =
-            (1.0 - (grid.clearance_m[i] - r) / COMFORT_MARGIN_M).clamp(0.0, 1.0) * COMFORT_WEIGHT;
+        let base = if diagonal { std::f64::consts::SQRT_2 } else { 1.0 } * opts.cell_m as f64;
+        let extra = (1.0 - (grid.clearance_m[i] - r) / COMFORT_MARGIN_M).clamp(0.0, 1.0) * COMFORT_WEIGHT;
         (base * (1.0 + extra as f64) * COST_ONE_M).round() as u64
     };
     let mut dist = vec![u64::MAX; nx * nz];
@@ -218,16 +196,7 @@ pub fn plan_route(room: &Room, target_m: Vec3, opts: &RouteOptions) -> Result<Ro
             }
         }
         let (ix, iz) = ((i % nx) as i64, (i / nx) as i64);
-        for (dx, dz) in [
-            (1, 0),
-            (-1, 0),
-            (0, 1),
-            (0, -1),
-            (1, 1),
-            (1, -1),
-            (-1, 1),
-            (-1, -1),
-        ] {
+        for (dx, dz) in [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)] {
             let (jx, jz) = (ix + dx, iz + dz);
             if jx < 0 || jz < 0 || jx >= nx as i64 || jz >= nz as i64 {
                 continue;
@@ -238,9 +207,7 @@ pub fn plan_route(room: &Room, target_m: Vec3, opts: &RouteOptions) -> Result<Ro
             }
             let diagonal = dx != 0 && dz != 0;
             // No corner cutting: both side cells must be free for a diagonal move.
-            if diagonal
-                && !(free(iz as usize * nx + jx as usize) && free(jz as usize * nx + ix as usize))
-            {
+            if diagonal && !(free(iz as usize * nx + jx as usize) && free(jz as usize * nx + ix as usize)) {
                 continue;
             }
             let ng = g.saturating_add(step_cost(j, diagonal));
@@ -268,12 +235,7 @@ pub fn plan_route(room: &Room, target_m: Vec3, opts: &RouteOptions) -> Result<Ro
     let waypoints = simplify(&grid, &points, r, start_clearance);
     let length_m = waypoints.windows(2).map(|w| w[0].distance(w[1])).sum();
     let standing = grid.center(goal % nx, goal / nx);
-    Ok(Route {
-        waypoints_m: waypoints,
-        standing_point_m: standing,
-        length_m,
-        grid_path_cells: cells.len(),
-    })
+    Ok(Route { waypoints_m: waypoints, standing_point_m: standing, length_m, grid_path_cells: cells.len() })
 }
 
 /// Greedy string pulling: from each anchor, go straight to the farthest path point still in the clear.
@@ -282,11 +244,7 @@ fn simplify(grid: &ClearanceGrid, points: &[Vec2], r: f32, start_clearance: f32)
     let mut anchor = 0;
     while anchor + 1 < points.len() {
         // Leaving the start may pass cells closer than the radius (the start itself may be).
-        let min_m = if anchor == 0 {
-            r.min(start_clearance - grid.cell_m)
-        } else {
-            r
-        };
+        let min_m = if anchor == 0 { r.min(start_clearance - grid.cell_m) } else { r };
         let mut next = anchor + 1;
         for j in (anchor + 2..points.len()).rev() {
             if grid.segment_clear(points[anchor], points[j], min_m) {

@@ -10,15 +10,14 @@ use serde::Serialize;
 use super::body::{Activity, BodyModel, BodyState, Walker};
 use super::depth::DepthCamera;
 use super::detect::{CameraView, DetectorModel};
-use super::geometry::Shape;
 use super::hand::{arm_primitives, detect_hand};
 use super::options::{SimOptions, WorldFrame};
+use super::geometry::Shape;
 use super::room::{ObjectKind, Part, Room, RoomObject, Target};
 use super::scene::{Owner, Scene};
 use super::tracking::TrackingModel;
 use crate::input::{
-    CameraFrame, CommandSource, DepthSize, Detections, Input, Intrinsics, Pose, Steps, TargetBox,
-    TrackingState, UserCommand,
+    CameraFrame, CommandSource, DepthSize, Detections, Input, Intrinsics, Pose, Steps, TargetBox, TrackingState, UserCommand,
 };
 use crate::rng::Rng;
 
@@ -38,12 +37,7 @@ pub enum SceneChange {
     MoveTarget { to_room_m: Vec3 },
     /// An upright box obstacle (a person stepping in, a chair pushed out), placed or, when one
     /// with this label is already there, moved. `class` is what the detector calls it.
-    PlaceObstacle {
-        label: String,
-        class: Option<String>,
-        center_room_m: Vec3,
-        half_extents_m: Vec3,
-    },
+    PlaceObstacle { label: String, class: Option<String>, center_room_m: Vec3, half_extents_m: Vec3 },
 }
 
 /// Ground truth for one simulated frame (emitted or dropped).
@@ -152,22 +146,12 @@ pub struct Simulator<'r> {
 
 impl<'r> Simulator<'r> {
     /// `walker` moves the person; `body` is the same body model the walker plans with.
-    pub fn new(
-        room: &Room,
-        target: &Target,
-        opts: &SimOptions,
-        walker: Box<dyn Walker + 'r>,
-        body: BodyModel,
-    ) -> Simulator<'r> {
+    pub fn new(room: &Room, target: &Target, opts: &SimOptions, walker: Box<dyn Walker + 'r>, body: BodyModel) -> Simulator<'r> {
         let seed = opts.seed;
         let intrinsics = session_intrinsics(opts, &mut Rng::fork(seed, "intrinsics"));
         let c = &opts.camera;
         let depth_cam = DepthCamera::new(intrinsics.scaled_to(c.depth_width_px, c.depth_height_px));
-        let end_s = walker
-            .end_s()
-            .unwrap_or(opts.max_duration_s)
-            .min(opts.max_duration_s)
-            .max(0.0);
+        let end_s = walker.end_s().unwrap_or(opts.max_duration_s).min(opts.max_duration_s).max(0.0);
         let tracking = TrackingModel::new(&opts.tracking, end_s, Rng::fork(seed, "tracking"));
         let mut sim = Simulator {
             opts: opts.clone(),
@@ -211,25 +195,14 @@ impl<'r> Simulator<'r> {
             } else {
                 opts.command_text.clone()
             };
-            sim.push(
-                at,
-                Input::UserCommand(UserCommand {
-                    text,
-                    source: CommandSource::Voice,
-                }),
-            );
+            sim.push(at, Input::UserCommand(UserCommand { text, source: CommandSource::Voice }));
         }
         // Sent once the first frame has fixed the world frame (it may be ARKit's).
         sim.lock_pending = opts.target_lock_at_s.filter(|at| *at <= end_s).map(|t_s| {
             let o = &room.target_object;
             let half_m = Vec3::new(o.radius_m, o.height_m * 0.5, o.radius_m);
             let centre_room_m = target.position_m + Vec3::Y * half_m.y;
-            PendingLock {
-                t_s,
-                label: o.label.clone(),
-                centre_room_m,
-                half_m: half_m + Vec3::splat(LOCK_MARGIN_M),
-            }
+            PendingLock { t_s, label: o.label.clone(), centre_room_m, half_m: half_m + Vec3::splat(LOCK_MARGIN_M) }
         });
         sim
     }
@@ -247,34 +220,14 @@ impl<'r> Simulator<'r> {
 
     fn apply_changes(&mut self, t_s: f64) {
         let mut changed = false;
-        while self
-            .changes
-            .front()
-            .is_some_and(|(at, _)| *at <= t_s + TICK_EPS_S)
-        {
-            let Some((_, change)) = self.changes.pop_front() else {
-                break;
-            };
+        while self.changes.front().is_some_and(|(at, _)| *at <= t_s + TICK_EPS_S) {
+            let Some((_, change)) = self.changes.pop_front() else { break };
             changed = true;
             match change {
                 SceneChange::MoveTarget { to_room_m } => self.target.position_m = to_room_m,
-                SceneChange::PlaceObstacle {
-                    label,
-                    class,
-                    center_room_m,
-                    half_extents_m,
-                } => {
-                    let shape = Shape::Box {
-                        center_m: center_room_m,
-                        half_extents_m,
-                        yaw_rad: 0.0,
-                    };
-                    let part = Part {
-                        name: None,
-                        shape,
-                        material: "fabric".into(),
-                        reflectivity: 0.5,
-                    };
+                SceneChange::PlaceObstacle { label, class, center_room_m, half_extents_m } => {
+                    let shape = Shape::Box { center_m: center_room_m, half_extents_m, yaw_rad: 0.0 };
+                    let part = Part { name: None, shape, material: "fabric".into(), reflectivity: 0.5 };
                     match self.room.objects.iter_mut().find(|o| o.label == label) {
                         Some(o) => o.parts = vec![part],
                         None => self.room.objects.push(RoomObject {
@@ -297,8 +250,7 @@ impl<'r> Simulator<'r> {
         }
         if changed {
             self.scene = Scene::new(&self.room, Some(&self.target));
-            self.detector = DetectorModel::new(&self.room, Some(&self.target))
-                .with_confusion_seed(self.opts.seed);
+            self.detector = DetectorModel::new(&self.room, Some(&self.target)).with_confusion_seed(self.opts.seed);
         }
     }
 
@@ -323,12 +275,9 @@ impl<'r> Simulator<'r> {
 
     /// When the detector reported the target, and its box (normalised), for traces.
     pub fn target_detections(&self) -> impl Iterator<Item = (f64, [f32; 4])> + '_ {
-        self.detection_owners.iter().flat_map(|(t, boxes)| {
-            boxes
-                .iter()
-                .filter(|(_, owner)| *owner == Some(Owner::Target))
-                .map(move |(b, _)| (*t, *b))
-        })
+        self.detection_owners
+            .iter()
+            .flat_map(|(t, boxes)| boxes.iter().filter(|(_, owner)| *owner == Some(Owner::Target)).map(move |(b, _)| (*t, *b)))
     }
 
     pub fn take_truth(&mut self) -> Vec<FrameTruth> {
@@ -379,31 +328,17 @@ impl<'r> Simulator<'r> {
         self.apply_changes(t);
         let state = self.walker.body_at(t);
         let (rotation, position) = self.body.camera_pose(&state, t);
-        let reported = self
-            .tracking
-            .report(t, rotation, position, state.position_m);
-        let (world_rot, world_pos) =
-            self.room_to_world(rotation, position, reported.rotation, reported.position_m);
+        let reported = self.tracking.report(t, rotation, position, state.position_m);
+        let (world_rot, world_pos) = self.room_to_world(rotation, position, reported.rotation, reported.position_m);
         if let Some(lock) = self.lock_pending.take() {
             let centre = self.room_point_to_world(lock.centre_room_m);
-            let target = TargetBox {
-                label: lock.label,
-                min_m: (centre - lock.half_m).to_array(),
-                max_m: (centre + lock.half_m).to_array(),
-            };
+            let target = TargetBox { label: lock.label, min_m: (centre - lock.half_m).to_array(), max_m: (centre + lock.half_m).to_array() };
             self.push(lock.t_s, Input::Target(target.clone()));
-            self.lock_sent = Some(TargetLock {
-                t_s: lock.t_s,
-                target,
-            });
+            self.lock_sent = Some(TargetLock { t_s: lock.t_s, target });
         }
-        let angular_speed_rad_s = self
-            .last_rotation
-            .map_or(0.0, |q| q.angle_between(rotation) * self.opts.fps as f32);
+        let angular_speed_rad_s = self.last_rotation.map_or(0.0, |q| q.angle_between(rotation) * self.opts.fps as f32);
         self.last_rotation = Some(rotation);
-        let dropped = i > 0
-            && self.opts.tracking.frame_drop_rate > 0.0
-            && self.rng_frames.chance(self.opts.tracking.frame_drop_rate);
+        let dropped = i > 0 && self.opts.tracking.frame_drop_rate > 0.0 && self.rng_frames.chance(self.opts.tracking.frame_drop_rate);
         let mut truth = FrameTruth {
             t_s: t,
             camera_room: Pose::from_rotation_translation(rotation, position),
@@ -440,18 +375,8 @@ impl<'r> Simulator<'r> {
             confidence: Vec::new(),
         };
         if Self::due(&mut self.next_depth_s, t, self.opts.depth_hz) {
-            let img = self.depth_cam.render(
-                &self.scene,
-                &arm,
-                rotation,
-                position,
-                &self.opts.depth,
-                &mut self.rng_depth,
-            );
-            frame.depth_size = Some(DepthSize {
-                width_px: img.width_px,
-                height_px: img.height_px,
-            });
+            let img = self.depth_cam.render(&self.scene, &arm, rotation, position, &self.opts.depth, &mut self.rng_depth);
+            frame.depth_size = Some(DepthSize { width_px: img.width_px, height_px: img.height_px });
             frame.depth_m = img.depth_m;
             frame.confidence = img.confidence;
             truth.has_depth = true;
@@ -463,61 +388,23 @@ impl<'r> Simulator<'r> {
         if self.steps_sent != Some(self.counted_steps) {
             self.steps_sent = Some(self.counted_steps);
             self.counts.step_updates += 1;
-            self.push(
-                t,
-                Input::Steps(Steps {
-                    cumulative: self.counted_steps,
-                }),
-            );
+            self.push(t, Input::Steps(Steps { cumulative: self.counted_steps }));
         }
-        let cam = CameraView {
-            rotation,
-            position,
-            intrinsics: self.intrinsics,
-        };
+        let cam = CameraView { rotation, position, intrinsics: self.intrinsics };
         if Self::due(&mut self.next_detector_s, t, self.opts.detector_hz) {
-            let run = self.detector.run(
-                &self.scene,
-                &arm,
-                &cam,
-                angular_speed_rad_s,
-                &self.opts.detector,
-                &mut self.rng_detector,
-            );
+            let run = self.detector.run(&self.scene, &arm, &cam, angular_speed_rad_s, &self.opts.detector, &mut self.rng_detector);
             self.counts.detector_runs += 1;
             self.counts.detections += run.detections.len() as u64;
             self.counts.target_detections += run.target_detection.is_some() as u64;
             let at = t + self.opts.detector.latency_s;
             if self.detection_owners.len() < MAX_DETECTION_LOG {
-                self.detection_owners.push((
-                    timestamp_s,
-                    run.detections
-                        .iter()
-                        .map(|d| d.box_norm)
-                        .zip(run.owners)
-                        .collect(),
-                ));
+                self.detection_owners.push((timestamp_s, run.detections.iter().map(|d| d.box_norm).zip(run.owners).collect()));
             }
-            self.push(
-                at,
-                Input::Detections(Detections {
-                    frame_timestamp_s: timestamp_s,
-                    items: run.detections,
-                }),
-            );
+            self.push(at, Input::Detections(Detections { frame_timestamp_s: timestamp_s, items: run.detections }));
         }
         // The hand detector only runs while a hand could be in view (the host gates it the same way).
         if state.arm.is_some() && Self::due(&mut self.next_hand_s, t, self.opts.hand_hz) {
-            let hand = detect_hand(
-                &state,
-                &self.body,
-                &self.scene,
-                &arm,
-                &cam,
-                timestamp_s,
-                &self.opts.hand,
-                &mut self.rng_hand,
-            );
+            let hand = detect_hand(&state, &self.body, &self.scene, &arm, &cam, timestamp_s, &self.opts.hand, &mut self.rng_hand);
             match hand {
                 Ok(pose) => {
                     truth.hand_reported = true;
@@ -535,11 +422,7 @@ impl<'r> Simulator<'r> {
         while self.true_steps < state.steps {
             self.true_steps += 1;
             let p = &self.opts.pedometer;
-            let miss = if state.turning_steps {
-                p.turn_miss_rate
-            } else {
-                p.walk_miss_rate
-            };
+            let miss = if state.turning_steps { p.turn_miss_rate } else { p.walk_miss_rate };
             if !(miss > 0.0 && self.rng_steps.chance(miss)) {
                 self.counted_steps += 1;
             }
@@ -547,13 +430,7 @@ impl<'r> Simulator<'r> {
     }
 
     /// Room-frame poses into the session's world frame (fixed by the first frame for ARKit's).
-    fn room_to_world(
-        &mut self,
-        true_rot: Quat,
-        true_pos: Vec3,
-        rot: Quat,
-        pos: Vec3,
-    ) -> (Quat, Vec3) {
+    fn room_to_world(&mut self, true_rot: Quat, true_pos: Vec3, rot: Quat, pos: Vec3) -> (Quat, Vec3) {
         match self.opts.world_frame {
             WorldFrame::Room => (rot, pos),
             WorldFrame::ArkitSession => {
@@ -577,17 +454,12 @@ impl Simulator<'_> {
     /// What the detector box `box_norm` reported for the frame at `frame_timestamp_s` (session
     /// clock) really is: `None` for a false positive or a box it never reported.
     pub fn detection_owner(&self, frame_timestamp_s: f64, box_norm: [f32; 4]) -> Option<Owner> {
-        let i = self
-            .detection_owners
-            .partition_point(|(t, _)| *t < frame_timestamp_s);
+        let i = self.detection_owners.partition_point(|(t, _)| *t < frame_timestamp_s);
         let (t, boxes) = self.detection_owners.get(i)?;
         if *t != frame_timestamp_s {
             return None;
         }
-        boxes
-            .iter()
-            .find(|(b, _)| *b == box_norm)
-            .and_then(|(_, o)| *o)
+        boxes.iter().find(|(b, _)| *b == box_norm).and_then(|(_, o)| *o)
     }
 
     /// Queue an input from outside the sensor loop (a host's LLM answer) at `t_s`; it comes out
@@ -620,11 +492,7 @@ impl Iterator for Simulator<'_> {
     fn next(&mut self) -> Option<(f64, Input)> {
         loop {
             // Every input a later frame makes is at or after that frame's time.
-            let horizon = if self.finished {
-                f64::INFINITY
-            } else {
-                self.frame_time(self.frame_index)
-            };
+            let horizon = if self.finished { f64::INFINITY } else { self.frame_time(self.frame_index) };
             if self.pending.front().is_some_and(|(t, _, _)| *t < horizon) {
                 return self.pending.pop_front().map(|(t, _, input)| (t, input));
             }
@@ -640,10 +508,7 @@ impl Iterator for Simulator<'_> {
 fn session_intrinsics(opts: &SimOptions, rng: &mut Rng) -> Intrinsics {
     let c = &opts.camera;
     let focal = c.focal_jitter_px * rng.range(-1.0, 1.0) as f32;
-    let (dx, dy) = (
-        c.principal_jitter_px * rng.range(-1.0, 1.0) as f32,
-        c.principal_jitter_px * rng.range(-1.0, 1.0) as f32,
-    );
+    let (dx, dy) = (c.principal_jitter_px * rng.range(-1.0, 1.0) as f32, c.principal_jitter_px * rng.range(-1.0, 1.0) as f32);
     Intrinsics {
         fx: c.fx + focal,
         fy: c.fy + focal * (c.fy / c.fx),

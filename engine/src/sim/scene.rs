@@ -57,8 +57,7 @@ impl Primitive {
     /// Exact cast of a unit-direction ray.
     #[inline]
     pub fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32) -> Option<RayHit> {
-        self.shape
-            .cast_ray_prepared(origin, dir, max_m, self.cos_yaw, self.sin_yaw)
+        self.shape.cast_ray_prepared(origin, dir, max_m, self.cos_yaw, self.sin_yaw)
     }
 }
 
@@ -78,9 +77,7 @@ pub struct Scene {
 
 impl std::fmt::Debug for Scene {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Scene")
-            .field("primitives", &self.prims.len())
-            .finish()
+        f.debug_struct("Scene").field("primitives", &self.prims.len()).finish()
     }
 }
 
@@ -89,74 +86,29 @@ impl Scene {
     pub fn new(room: &Room, target: Option<&Target>) -> Scene {
         let (w, d, h) = (room.size_m.x, room.size_m.y, room.ceiling_height_m);
         let t = SLAB_M;
-        let slab = |c: Vec3, he: Vec3| Shape::Box {
-            center_m: c,
-            half_extents_m: he,
-            yaw_rad: 0.0,
-        };
+        let slab = |c: Vec3, he: Vec3| Shape::Box { center_m: c, half_extents_m: he, yaw_rad: 0.0 };
         let mut prims = vec![
-            Primitive::new(
-                slab(
-                    Vec3::new(w / 2.0, -t / 2.0, d / 2.0),
-                    Vec3::new(w / 2.0 + t, t / 2.0, d / 2.0 + t),
-                ),
-                Owner::Floor,
-                room.floor.reflectivity,
-            ),
-            Primitive::new(
-                slab(
-                    Vec3::new(w / 2.0, h + t / 2.0, d / 2.0),
-                    Vec3::new(w / 2.0 + t, t / 2.0, d / 2.0 + t),
-                ),
-                Owner::Ceiling,
-                room.walls.reflectivity,
-            ),
+            Primitive::new(slab(Vec3::new(w / 2.0, -t / 2.0, d / 2.0), Vec3::new(w / 2.0 + t, t / 2.0, d / 2.0 + t)), Owner::Floor, room.floor.reflectivity),
+            Primitive::new(slab(Vec3::new(w / 2.0, h + t / 2.0, d / 2.0), Vec3::new(w / 2.0 + t, t / 2.0, d / 2.0 + t)), Owner::Ceiling, room.walls.reflectivity),
         ];
         let walls = [
-            (
-                Vec3::new(w / 2.0, h / 2.0, -t / 2.0),
-                Vec3::new(w / 2.0 + t, h / 2.0, t / 2.0),
-            ),
-            (
-                Vec3::new(w / 2.0, h / 2.0, d + t / 2.0),
-                Vec3::new(w / 2.0 + t, h / 2.0, t / 2.0),
-            ),
-            (
-                Vec3::new(-t / 2.0, h / 2.0, d / 2.0),
-                Vec3::new(t / 2.0, h / 2.0, d / 2.0),
-            ),
-            (
-                Vec3::new(w + t / 2.0, h / 2.0, d / 2.0),
-                Vec3::new(t / 2.0, h / 2.0, d / 2.0),
-            ),
+            (Vec3::new(w / 2.0, h / 2.0, -t / 2.0), Vec3::new(w / 2.0 + t, h / 2.0, t / 2.0)),
+            (Vec3::new(w / 2.0, h / 2.0, d + t / 2.0), Vec3::new(w / 2.0 + t, h / 2.0, t / 2.0)),
+            (Vec3::new(-t / 2.0, h / 2.0, d / 2.0), Vec3::new(t / 2.0, h / 2.0, d / 2.0)),
+            (Vec3::new(w + t / 2.0, h / 2.0, d / 2.0), Vec3::new(t / 2.0, h / 2.0, d / 2.0)),
         ];
         for (c, he) in walls {
-            prims.push(Primitive::new(
-                slab(c, he),
-                Owner::Wall,
-                room.walls.reflectivity,
-            ));
+            prims.push(Primitive::new(slab(c, he), Owner::Wall, room.walls.reflectivity));
         }
         for (i, o) in room.objects.iter().enumerate() {
             for p in &o.parts {
-                prims.push(Primitive::new(
-                    p.shape,
-                    Owner::Object(i as u32),
-                    p.reflectivity,
-                ));
+                prims.push(Primitive::new(p.shape, Owner::Object(i as u32), p.reflectivity));
             }
         }
         if let Some(target) = target {
-            prims.push(Primitive::new(
-                room.target_shape(target),
-                Owner::Target,
-                room.target_object.reflectivity,
-            ));
+            prims.push(Primitive::new(room.target_shape(target), Owner::Target, room.target_object.reflectivity));
         }
-        let aabbs: Vec<Aabb> = prims
-            .iter()
-            .map(|p| Aabb::new(p.bounds.min_m, p.bounds.max_m))
-            .collect();
+        let aabbs: Vec<Aabb> = prims.iter().map(|p| Aabb::new(p.bounds.min_m, p.bounds.max_m)).collect();
         let bvh = Bvh::from_leaves(BvhBuildStrategy::Binned, &aabbs);
         Scene { prims, bvh }
     }
@@ -166,43 +118,22 @@ impl Scene {
     }
 
     /// Nearest hit of a unit-direction ray among the scene and `extra` (moving) primitives.
-    pub fn cast(
-        &self,
-        origin: Vec3,
-        dir: Vec3,
-        max_m: f32,
-        extra: &[Primitive],
-    ) -> Option<SceneHit> {
+    pub fn cast(&self, origin: Vec3, dir: Vec3, max_m: f32, extra: &[Primitive]) -> Option<SceneHit> {
         let ray = Ray::new(origin, dir);
         let prims = &self.prims;
         let mut best = self
             .bvh
-            .cast_ray(&ray, max_m, |leaf, best_m| {
-                prims
-                    .get(leaf as usize)
-                    .and_then(|p| p.cast(origin, dir, best_m))
-                    .map(|h| h.distance_m)
-            })
+            .cast_ray(&ray, max_m, |leaf, best_m| prims.get(leaf as usize).and_then(|p| p.cast(origin, dir, best_m)).map(|h| h.distance_m))
             .and_then(|(leaf, _)| {
                 let p = prims.get(leaf as usize)?;
                 let hit = p.cast(origin, dir, max_m)?;
-                Some(SceneHit {
-                    distance_m: hit.distance_m,
-                    normal: hit.normal,
-                    owner: p.owner,
-                    reflectivity: p.reflectivity,
-                })
+                Some(SceneHit { distance_m: hit.distance_m, normal: hit.normal, owner: p.owner, reflectivity: p.reflectivity })
             });
         for p in extra {
             let limit = best.map_or(max_m, |b| b.distance_m);
             if let Some(hit) = p.cast(origin, dir, limit) {
                 if hit.distance_m < limit {
-                    best = Some(SceneHit {
-                        distance_m: hit.distance_m,
-                        normal: hit.normal,
-                        owner: p.owner,
-                        reflectivity: p.reflectivity,
-                    });
+                    best = Some(SceneHit { distance_m: hit.distance_m, normal: hit.normal, owner: p.owner, reflectivity: p.reflectivity });
                 }
             }
         }

@@ -53,12 +53,7 @@ impl TrackingModel {
                 let len = rng.range(opts.loss_min_s, opts.loss_max_s.max(opts.loss_min_s));
                 let angle = rng.range(0.0, std::f64::consts::TAU) as f32;
                 let yaw_sign = if rng.chance(0.5) { 1.0 } else { -1.0 };
-                spells.push(LimitedSpell {
-                    start_s: t,
-                    end_s: t + len,
-                    wander: Vec2::new(libm::cosf(angle), libm::sinf(angle)),
-                    yaw_sign,
-                });
+                spells.push(LimitedSpell { start_s: t, end_s: t + len, wander: Vec2::new(libm::cosf(angle), libm::sinf(angle)), yaw_sign });
                 t += len;
             }
         }
@@ -88,9 +83,7 @@ impl TrackingModel {
     }
 
     fn spell_at(&self, t_s: f64) -> Option<&LimitedSpell> {
-        self.spells
-            .iter()
-            .find(|s| t_s >= s.start_s && t_s < s.end_s)
+        self.spells.iter().find(|s| t_s >= s.start_s && t_s < s.end_s)
     }
 
     /// Advance to the frame at `t_s` (call once per frame, in order, dropped frames included)
@@ -126,54 +119,28 @@ mod tests {
 
     #[test]
     fn initialises_limited_then_has_spells_at_about_the_configured_rate() {
-        let opts = TrackingOptions {
-            loss_rate_per_min: 2.0,
-            ..TrackingOptions::default()
-        };
+        let opts = TrackingOptions { loss_rate_per_min: 2.0, ..TrackingOptions::default() };
         let model = TrackingModel::new(&opts, 3600.0, Rng::new(4));
         assert_eq!(model.state_at(0.0), TrackingState::Limited);
-        assert_eq!(
-            model.state_at(opts.init_limited_s + 1e-6),
-            model.state_at(opts.init_limited_s + 1e-6)
-        );
+        assert_eq!(model.state_at(opts.init_limited_s + 1e-6), model.state_at(opts.init_limited_s + 1e-6));
         let n = model.spells().len() as f64;
-        assert!(
-            (n - 120.0).abs() < 35.0,
-            "{n} spells in an hour at 2 a minute"
-        );
+        assert!((n - 120.0).abs() < 35.0, "{n} spells in an hour at 2 a minute");
         for s in model.spells() {
-            assert_eq!(
-                model.state_at((s.start_s + s.end_s) / 2.0),
-                TrackingState::Limited
-            );
-            assert!(
-                s.end_s - s.start_s >= opts.loss_min_s && s.end_s - s.start_s <= opts.loss_max_s
-            );
+            assert_eq!(model.state_at((s.start_s + s.end_s) / 2.0), TrackingState::Limited);
+            assert!(s.end_s - s.start_s >= opts.loss_min_s && s.end_s - s.start_s <= opts.loss_max_s);
         }
     }
 
     #[test]
     fn drift_grows_with_distance_walked() {
-        let opts = TrackingOptions {
-            loss_rate_per_min: 0.0,
-            drift_walk_m_per_sqrt_m: 0.0,
-            ..TrackingOptions::default()
-        };
+        let opts = TrackingOptions { loss_rate_per_min: 0.0, drift_walk_m_per_sqrt_m: 0.0, ..TrackingOptions::default() };
         let mut model = TrackingModel::new(&opts, 60.0, Rng::new(1));
         let mut last = Vec3::ZERO;
         for i in 0..=100 {
             let body = Vec2::new(i as f32 * 0.1, 0.0);
-            let r = model.report(
-                i as f64 / 60.0,
-                Quat::IDENTITY,
-                Vec3::new(body.x, 1.2, 0.0),
-                body,
-            );
+            let r = model.report(i as f64 / 60.0, Quat::IDENTITY, Vec3::new(body.x, 1.2, 0.0), body);
             last = r.position_m - Vec3::new(body.x, 1.2, 0.0);
         }
-        assert!(
-            (last.length() - 0.1).abs() < 1e-4,
-            "10 m at 1 % drifts 0.1 m, got {last}"
-        );
+        assert!((last.length() - 0.1).abs() < 1e-4, "10 m at 1 % drifts 0.1 m, got {last}");
     }
 }

@@ -46,23 +46,11 @@ impl Profile {
         let d_acc = vmax * vmax / (2.0 * accel);
         if dist >= 2.0 * d_acc {
             let t_acc = vmax / accel;
-            Profile {
-                dist,
-                peak: vmax,
-                accel,
-                t_acc,
-                dur: 2.0 * t_acc + (dist - 2.0 * d_acc) / vmax,
-            }
+            Profile { dist, peak: vmax, accel, t_acc, dur: 2.0 * t_acc + (dist - 2.0 * d_acc) / vmax }
         } else {
             let peak = (dist * accel).sqrt();
             let t_acc = peak / accel;
-            Profile {
-                dist,
-                peak,
-                accel,
-                t_acc,
-                dur: 2.0 * t_acc,
-            }
+            Profile { dist, peak, accel, t_acc, dur: 2.0 * t_acc }
         }
     }
 
@@ -84,15 +72,8 @@ impl Profile {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Motion {
     Stand,
-    Turn {
-        delta_rad: f64,
-        profile: Profile,
-        scanning: bool,
-    },
-    Walk {
-        to: Vec2,
-        profile: Profile,
-    },
+    Turn { delta_rad: f64, profile: Profile, scanning: bool },
+    Walk { to: Vec2, profile: Profile },
     Reach,
 }
 
@@ -218,15 +199,7 @@ impl ScriptedWalk {
         let target_center = target.position_m + Vec3::Y * (room.target_object.height_m * 0.5);
         let reach = plan_reach(room, target, &route, &body, intrinsics);
 
-        let mut b = Builder {
-            actions: Vec::new(),
-            t: 0.0,
-            pos: room.start.position_m,
-            yaw: room.start.yaw_rad,
-            progress: 0.0,
-            turn_step_rad,
-            step_m,
-        };
+        let mut b = Builder { actions: Vec::new(), t: 0.0, pos: room.start.position_m, yaw: room.start.yaw_rad, progress: 0.0, turn_step_rad, step_m };
         b.stand(opts.initial_wait_s as f64);
         if opts.scan_turn_deg.abs() > 0.5 {
             let delta = opts.scan_turn_deg.to_radians() as f64;
@@ -236,12 +209,7 @@ impl ScriptedWalk {
         }
         check_deviations(room, &route, opts)?;
         let mut deviations = Vec::new();
-        let pace = Pace {
-            speed: speed as f64,
-            accel: opts.accel_m_s2 as f64,
-            turn_rate,
-            pause_s: opts.pause_after_turn_s as f64,
-        };
+        let pace = Pace { speed: speed as f64, accel: opts.accel_m_s2 as f64, turn_rate, pause_s: opts.pause_after_turn_s as f64 };
         for (i, w) in route.waypoints_m.windows(2).enumerate() {
             let (from, to) = (w[0], w[1]);
             if from.distance(to) < MIN_SEGMENT_M {
@@ -259,13 +227,7 @@ impl ScriptedWalk {
             }
             // ...and ends at waypoint i + 1.
             match opts.overshoot.filter(|d| d.at_corner == i + 1) {
-                Some(d) => deviations.push(b.overshoot(
-                    to,
-                    heading,
-                    route_heading_from(&route, i + 1, heading),
-                    &d,
-                    &pace,
-                )),
+                Some(d) => deviations.push(b.overshoot(to, heading, route_heading_from(&route, i + 1, heading), &d, &pace)),
                 None => b.walk(to, speed as f64, opts.accel_m_s2 as f64),
             }
         }
@@ -279,11 +241,7 @@ impl ScriptedWalk {
         let reach_dur = REACH_TOUCH_S + opts.hold_s as f64;
         b.push(Motion::Reach, reach_dur, b.pos, b.yaw);
         b.t += reach_dur;
-        let reach = ReachPlan {
-            stance_m: b.pos,
-            yaw_rad: b.yaw,
-            ..reach
-        };
+        let reach = ReachPlan { stance_m: b.pos, yaw_rad: b.yaw, ..reach };
         Ok(ScriptedWalk {
             deviations,
             end_s: b.t,
@@ -328,10 +286,7 @@ impl ScriptedWalk {
         let end_s = self.end_s;
         let first = |from_s: f64, pred: &dyn Fn(f64, &BodyState) -> bool| -> Option<f64> {
             let i0 = (from_s * fps).floor().max(0.0) as u64;
-            (i0..)
-                .map(|i| i as f64 / fps)
-                .take_while(|t| *t <= end_s)
-                .find(|t| pred(*t, &self.state_at(*t)))
+            (i0..).map(|i| i as f64 / fps).take_while(|t| *t <= end_s).find(|t| pred(*t, &self.state_at(*t)))
         };
         self.deviations
             .iter()
@@ -339,20 +294,15 @@ impl ScriptedWalk {
                 let off_route = |t: f64, s: &BodyState| match p.kind {
                     DeviationKind::WrongTurn => {
                         arc_distance(s.yaw_rad, p.heading_in, p.heading_out) > thr
-                            || (t >= p.turn_end_s
-                                && wrap_angle(s.yaw_rad - p.heading_out).abs() > thr)
+                            || (t >= p.turn_end_s && wrap_angle(s.yaw_rad - p.heading_out).abs() > thr)
                     }
                     DeviationKind::Overshoot => (s.position_m - p.corner_m).dot(p.leg_dir) > 0.0,
                 };
-                let begins_s = first(p.start_s, &|t, s| t >= p.start_s && off_route(t, s))
-                    .unwrap_or(p.turn_end_s);
+                let begins_s = first(p.start_s, &|t, s| t >= p.start_s && off_route(t, s)).unwrap_or(p.turn_end_s);
                 let near = |s: &BodyState| s.position_m.distance(p.corner_m) <= BACK_AT_CORNER_M;
-                let back_at_corner_s =
-                    first(p.turn_back_s, &|t, s| t > p.turn_back_s && near(s)).unwrap_or(end_s);
+                let back_at_corner_s = first(p.turn_back_s, &|t, s| t > p.turn_back_s && near(s)).unwrap_or(end_s);
                 let ends_s = first(back_at_corner_s, &|t, s| {
-                    t >= back_at_corner_s
-                        && near(s)
-                        && wrap_angle(s.yaw_rad - p.heading_out).abs() <= thr
+                    t >= back_at_corner_s && near(s) && wrap_angle(s.yaw_rad - p.heading_out).abs() <= thr
                 })
                 .unwrap_or(end_s);
                 Deviation {
@@ -375,10 +325,7 @@ impl ScriptedWalk {
     /// The body at `t_s` (pure: the scripted walk keeps no state between calls).
     pub fn state_at(&self, t_s: f64) -> BodyState {
         let t = t_s.clamp(0.0, self.end_s);
-        let idx = self
-            .actions
-            .partition_point(|a| a.start_s <= t)
-            .saturating_sub(1);
+        let idx = self.actions.partition_point(|a| a.start_s <= t).saturating_sub(1);
         let Some(a) = self.actions.get(idx) else {
             return BodyState::standing(self.reach.stance_m, self.reach.yaw_rad);
         };
@@ -387,29 +334,17 @@ impl ScriptedWalk {
         s.gait_progress = a.progress;
         match a.motion {
             Motion::Stand => {}
-            Motion::Turn {
-                delta_rad,
-                profile,
-                scanning,
-            } => {
+            Motion::Turn { delta_rad, profile, scanning } => {
                 let (ang, rate) = profile.at(tau);
                 s.yaw_rad = wrap_angle(a.yaw + (ang as f32) * (delta_rad.signum() as f32));
                 s.gait_progress = a.progress + ang as f32 / self.turn_step_rad;
                 s.gait_amplitude = 0.3 * (rate as f32 / self.turn_rate_rad_s).min(1.0);
                 s.turning_steps = true;
-                s.activity = if scanning {
-                    Activity::Scanning
-                } else {
-                    Activity::Turning
-                };
+                s.activity = if scanning { Activity::Scanning } else { Activity::Turning };
             }
             Motion::Walk { to, profile } => {
                 let (d, v) = profile.at(tau);
-                let frac = if profile.dist > 0.0 {
-                    (d / profile.dist) as f32
-                } else {
-                    1.0
-                };
+                let frac = if profile.dist > 0.0 { (d / profile.dist) as f32 } else { 1.0 };
                 s.position_m = a.position.lerp(to, frac);
                 s.gait_progress = a.progress + d as f32 / self.step_m;
                 s.gait_amplitude = (v as f32 / self.speed_m_s.max(0.05)).min(1.0);
@@ -426,28 +361,20 @@ impl ScriptedWalk {
         let bend = smoothstep((tau / REACH_BEND_S) as f32);
         s.lean_rad = r.lean_rad * bend;
         s.crouch_m = r.crouch_m * bend;
-        s.activity = if tau >= REACH_TOUCH_S {
-            Activity::Touching
-        } else {
-            Activity::Reaching
-        };
+        s.activity = if tau >= REACH_TOUCH_S { Activity::Touching } else { Activity::Reaching };
         if tau < REACH_LIFT_START_S {
             return;
         }
         let rest = self.body.hand_rest(s);
         let rest_dir = (Quat::from_rotation_y(s.yaw_rad) * Vec3::new(0.0, -1.0, -0.3)).normalize();
         let (palm, dir) = if tau < REACH_PRE_GRASP_S {
-            let k = smoothstep(
-                ((tau - REACH_LIFT_START_S) / (REACH_PRE_GRASP_S - REACH_LIFT_START_S)) as f32,
-            );
+            let k = smoothstep(((tau - REACH_LIFT_START_S) / (REACH_PRE_GRASP_S - REACH_LIFT_START_S)) as f32);
             // Lift along an arc: up and forward first, then onto the pre-grasp point.
             let mid = rest.lerp(r.pre_grasp_m, 0.5) + Vec3::Y * 0.08;
             let p = rest.lerp(mid, k).lerp(mid.lerp(r.pre_grasp_m, k), k);
             (p, rest_dir.lerp(r.approach, k).normalize_or(r.approach))
         } else {
-            let k = smoothstep(
-                ((tau - REACH_PRE_GRASP_S) / (REACH_TOUCH_S - REACH_PRE_GRASP_S)) as f32,
-            );
+            let k = smoothstep(((tau - REACH_PRE_GRASP_S) / (REACH_TOUCH_S - REACH_PRE_GRASP_S)) as f32);
             (r.pre_grasp_m.lerp(r.palm_goal_m, k), r.approach)
         };
         let wrist = palm - dir * self.body.palm_offset_m();
@@ -455,13 +382,7 @@ impl ScriptedWalk {
         let elbow = self.body.elbow_for(shoulder, wrist, s.yaw_rad);
         // Vertical grasp: the thumb points up, perpendicular to the palm direction.
         let thumb = (Vec3::Y - dir * dir.y).normalize_or(Vec3::Y);
-        s.arm = Some(ArmState {
-            elbow_m: elbow,
-            wrist_m: wrist,
-            palm_center_m: palm,
-            palm_forward: dir,
-            thumb_side: thumb,
-        });
+        s.arm = Some(ArmState { elbow_m: elbow, wrist_m: wrist, palm_center_m: palm, palm_forward: dir, thumb_side: thumb });
     }
 }
 
@@ -491,14 +412,7 @@ struct Builder {
 
 impl Builder {
     fn push(&mut self, motion: Motion, dur_s: f64, position: Vec2, yaw: f32) {
-        self.actions.push(Action {
-            start_s: self.t,
-            dur_s,
-            motion,
-            position,
-            yaw,
-            progress: self.progress,
-        });
+        self.actions.push(Action { start_s: self.t, dur_s, motion, position, yaw, progress: self.progress });
     }
 
     fn stand(&mut self, dur_s: f64) {
@@ -510,16 +424,7 @@ impl Builder {
 
     fn turn(&mut self, delta_rad: f64, rate: f64, scanning: bool) {
         let profile = Profile::new(delta_rad, rate, rate * 2.0);
-        self.push(
-            Motion::Turn {
-                delta_rad,
-                profile,
-                scanning,
-            },
-            profile.dur,
-            self.pos,
-            self.yaw,
-        );
+        self.push(Motion::Turn { delta_rad, profile, scanning }, profile.dur, self.pos, self.yaw);
         self.t += profile.dur;
         self.yaw = wrap_angle(self.yaw + delta_rad as f32);
         self.progress += delta_rad.abs() as f32 / self.turn_step_rad;
@@ -528,12 +433,7 @@ impl Builder {
     fn walk(&mut self, to: Vec2, speed: f64, accel: f64) {
         let dist = self.pos.distance(to) as f64;
         let profile = Profile::new(dist, speed, accel);
-        self.push(
-            Motion::Walk { to, profile },
-            profile.dur,
-            self.pos,
-            self.yaw,
-        );
+        self.push(Motion::Walk { to, profile }, profile.dur, self.pos, self.yaw);
         self.t += profile.dur;
         self.pos = to;
         self.progress += dist as f32 / self.step_m;
@@ -584,14 +484,7 @@ impl Builder {
     }
 
     /// Walk the segment into `corner` on past it, stop, come back to the corner.
-    fn overshoot(
-        &mut self,
-        corner: Vec2,
-        heading_in: f32,
-        heading_out: f32,
-        d: &Overshoot,
-        p: &Pace,
-    ) -> DeviationPlan {
+    fn overshoot(&mut self, corner: Vec2, heading_in: f32, heading_out: f32, d: &Overshoot, p: &Pace) -> DeviationPlan {
         let start_s = self.t;
         let leg_dir = (corner - self.pos).normalize_or(direction_of_yaw(heading_in));
         let far = corner + leg_dir * d.extra_m;
@@ -674,14 +567,7 @@ fn check_deviations(room: &Room, route: &Route, opts: &WalkOptions) -> Result<()
         corner_ok(option, d.at_corner)?;
         let (corner, next) = (w[d.at_corner], w[d.at_corner + 1]);
         if corner.distance(next) < MIN_SEGMENT_M {
-            return Err(err(
-                option,
-                format!(
-                    "corner {} is degenerate (the route leaves it by {:.3} m)",
-                    d.at_corner,
-                    corner.distance(next)
-                ),
-            ));
+            return Err(err(option, format!("corner {} is degenerate (the route leaves it by {:.3} m)", d.at_corner, corner.distance(next))));
         }
         let wrong = wrong_heading(yaw_of_direction(next - corner), d);
         leg_ok(option, corner, corner + direction_of_yaw(wrong) * d.walk_m)?;
@@ -691,33 +577,16 @@ fn check_deviations(room: &Room, route: &Route, opts: &WalkOptions) -> Result<()
         corner_ok(option, d.at_corner)?;
         let (prev, corner) = (w[d.at_corner - 1], w[d.at_corner]);
         if prev.distance(corner) < MIN_SEGMENT_M {
-            return Err(err(
-                option,
-                format!(
-                    "corner {} is degenerate (the route reaches it by {:.3} m)",
-                    d.at_corner,
-                    prev.distance(corner)
-                ),
-            ));
+            return Err(err(option, format!("corner {} is degenerate (the route reaches it by {:.3} m)", d.at_corner, prev.distance(corner))));
         }
-        leg_ok(
-            option,
-            corner,
-            corner + (corner - prev).normalize() * d.extra_m,
-        )?;
+        leg_ok(option, corner, corner + (corner - prev).normalize() * d.extra_m)?;
     }
     Ok(())
 }
 
 /// Decide the grasp: the approach from the right shoulder, and the least lean / crouch that puts
 /// the wrist within reach and both the target and the hand inside the camera image.
-fn plan_reach(
-    room: &Room,
-    target: &Target,
-    route: &Route,
-    body: &BodyModel,
-    k: &Intrinsics,
-) -> ReachPlan {
+fn plan_reach(room: &Room, target: &Target, route: &Route, body: &BodyModel, k: &Intrinsics) -> ReachPlan {
     let h_cup = room.target_object.height_m;
     let radius = room.target_object.radius_m;
     let center = target.position_m + Vec3::Y * (h_cup * 0.5);
@@ -726,11 +595,7 @@ fn plan_reach(
     let standing = BodyState::standing(stance, yaw);
     let shoulder0 = body.right_shoulder(&standing);
     let to_target = Vec2::new(center.x - shoulder0.x, center.z - shoulder0.z);
-    let a2 = if to_target.length() > 1e-3 {
-        to_target.normalize()
-    } else {
-        direction_of_yaw(yaw)
-    };
+    let a2 = if to_target.length() > 1e-3 { to_target.normalize() } else { direction_of_yaw(yaw) };
     let approach = Vec3::new(a2.x, 0.0, a2.y);
     let grasp_y = target.position_m.y + (0.4 * h_cup).clamp(0.03, 0.1);
     let palm_goal = Vec3::new(center.x, grasp_y, center.z) - approach * (radius + 0.012);
@@ -743,10 +608,7 @@ fn plan_reach(
         match k.project(cam) {
             Some(px) => {
                 let (mx, my) = (k.width_px as f32 * 0.08, k.height_px as f32 * 0.08);
-                px.x > mx
-                    && px.y > my
-                    && px.x < k.width_px as f32 - mx
-                    && px.y < k.height_px as f32 - my
+                px.x > mx && px.y > my && px.x < k.width_px as f32 - mx && px.y < k.height_px as f32 - my
             }
             None => false,
         }
@@ -770,25 +632,14 @@ fn plan_reach(
                 best_reach_only = Some((cost, lean, c));
             }
             let (q, p) = body.camera_pose(&s, 0.0);
-            if in_view(q, p, center) && in_view(q, p, palm_goal) && best.is_none_or(|b| cost < b.0)
-            {
+            if in_view(q, p, center) && in_view(q, p, palm_goal) && best.is_none_or(|b| cost < b.0) {
                 best = Some((cost, lean, c));
             }
         }
         c += 0.02;
     }
-    let (_, lean, crouch) =
-        best.or(best_reach_only)
-            .unwrap_or((0.0, 60f32.to_radians(), max_crouch));
-    ReachPlan {
-        stance_m: stance,
-        yaw_rad: yaw,
-        lean_rad: lean,
-        crouch_m: crouch,
-        palm_goal_m: palm_goal,
-        pre_grasp_m: pre_grasp,
-        approach,
-    }
+    let (_, lean, crouch) = best.or(best_reach_only).unwrap_or((0.0, 60f32.to_radians(), max_crouch));
+    ReachPlan { stance_m: stance, yaw_rad: yaw, lean_rad: lean, crouch_m: crouch, palm_goal_m: palm_goal, pre_grasp_m: pre_grasp, approach }
 }
 
 #[cfg(test)]

@@ -19,12 +19,8 @@ pub enum SpeechClass {
 
 impl SpeechClass {
     /// Every class, the most important first: the order in which pending items are considered.
-    pub const HIGHEST_FIRST: [SpeechClass; 4] = [
-        SpeechClass::Safety,
-        SpeechClass::Correction,
-        SpeechClass::Progress,
-        SpeechClass::Description,
-    ];
+    pub const HIGHEST_FIRST: [SpeechClass; 4] =
+        [SpeechClass::Safety, SpeechClass::Correction, SpeechClass::Progress, SpeechClass::Description];
 
     pub fn priority(self) -> Priority {
         match self {
@@ -135,10 +131,7 @@ impl SpeechItem {
 
     /// An item in the phrase's usual class ([`SpeechClass::for_phrase`]).
     pub fn from_phrase(phrase: Phrase) -> SpeechItem {
-        SpeechItem {
-            class: SpeechClass::for_phrase(&phrase),
-            phrase,
-        }
+        SpeechItem { class: SpeechClass::for_phrase(&phrase), phrase }
     }
 }
 
@@ -159,9 +152,7 @@ pub(super) fn spoken_direction(phrase: &Phrase) -> Option<u8> {
 /// turn, off route) are excluded: a deviation must be answered within 100 ms (paper 4.3.3).
 pub(super) fn held_direction(phrase: &Phrase) -> Option<u8> {
     match phrase {
-        Phrase::WalkAhead { .. } | Phrase::TurnTo { .. } | Phrase::TurnAndWalk { .. } => {
-            spoken_direction(phrase)
-        }
+        Phrase::WalkAhead { .. } | Phrase::TurnTo { .. } | Phrase::TurnAndWalk { .. } => spoken_direction(phrase),
         _ => None,
     }
 }

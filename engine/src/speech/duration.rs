@@ -51,11 +51,9 @@ mod tests {
 
     #[test]
     fn english_counts_words() {
-        let s =
-            estimate_speech_duration_s("Turn to 2 o'clock. Walk 4 steps.", Language::English, 1.0);
+        let s = estimate_speech_duration_s("Turn to 2 o'clock. Walk 4 steps.", Language::English, 1.0);
         assert!((s - 7.0 / 2.5).abs() < 1e-9);
-        let fast =
-            estimate_speech_duration_s("Turn to 2 o'clock. Walk 4 steps.", Language::English, 2.0);
+        let fast = estimate_speech_duration_s("Turn to 2 o'clock. Walk 4 steps.", Language::English, 2.0);
         assert!((fast - 1.4).abs() < 1e-9);
     }
 

@@ -31,17 +31,9 @@ pub(super) struct ContentMemory {
 
 impl ContentMemory {
     /// Record an offer of `phrase` at `now_s`, returning what was known before it.
-    pub(super) fn note_offered(
-        &mut self,
-        phrase: &Phrase,
-        now_s: f64,
-        spoken_window_s: f64,
-    ) -> History {
+    pub(super) fn note_offered(&mut self, phrase: &Phrase, now_s: f64, spoken_window_s: f64) -> History {
         let entry = self.touch(phrase, now_s, spoken_window_s);
-        let history = History {
-            previous_offer_s: entry.last_offered_s,
-            last_spoken_s: entry.last_spoken_s,
-        };
+        let history = History { previous_offer_s: entry.last_offered_s, last_spoken_s: entry.last_spoken_s };
         entry.last_offered_s = Some(now_s);
         history
     }
@@ -67,11 +59,7 @@ impl ContentMemory {
                 None
             }
         };
-        let entry = entry.unwrap_or_else(|| Entry {
-            phrase: phrase.clone(),
-            last_offered_s: None,
-            last_spoken_s: None,
-        });
+        let entry = entry.unwrap_or_else(|| Entry { phrase: phrase.clone(), last_offered_s: None, last_spoken_s: None });
         self.entries.push_back(entry);
         let last = self.entries.len() - 1;
         &mut self.entries[last]
@@ -103,13 +91,7 @@ mod tests {
         assert_eq!(m.note_offered(&p, 1.0, 8.0), History::default());
         m.note_spoken(&p, 1.0, 8.0);
         let h = m.note_offered(&p, 2.0, 8.0);
-        assert_eq!(
-            h,
-            History {
-                previous_offer_s: Some(1.0),
-                last_spoken_s: Some(1.0)
-            }
-        );
+        assert_eq!(h, History { previous_offer_s: Some(1.0), last_spoken_s: Some(1.0) });
         assert_eq!(m.len(), 1);
     }
 

@@ -111,9 +111,7 @@ impl SpeechScheduler {
             self.direction.note_offered(clock, now_s);
             self.drop_pending_directions_except(clock);
         }
-        let history = self
-            .memory
-            .note_offered(&item.phrase, now_s, DEDUPE_WINDOW_S);
+        let history = self.memory.note_offered(&item.phrase, now_s, DEDUPE_WINDOW_S);
         let slot = item.class.index();
         if is_duplicate(item.class, history, now_s) {
             self.pending[slot] = None;
@@ -154,11 +152,7 @@ impl SpeechScheduler {
         }
         SpeechClass::HIGHEST_FIRST
             .iter()
-            .filter_map(|&class| {
-                self.pending[class.index()]
-                    .as_ref()
-                    .map(|p| self.ready_at_s(class, p))
-            })
+            .filter_map(|&class| self.pending[class.index()].as_ref().map(|p| self.ready_at_s(class, p)))
             .filter(|t| *t < f64::INFINITY)
             .reduce(f64::min)
             .map(|t| t.max(self.now_s))
@@ -177,11 +171,7 @@ impl SpeechScheduler {
     pub fn pause(&mut self) {
         self.paused = true;
         self.repeat_requested = false;
-        for class in [
-            SpeechClass::Correction,
-            SpeechClass::Progress,
-            SpeechClass::Description,
-        ] {
+        for class in [SpeechClass::Correction, SpeechClass::Progress, SpeechClass::Description] {
             self.pending[class.index()] = None;
         }
     }
@@ -250,17 +240,9 @@ impl SpeechScheduler {
                 return Some((last.phrase.clone(), last.priority, true));
             }
         }
-        let class = [
-            SpeechClass::Correction,
-            SpeechClass::Progress,
-            SpeechClass::Description,
-        ]
-        .into_iter()
-        .find(|&c| {
-            self.pending[c.index()]
-                .as_ref()
-                .is_some_and(|p| self.ready_at_s(c, p) <= now_s)
-        })?;
+        let class = [SpeechClass::Correction, SpeechClass::Progress, SpeechClass::Description]
+            .into_iter()
+            .find(|&c| self.pending[c.index()].as_ref().is_some_and(|p| self.ready_at_s(c, p) <= now_s))?;
         let phrase = self.pending[class.index()].take()?;
         // A correction that cuts into progress or description speech says so to the host.
         let interrupt = class == SpeechClass::Correction && now_s < self.speaking_until_s;
@@ -271,11 +253,7 @@ impl SpeechScheduler {
     /// must not wait for it (the user is going wrong now: a step count, or an older correction
     /// the situation has overtaken, can be cut off; a safety message cannot).
     fn speaking_below_safety(&self, now_s: f64) -> bool {
-        now_s < self.speaking_until_s
-            && self
-                .last_spoken
-                .as_ref()
-                .is_some_and(|l| l.priority < Priority::Urgent)
+        now_s < self.speaking_until_s && self.last_spoken.as_ref().is_some_and(|l| l.priority < Priority::Urgent)
     }
 
     /// The earliest time a pending `phrase` of `class` may be said: after the class's gap from
@@ -287,8 +265,7 @@ impl SpeechScheduler {
             SpeechClass::Correction => self.speaking_until_s + CORRECTION_GAP_S,
             SpeechClass::Progress | SpeechClass::Description => self.speaking_until_s + MIN_GAP_S,
         };
-        let direction_ready_s =
-            held_direction(phrase).map_or(f64::NEG_INFINITY, |c| self.direction.ready_at_s(c));
+        let direction_ready_s = held_direction(phrase).map_or(f64::NEG_INFINITY, |c| self.direction.ready_at_s(c));
         gap_ready_s.max(direction_ready_s)
     }
 
@@ -305,21 +282,8 @@ impl SpeechScheduler {
         }
     }
 
-    fn speak(
-        &mut self,
-        now_s: f64,
-        phrase: Phrase,
-        priority: Priority,
-        interrupt: bool,
-        language: Language,
-    ) -> Utterance {
-        let utterance = Utterance {
-            text: phrase.text(language),
-            language,
-            priority,
-            interrupt,
-            cue: phrase.cue(),
-        };
+    fn speak(&mut self, now_s: f64, phrase: Phrase, priority: Priority, interrupt: bool, language: Language) -> Utterance {
+        let utterance = Utterance { text: phrase.text(language), language, priority, interrupt, cue: phrase.cue() };
         self.record_spoken(now_s, &phrase, &utterance);
         utterance
     }
@@ -327,13 +291,8 @@ impl SpeechScheduler {
     fn record_spoken(&mut self, now_s: f64, phrase: &Phrase, utterance: &Utterance) {
         // An interrupting utterance starts now; any other is queued by the host behind what is
         // still being said.
-        let start_s = if utterance.interrupt {
-            now_s
-        } else {
-            now_s.max(self.speaking_until_s)
-        };
-        let duration_s =
-            estimate_speech_duration_s(&utterance.text, utterance.language, self.speech_rate);
+        let start_s = if utterance.interrupt { now_s } else { now_s.max(self.speaking_until_s) };
+        let duration_s = estimate_speech_duration_s(&utterance.text, utterance.language, self.speech_rate);
         self.speaking_until_s = start_s + duration_s;
         self.memory.note_spoken(phrase, now_s, DEDUPE_WINDOW_S);
         if let Some(clock) = spoken_direction(phrase) {
@@ -341,23 +300,15 @@ impl SpeechScheduler {
             // The user now faces by this direction; older offers pointing elsewhere are stale.
             self.drop_pending_directions_except(clock);
         }
-        self.last_spoken = Some(LastSpoken {
-            phrase: phrase.clone(),
-            priority: utterance.priority,
-        });
+        self.last_spoken = Some(LastSpoken { phrase: phrase.clone(), priority: utterance.priority });
     }
 }
 
 /// Said within the window, and (for safety and corrections) not a situation that went away and
 /// came back.
 fn is_duplicate(class: SpeechClass, history: History, now_s: f64) -> bool {
-    let spoken_recently = history
-        .last_spoken_s
-        .is_some_and(|s| now_s - s < DEDUPE_WINDOW_S);
+    let spoken_recently = history.last_spoken_s.is_some_and(|s| now_s - s < DEDUPE_WINDOW_S);
     let urgent = matches!(class, SpeechClass::Safety | SpeechClass::Correction);
-    let rearose = urgent
-        && history
-            .previous_offer_s
-            .is_none_or(|o| now_s - o >= REAROSE_ABSENCE_S);
+    let rearose = urgent && history.previous_offer_s.is_none_or(|o| now_s - o >= REAROSE_ABSENCE_S);
     spoken_recently && !rearose
 }

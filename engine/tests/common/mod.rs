@@ -5,10 +5,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The real ARKit depth frame of ../shared/data (the tests fail, never skip, without it).
-pub const ARKIT_DEPTH_PNG: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../../shared/data/arkit-frame/arkit_depth.png"
-);
+pub const ARKIT_DEPTH_PNG: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/arkit-frame/arkit_depth.png");
 
 /// A fresh directory under the system temp dir, removed when dropped.
 pub struct TempDir(PathBuf);
@@ -17,10 +14,7 @@ impl TempDir {
     pub fn new(name: &str) -> TempDir {
         static COUNTER: AtomicUsize = AtomicUsize::new(0);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let path = std::env::temp_dir().join(format!(
-            "touvigation-test-{name}-{}-{n}",
-            std::process::id()
-        ));
+        let path = std::env::temp_dir().join(format!("touvigation-test-{name}-{}-{n}", std::process::id()));
         let _ = std::fs::remove_dir_all(&path);
         std::fs::create_dir_all(&path).unwrap();
         TempDir(path)

@@ -20,35 +20,19 @@ use crate::input::Input;
 pub fn export(dir: &Path, inputs: &[(f64, Input)]) -> Result<ExportSummary, ExportError> {
     let (frames, mut summary) = export_frames(inputs)?;
     prepare_export_dir(dir, &["depth"])?;
-    let Some(first) = frames.first() else {
-        return Err(ExportError::NoFrames);
-    };
-    let (w, h) = (
-        first.frame.intrinsics.width_px,
-        first.frame.intrinsics.height_px,
-    );
+    let Some(first) = frames.first() else { return Err(ExportError::NoFrames) };
+    let (w, h) = (first.frame.intrinsics.width_px, first.frame.intrinsics.height_px);
     let k0 = first.frame.intrinsics;
     let depth_size = first.size;
     let (mut poses, mut times, mut coeffs) = (Vec::new(), Vec::new(), Vec::new());
     for (index, f) in frames.iter().enumerate() {
         let (dw, dh) = (f.size.width_px, f.size.height_px);
-        let exr =
-            encode_depth(dw, dh, &f.frame.depth_m, true).map_err(|detail| ExportError::Encode {
-                what: format!("depth of frame {index}"),
-                detail,
-            })?;
+        let exr = encode_depth(dw, dh, &f.frame.depth_m, true)
+            .map_err(|detail| ExportError::Encode { what: format!("depth of frame {index}"), detail })?;
         write_file(&dir.join("depth").join(format!("{index}.exr")), &exr)?;
         let p = f.frame.world_from_camera;
         let q = p.orientation_xyzw;
-        poses.push([
-            q[0],
-            q[1],
-            q[2],
-            q[3],
-            p.position_m[0],
-            p.position_m[1],
-            p.position_m[2],
-        ]);
+        poses.push([q[0], q[1], q[2], q[3], p.position_m[0], p.position_m[1], p.position_m[2]]);
         times.push(f.frame.timestamp_s);
         let k = f.frame.intrinsics.scaled_to(w, h);
         coeffs.push([k.fx, k.fy, k.cx, k.cy]);
@@ -58,11 +42,7 @@ pub fn export(dir: &Path, inputs: &[(f64, Input)]) -> Result<ExportSummary, Expo
         (Some(a), Some(b)) => b - a,
         _ => 0.0,
     };
-    let fps = if times.len() > 1 && span_s > 0.0 {
-        (times.len() - 1) as f64 / span_s
-    } else {
-        30.0
-    };
+    let fps = if times.len() > 1 && span_s > 0.0 { (times.len() - 1) as f64 / span_s } else { 30.0 };
     let metadata = json!({
         "w": w,
         "h": h,

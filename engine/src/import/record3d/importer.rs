@@ -46,18 +46,13 @@ pub fn import_each(dir: &Path, sink: &mut Sink<'_>) -> Result<ImportReport, Impo
             Err(reason) => asm.skip(frame_no, reason),
         }
     }
-    for &index in depth_files
-        .keys()
-        .filter(|&&i| i >= meta.poses.len() as u64)
-    {
+    for &index in depth_files.keys().filter(|&&i| i >= meta.poses.len() as u64) {
         asm.count_read();
         asm.skip(Some(index), SkipReason::NoPose);
     }
     let rgb = count_files(&dir.join("rgb"), "jpg") + count_files(&depth_dir, "jpg");
     if rgb > 0 {
-        asm.note(format!(
-            "{rgb} colour JPGs ignored: the engine takes depth and poses only"
-        ));
+        asm.note(format!("{rgb} colour JPGs ignored: the engine takes depth and poses only"));
     }
     asm.finish()
 }
@@ -70,16 +65,9 @@ fn build_frame(
     depth_files: &BTreeMap<u64, PathBuf>,
     asm: &Assembler<'_, '_>,
 ) -> Result<CameraFrame, SkipReason> {
-    let bad = |detail: String| SkipReason::BadRecord {
-        line: None,
-        detail: format!("metadata poses[{index}]: {detail}"),
-    };
+    let bad = |detail: String| SkipReason::BadRecord { line: None, detail: format!("metadata poses[{index}]: {detail}") };
     let pose = pose.as_ref().map_err(|e| bad(e.clone()))?;
-    let timestamp_s = meta
-        .timestamps_s
-        .get(index)
-        .copied()
-        .ok_or_else(|| bad("no timestamp".into()))?;
+    let timestamp_s = meta.timestamps_s.get(index).copied().ok_or_else(|| bad("no timestamp".into()))?;
     asm.check_timestamp(timestamp_s)?;
     let k = meta
         .per_frame_k
@@ -102,41 +90,19 @@ fn build_frame(
     Ok(CameraFrame {
         timestamp_s,
         // OpenGL camera axes are ARKit's: no conversion.
-        world_from_camera: Pose {
-            position_m: [pose[4], pose[5], pose[6]],
-            orientation_xyzw: [pose[0], pose[1], pose[2], pose[3]],
-        },
-        intrinsics: Intrinsics {
-            fx: k[0],
-            fy: k[1],
-            cx: k[2],
-            cy: k[3],
-            width_px: w,
-            height_px: h,
-        },
+        world_from_camera: Pose { position_m: [pose[4], pose[5], pose[6]], orientation_xyzw: [pose[0], pose[1], pose[2], pose[3]] },
+        intrinsics: Intrinsics { fx: k[0], fy: k[1], cx: k[2], cy: k[3], width_px: w, height_px: h },
         tracking: TrackingState::Normal,
-        depth_size: Some(DepthSize {
-            width_px: depth.width_px,
-            height_px: depth.height_px,
-        }),
+        depth_size: Some(DepthSize { width_px: depth.width_px, height_px: depth.height_px }),
         depth_m: depth.pixels,
         confidence: Vec::new(),
     })
 }
 
-fn load_depth(
-    depth_dir: &Path,
-    files: &BTreeMap<u64, PathBuf>,
-    index: u64,
-) -> Result<GrayImage<f32>, SkipReason> {
-    let path = files
-        .get(&index)
-        .cloned()
-        .unwrap_or_else(|| depth_dir.join(format!("{index}.exr")));
+fn load_depth(depth_dir: &Path, files: &BTreeMap<u64, PathBuf>, index: u64) -> Result<GrayImage<f32>, SkipReason> {
+    let path = files.get(&index).cloned().unwrap_or_else(|| depth_dir.join(format!("{index}.exr")));
     match read_frame_file(&path) {
-        Ok(Some(bytes)) => {
-            decode_depth(&bytes).map_err(|error| SkipReason::BadDepth { path, error })
-        }
+        Ok(Some(bytes)) => decode_depth(&bytes).map_err(|error| SkipReason::BadDepth { path, error }),
         Ok(None) => Err(SkipReason::MissingDepth { path }),
         Err(error) => Err(SkipReason::BadDepth { path, error }),
     }

@@ -28,19 +28,12 @@ pub(crate) struct Metadata {
 }
 
 fn as_f32s(v: &Value) -> Option<Vec<f32>> {
-    v.as_array()?
-        .iter()
-        .map(|x| x.as_f64().map(|f| f as f32).filter(|f| f.is_finite()))
-        .collect()
+    v.as_array()?.iter().map(|x| x.as_f64().map(|f| f as f32).filter(|f| f.is_finite())).collect()
 }
 
 fn dimension(v: Option<&Value>) -> Option<u32> {
     let v = v?;
-    let d = v.as_u64().or_else(|| {
-        v.as_f64()
-            .filter(|f| f.fract() == 0.0 && *f >= 0.0 && *f < 1e9)
-            .map(|f| f as u64)
-    })?;
+    let d = v.as_u64().or_else(|| v.as_f64().filter(|f| f.fract() == 0.0 && *f >= 0.0 && *f < 1e9).map(|f| f as u64))?;
     (d > 0 && d <= 16_384).then_some(d as u32)
 }
 
@@ -56,10 +49,7 @@ fn k_from_vector(k: &[f32], notes: &mut Vec<String>) -> Option<[f32; 4]> {
 }
 
 pub(crate) fn parse(path: &Path, text: &str) -> Result<Metadata, ImportError> {
-    let err = |detail: String| ImportError::Metadata {
-        path: path.to_path_buf(),
-        detail,
-    };
+    let err = |detail: String| ImportError::Metadata { path: path.to_path_buf(), detail };
     let json: Value = serde_json::from_str(text).map_err(|e| err(format!("not JSON: {e}")))?;
     let w = dimension(json.get("w")).ok_or_else(|| err("no usable `w` (colour width)".into()))?;
     let h = dimension(json.get("h")).ok_or_else(|| err("no usable `h` (colour height)".into()))?;
@@ -74,87 +64,49 @@ pub(crate) fn parse(path: &Path, text: &str) -> Result<Metadata, ImportError> {
             None
         }
     };
-    let k = json
-        .get("K")
-        .and_then(as_f32s)
-        .and_then(|k| k_from_vector(&k, &mut notes));
+    let k = json.get("K").and_then(as_f32s).and_then(|k| k_from_vector(&k, &mut notes));
 
-    let poses_json = json
-        .get("poses")
-        .and_then(Value::as_array)
-        .ok_or_else(|| err("no `poses` array".into()))?;
+    let poses_json = json.get("poses").and_then(Value::as_array).ok_or_else(|| err("no `poses` array".into()))?;
     let poses: Vec<Result<[f32; 7], String>> = poses_json
         .iter()
         .map(|p| match as_f32s(p) {
             Some(v) => <[f32; 7]>::try_from(v.as_slice()).map_err(|_| {
-                format!(
-                    "pose has {} numbers, expected 7 (qx, qy, qz, qw, tx, ty, tz)",
-                    v.len()
-                )
+                format!("pose has {} numbers, expected 7 (qx, qy, qz, qw, tx, ty, tz)", v.len())
             }),
             None => Err("pose is not a list of finite numbers".to_string()),
         })
         .collect();
 
-    let per_frame_k = match json
-        .get("perFrameIntrinsicCoeffs")
-        .and_then(Value::as_array)
-    {
+    let per_frame_k = match json.get("perFrameIntrinsicCoeffs").and_then(Value::as_array) {
         Some(list) if list.len() == poses.len() => Some(
-            list.iter()
-                .map(|c| as_f32s(c).and_then(|c| <[f32; 4]>::try_from(c.as_slice()).ok()))
-                .collect(),
+            list.iter().map(|c| as_f32s(c).and_then(|c| <[f32; 4]>::try_from(c.as_slice()).ok())).collect(),
         ),
         Some(list) => {
-            notes.push(format!(
-                "perFrameIntrinsicCoeffs has {} entries for {} poses; using K",
-                list.len(),
-                poses.len()
-            ));
+            notes.push(format!("perFrameIntrinsicCoeffs has {} entries for {} poses; using K", list.len(), poses.len()));
             None
         }
         None => None,
     };
     if k.is_none() && per_frame_k.is_none() {
-        return Err(err(
-            "no intrinsics: `K` is missing or not 9 numbers, and there are no per-frame ones"
-                .into(),
-        ));
+        return Err(err("no intrinsics: `K` is missing or not 9 numbers, and there are no per-frame ones".into()));
     }
 
     let timestamps_s = timestamps(&json, poses.len(), &mut notes).ok_or_else(|| {
         err("no frame times: `frameTimestamps` is missing or unusable and `fps` is not a positive number".into())
     })?;
-    Ok(Metadata {
-        rgb_size_px: (w, h),
-        depth_size_px,
-        k,
-        poses,
-        timestamps_s,
-        per_frame_k,
-        notes,
-    })
+    Ok(Metadata { rgb_size_px: (w, h), depth_size_px, k, poses, timestamps_s, per_frame_k, notes })
 }
 
 fn timestamps(json: &Value, count: usize, notes: &mut Vec<String>) -> Option<Vec<f64>> {
     if let Some(list) = json.get("frameTimestamps").and_then(Value::as_array) {
-        let parsed: Option<Vec<f64>> = list
-            .iter()
-            .map(|t| t.as_f64().filter(|t| t.is_finite()))
-            .collect();
+        let parsed: Option<Vec<f64>> = list.iter().map(|t| t.as_f64().filter(|t| t.is_finite())).collect();
         match parsed {
             Some(ts) if ts.len() == count => return Some(ts),
-            Some(ts) => notes.push(format!(
-                "frameTimestamps has {} entries for {count} poses; using fps",
-                ts.len()
-            )),
+            Some(ts) => notes.push(format!("frameTimestamps has {} entries for {count} poses; using fps", ts.len())),
             None => notes.push("frameTimestamps holds a non-number; using fps".into()),
         }
     }
-    let fps = json
-        .get("fps")?
-        .as_f64()
-        .filter(|f| f.is_finite() && *f > 0.0)?;
+    let fps = json.get("fps")?.as_f64().filter(|f| f.is_finite() && *f > 0.0)?;
     Some((0..count).map(|i| i as f64 / fps).collect())
 }
 
@@ -199,10 +151,7 @@ mod tests {
         assert_eq!(m.depth_size_px, None);
         assert!(m.notes.iter().any(|n| n.contains("dw")), "{:?}", m.notes);
         assert!(m.poses[1].is_err() && m.poses[2].is_err());
-        assert_eq!(
-            m.per_frame_k,
-            Some(vec![Some([1.0, 2.0, 3.0, 4.0]), None, None])
-        );
+        assert_eq!(m.per_frame_k, Some(vec![Some([1.0, 2.0, 3.0, 4.0]), None, None]));
     }
 
     #[test]
@@ -217,10 +166,7 @@ mod tests {
             r#"{"w": 720, "h": 960, "K": [1,0,0,0,1,0,1,1,1], "poses": [[0,0,0,1,0,0,0]]}"#,
             r#"{"w": -720, "h": 960, "K": [1,0,0,0,1,0,1,1,1], "poses": [], "fps": 30}"#,
         ] {
-            assert!(
-                matches!(parse(p(), bad), Err(ImportError::Metadata { .. })),
-                "{bad}"
-            );
+            assert!(matches!(parse(p(), bad), Err(ImportError::Metadata { .. })), "{bad}");
         }
     }
 }

@@ -30,15 +30,10 @@ pub fn export(dir: &Path, inputs: &[(f64, Input)]) -> Result<ExportSummary, Expo
     let mut first_k = None;
     for (n, frame) in frames.iter().enumerate() {
         write_images(dir, n, frame)?;
-        let k = frame
-            .frame
-            .intrinsics
-            .scaled_to(RGB_SIZE_PX.0, RGB_SIZE_PX.1);
+        let k = frame.frame.intrinsics.scaled_to(RGB_SIZE_PX.0, RGB_SIZE_PX.1);
         first_k.get_or_insert(k);
         let p = frame.frame.world_from_camera.position_m;
-        let q = opencv_from_arkit(glam::Quat::from_array(
-            frame.frame.world_from_camera.orientation_xyzw,
-        ));
+        let q = opencv_from_arkit(glam::Quat::from_array(frame.frame.world_from_camera.orientation_xyzw));
         let _ = writeln!(
             odometry,
             "{}, {n:06}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, {}, , ",
@@ -48,10 +43,7 @@ pub fn export(dir: &Path, inputs: &[(f64, Input)]) -> Result<ExportSummary, Expo
     }
     write_file(&dir.join("odometry.csv"), odometry.as_bytes())?;
     if let Some(k) = first_k {
-        let matrix = format!(
-            "{}, 0.0, {}\n0.0, {}, {}\n0.0, 0.0, 1.0",
-            k.fx, k.cx, k.fy, k.cy
-        );
+        let matrix = format!("{}, 0.0, {}\n0.0, {}, {}\n0.0, 0.0, 1.0", k.fx, k.cx, k.fy, k.cy);
         write_file(&dir.join("camera_matrix.csv"), matrix.as_bytes())?;
     }
     Ok(summary)
@@ -59,16 +51,11 @@ pub fn export(dir: &Path, inputs: &[(f64, Input)]) -> Result<ExportSummary, Expo
 
 fn write_images(dir: &Path, n: usize, frame: &ExportFrame<'_>) -> Result<(), ExportError> {
     let (w, h) = (frame.size.width_px, frame.size.height_px);
-    let encode_err = |what: &str, detail: String| ExportError::Encode {
-        what: format!("{what} of frame {n}"),
-        detail,
-    };
-    let depth = encode_gray16(w, h, &depth_mm_from_m(&frame.frame.depth_m))
-        .map_err(|e| encode_err("depth", e))?;
+    let encode_err = |what: &str, detail: String| ExportError::Encode { what: format!("{what} of frame {n}"), detail };
+    let depth = encode_gray16(w, h, &depth_mm_from_m(&frame.frame.depth_m)).map_err(|e| encode_err("depth", e))?;
     write_file(&dir.join("depth").join(format!("{n:06}.png")), &depth)?;
     if !frame.frame.confidence.is_empty() {
-        let conf =
-            encode_gray8(w, h, &frame.frame.confidence).map_err(|e| encode_err("confidence", e))?;
+        let conf = encode_gray8(w, h, &frame.frame.confidence).map_err(|e| encode_err("confidence", e))?;
         write_file(&dir.join("confidence").join(format!("{n:06}.png")), &conf)?;
     }
     Ok(())

@@ -4,14 +4,14 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 use super::odometry::{self, Row};
-use super::{FORMAT, RGB_SIZE_PX};
+use super::{RGB_SIZE_PX, FORMAT};
 use crate::import::assemble::{collect, Assembler, Sink};
 use crate::import::axes::arkit_from_opencv;
 use crate::import::error::{ImportError, SkipReason};
 use crate::import::fsio::{check_dir, count_files, numbered_files, read_frame_file, read_text};
-use crate::import::mp4;
 use crate::import::png_io::{decode_gray16, decode_gray8, depth_m_from_mm, GrayImage};
 use crate::import::report::{ImportReport, Imported};
+use crate::import::mp4;
 use crate::input::{CameraFrame, DepthSize, Intrinsics, Pose, TrackingState};
 
 /// Import a Stray Scanner export directory into a list of inputs.
@@ -57,10 +57,7 @@ pub fn import_each(dir: &Path, sink: &mut Sink<'_>) -> Result<ImportReport, Impo
             }
         };
         if !seen.insert(row.frame) {
-            asm.skip(
-                Some(row.frame),
-                SkipReason::DuplicateFrame { frame: row.frame },
-            );
+            asm.skip(Some(row.frame), SkipReason::DuplicateFrame { frame: row.frame });
             continue;
         }
         if let Err(reason) = asm.check_timestamp(row.timestamp_s) {
@@ -75,15 +72,8 @@ pub fn import_each(dir: &Path, sink: &mut Sink<'_>) -> Result<ImportReport, Impo
             }
         };
         let Some(k) = row.intrinsics.or(camera_matrix) else {
-            let detail =
-                "no intrinsics: the row has none and camera_matrix.csv is missing".to_string();
-            asm.skip(
-                Some(row.frame),
-                SkipReason::BadRecord {
-                    line: Some(row.line),
-                    detail,
-                },
-            );
+            let detail = "no intrinsics: the row has none and camera_matrix.csv is missing".to_string();
+            asm.skip(Some(row.frame), SkipReason::BadRecord { line: Some(row.line), detail });
             continue;
         };
         let conf = confidence.load(confidence_files.get(&row.frame), &depth);
@@ -101,11 +91,7 @@ pub fn import_each(dir: &Path, sink: &mut Sink<'_>) -> Result<ImportReport, Impo
     asm.finish()
 }
 
-fn read_camera_matrix(
-    dir: &Path,
-    has_row_intrinsics: bool,
-    asm: &mut Assembler<'_, '_>,
-) -> Result<Option<[f32; 4]>, ImportError> {
+fn read_camera_matrix(dir: &Path, has_row_intrinsics: bool, asm: &mut Assembler<'_, '_>) -> Result<Option<[f32; 4]>, ImportError> {
     let path = dir.join("camera_matrix.csv");
     match read_text(&path) {
         Ok(text) => {
@@ -127,11 +113,7 @@ fn rgb_size(dir: &Path, asm: &mut Assembler<'_, '_>) -> (u32, u32) {
     if let Some(size) = mp4::video_size(&path) {
         return size;
     }
-    let why = if path.exists() {
-        "its size could not be read"
-    } else {
-        "it is absent"
-    };
+    let why = if path.exists() { "its size could not be read" } else { "it is absent" };
     asm.note(format!(
         "rgb.mp4: {why}; intrinsics taken as for {}x{} (Stray Scanner's colour size)",
         RGB_SIZE_PX.0, RGB_SIZE_PX.1
@@ -140,17 +122,10 @@ fn rgb_size(dir: &Path, asm: &mut Assembler<'_, '_>) -> (u32, u32) {
 }
 
 fn depth_path(depth_dir: &Path, files: &BTreeMap<u64, PathBuf>, frame: u64) -> PathBuf {
-    files
-        .get(&frame)
-        .cloned()
-        .unwrap_or_else(|| depth_dir.join(format!("{frame:06}.png")))
+    files.get(&frame).cloned().unwrap_or_else(|| depth_dir.join(format!("{frame:06}.png")))
 }
 
-fn load_depth(
-    depth_dir: &Path,
-    files: &BTreeMap<u64, PathBuf>,
-    frame: u64,
-) -> Result<GrayImage<f32>, SkipReason> {
+fn load_depth(depth_dir: &Path, files: &BTreeMap<u64, PathBuf>, frame: u64) -> Result<GrayImage<f32>, SkipReason> {
     let path = depth_path(depth_dir, files, frame);
     let bytes = match read_frame_file(&path) {
         Ok(Some(bytes)) => bytes,
@@ -158,11 +133,7 @@ fn load_depth(
         Err(error) => return Err(SkipReason::BadDepth { path, error }),
     };
     match decode_gray16(&bytes) {
-        Ok(mm) => Ok(GrayImage {
-            width_px: mm.width_px,
-            height_px: mm.height_px,
-            pixels: depth_m_from_mm(&mm.pixels),
-        }),
+        Ok(mm) => Ok(GrayImage { width_px: mm.width_px, height_px: mm.height_px, pixels: depth_m_from_mm(&mm.pixels) }),
         Err(error) => Err(SkipReason::BadDepth { path, error }),
     }
 }
@@ -187,13 +158,7 @@ impl ConfidenceStats {
         });
         match decoded {
             Ok(c) if (c.width_px, c.height_px) == (depth.width_px, depth.height_px) => c.pixels,
-            Ok(c) => self.bad_one(
-                path,
-                format!(
-                    "{}x{} px, depth is {}x{}",
-                    c.width_px, c.height_px, depth.width_px, depth.height_px
-                ),
-            ),
+            Ok(c) => self.bad_one(path, format!("{}x{} px, depth is {}x{}", c.width_px, c.height_px, depth.width_px, depth.height_px)),
             Err(e) => self.bad_one(path, e.to_string()),
         }
     }
@@ -208,47 +173,22 @@ impl ConfidenceStats {
 
     fn notes(&self, asm: &mut Assembler<'_, '_>) {
         if self.missing > 0 {
-            asm.note(format!(
-                "{} frames have no confidence map (imported without one)",
-                self.missing
-            ));
+            asm.note(format!("{} frames have no confidence map (imported without one)", self.missing));
         }
         if let Some(first) = &self.first_bad {
-            asm.note(format!(
-                "{} confidence maps unusable (imported without one), first: {first}",
-                self.bad
-            ));
+            asm.note(format!("{} confidence maps unusable (imported without one), first: {first}", self.bad));
         }
     }
 }
 
-fn build_frame(
-    row: &Row,
-    k: [f32; 4],
-    rgb_size: (u32, u32),
-    depth: GrayImage<f32>,
-    confidence: Vec<u8>,
-) -> CameraFrame {
+fn build_frame(row: &Row, k: [f32; 4], rgb_size: (u32, u32), depth: GrayImage<f32>, confidence: Vec<u8>) -> CameraFrame {
     let q_cv = glam::Quat::from_array(row.orientation_xyzw);
     CameraFrame {
         timestamp_s: row.timestamp_s,
-        world_from_camera: Pose {
-            position_m: row.position_m,
-            orientation_xyzw: arkit_from_opencv(q_cv).to_array(),
-        },
-        intrinsics: Intrinsics {
-            fx: k[0],
-            fy: k[1],
-            cx: k[2],
-            cy: k[3],
-            width_px: rgb_size.0,
-            height_px: rgb_size.1,
-        },
+        world_from_camera: Pose { position_m: row.position_m, orientation_xyzw: arkit_from_opencv(q_cv).to_array() },
+        intrinsics: Intrinsics { fx: k[0], fy: k[1], cx: k[2], cy: k[3], width_px: rgb_size.0, height_px: rgb_size.1 },
         tracking: TrackingState::Normal,
-        depth_size: Some(DepthSize {
-            width_px: depth.width_px,
-            height_px: depth.height_px,
-        }),
+        depth_size: Some(DepthSize { width_px: depth.width_px, height_px: depth.height_px }),
         depth_m: depth.pixels,
         confidence,
     }

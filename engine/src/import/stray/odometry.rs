@@ -47,13 +47,7 @@ struct Columns {
 
 impl Columns {
     fn required_len(&self) -> usize {
-        let all = [
-            self.timestamp,
-            self.frame,
-            self.position[0],
-            self.position[1],
-            self.position[2],
-        ];
+        let all = [self.timestamp, self.frame, self.position[0], self.position[1], self.position[2]];
         all.into_iter().chain(self.orientation).max().unwrap_or(0) + 1
     }
 }
@@ -63,10 +57,7 @@ fn fields(line: &str) -> Vec<&str> {
 }
 
 fn unsupported(path: &Path, detail: String) -> ImportError {
-    ImportError::UnsupportedLayout {
-        path: path.to_path_buf(),
-        detail,
-    }
+    ImportError::UnsupportedLayout { path: path.to_path_buf(), detail }
 }
 
 fn columns_from_header(path: &Path, header: &[&str]) -> Result<Columns, ImportError> {
@@ -75,10 +66,7 @@ fn columns_from_header(path: &Path, header: &[&str]) -> Result<Columns, ImportEr
     let need = |aliases: &[&str]| {
         find(aliases).ok_or_else(|| {
             let name = aliases.first().copied().unwrap_or("?");
-            unsupported(
-                path,
-                format!("no `{name}` column (columns: {})", header.join(", ")),
-            )
+            unsupported(path, format!("no `{name}` column (columns: {})", header.join(", ")))
         })
     };
     let intrinsics = match (find(&["fx"]), find(&["fy"]), find(&["cx"]), find(&["cy"])) {
@@ -88,17 +76,8 @@ fn columns_from_header(path: &Path, header: &[&str]) -> Result<Columns, ImportEr
     Ok(Columns {
         timestamp: need(&["timestamp", "t"])?,
         frame: need(&["frame"])?,
-        position: [
-            need(&["x", "tx"])?,
-            need(&["y", "ty"])?,
-            need(&["z", "tz"])?,
-        ],
-        orientation: [
-            need(&["qx"])?,
-            need(&["qy"])?,
-            need(&["qz"])?,
-            need(&["qw", "w"])?,
-        ],
+        position: [need(&["x", "tx"])?, need(&["y", "ty"])?, need(&["z", "tz"])?],
+        orientation: [need(&["qx"])?, need(&["qy"])?, need(&["qz"])?, need(&["qw", "w"])?],
         intrinsics,
     })
 }
@@ -123,33 +102,17 @@ fn positional_columns(path: &Path, count: usize) -> Result<Columns, ImportError>
 }
 
 pub(crate) fn parse(path: &Path, text: &str) -> Result<Odometry, ImportError> {
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l))
-        .filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text.lines().enumerate().map(|(i, l)| (i + 1, l)).filter(|(_, l)| !l.trim().is_empty());
     let Some((first_no, first)) = lines.next() else {
         return Err(unsupported(path, "the file is empty".into()));
     };
     let first_fields = fields(first);
-    let headerless = first_fields
-        .first()
-        .is_some_and(|f| f.parse::<f64>().is_ok());
+    let headerless = first_fields.first().is_some_and(|f| f.parse::<f64>().is_ok());
     let (columns, layout) = if headerless {
-        (
-            positional_columns(path, first_fields.len())?,
-            "headerless 9-column",
-        )
+        (positional_columns(path, first_fields.len())?, "headerless 9-column")
     } else {
         let c = columns_from_header(path, &first_fields)?;
-        (
-            c,
-            if c.intrinsics.is_some() {
-                "header with per-frame intrinsics"
-            } else {
-                "header, 9 columns"
-            },
-        )
+        (c, if c.intrinsics.is_some() { "header with per-frame intrinsics" } else { "header, 9 columns" })
     };
     let mut rows = Vec::new();
     if headerless {
@@ -158,32 +121,16 @@ pub(crate) fn parse(path: &Path, text: &str) -> Result<Odometry, ImportError> {
     for (line_no, line) in lines {
         rows.push(parse_row(line_no, &fields(line), &columns));
     }
-    Ok(Odometry {
-        rows,
-        has_intrinsics: columns.intrinsics.is_some(),
-        layout,
-    })
+    Ok(Odometry { rows, has_intrinsics: columns.intrinsics.is_some(), layout })
 }
 
 fn bad(frame: Option<u64>, line: usize, detail: String) -> BadRow {
-    (
-        frame,
-        SkipReason::BadRecord {
-            line: Some(line),
-            detail: format!("odometry.csv: {detail}"),
-        },
-    )
+    (frame, SkipReason::BadRecord { line: Some(line), detail: format!("odometry.csv: {detail}") })
 }
 
-fn number<T: std::str::FromStr + Into<f64> + Copy>(
-    f: &[&str],
-    i: usize,
-    name: &str,
-) -> Result<T, String> {
+fn number<T: std::str::FromStr + Into<f64> + Copy>(f: &[&str], i: usize, name: &str) -> Result<T, String> {
     let raw = f.get(i).copied().unwrap_or("");
-    let v: T = raw
-        .parse()
-        .map_err(|_| format!("{name} `{raw}` is not a number"))?;
+    let v: T = raw.parse().map_err(|_| format!("{name} `{raw}` is not a number"))?;
     if !v.into().is_finite() {
         return Err(format!("{name} is {raw}"));
     }
@@ -193,23 +140,11 @@ fn number<T: std::str::FromStr + Into<f64> + Copy>(
 fn parse_row(line: usize, f: &[&str], c: &Columns) -> Result<Row, BadRow> {
     let frame = f.get(c.frame).and_then(|s| s.parse::<u64>().ok());
     if f.len() < c.required_len() {
-        return Err(bad(
-            frame,
-            line,
-            format!(
-                "short row: {} fields, the layout needs {}",
-                f.len(),
-                c.required_len()
-            ),
-        ));
+        return Err(bad(frame, line, format!("short row: {} fields, the layout needs {}", f.len(), c.required_len())));
     }
     let Some(frame) = frame else {
         let raw = f.get(c.frame).copied().unwrap_or("");
-        return Err(bad(
-            None,
-            line,
-            format!("frame `{raw}` is not a frame number"),
-        ));
+        return Err(bad(None, line, format!("frame `{raw}` is not a frame number")));
     };
     let row = (|| -> Result<Row, String> {
         let timestamp_s: f64 = number(f, c.timestamp, "timestamp")?;
@@ -228,78 +163,46 @@ fn parse_row(line: usize, f: &[&str], c: &Columns) -> Result<Row, BadRow> {
             }
             Some(k)
         });
-        Ok(Row {
-            line,
-            timestamp_s,
-            frame,
-            position_m,
-            orientation_xyzw,
-            intrinsics,
-        })
+        Ok(Row { line, timestamp_s, frame, position_m, orientation_xyzw, intrinsics })
     })();
     row.map_err(|detail| bad(Some(frame), line, detail))
 }
 
 /// `fx, fy, cx, cy` from `camera_matrix.csv`: three rows of three numbers, row-major
 /// `[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`. A transposed matrix is accepted and reported.
-pub(crate) fn parse_camera_matrix(
-    path: &Path,
-    text: &str,
-) -> Result<([f32; 4], Option<String>), ImportError> {
-    let err = |detail: String| ImportError::CameraMatrix {
-        path: path.to_path_buf(),
-        detail,
-    };
+pub(crate) fn parse_camera_matrix(path: &Path, text: &str) -> Result<([f32; 4], Option<String>), ImportError> {
+    let err = |detail: String| ImportError::CameraMatrix { path: path.to_path_buf(), detail };
     let mut m = Vec::new();
     for line in text.lines().filter(|l| !l.trim().is_empty()) {
-        let cells: Vec<&str> = if line.contains(',') {
-            fields(line)
-        } else {
-            line.split_whitespace().collect()
-        };
+        let cells: Vec<&str> = if line.contains(',') { fields(line) } else { line.split_whitespace().collect() };
         let mut row = Vec::new();
         for cell in cells {
-            let v: f32 = cell
-                .parse()
-                .map_err(|_| err(format!("`{cell}` is not a number")))?;
+            let v: f32 = cell.parse().map_err(|_| err(format!("`{cell}` is not a number")))?;
             if !v.is_finite() {
                 return Err(err(format!("{cell} is not finite")));
             }
             row.push(v);
         }
-        let row: [f32; 3] = row
-            .as_slice()
-            .try_into()
-            .map_err(|_| err(format!("a row has {} values, expected 3", row.len())))?;
+        let row: [f32; 3] =
+            row.as_slice().try_into().map_err(|_| err(format!("a row has {} values, expected 3", row.len())))?;
         m.push(row);
         if m.len() > 3 {
             return Err(err("more than 3 rows".into()));
         }
     }
-    let m: [[f32; 3]; 3] = m
-        .as_slice()
-        .try_into()
-        .map_err(|_| err(format!("{} rows, expected 3", m.len())))?;
+    let m: [[f32; 3]; 3] = m.as_slice().try_into().map_err(|_| err(format!("{} rows, expected 3", m.len())))?;
     let close = |a: f32, b: f32| (a - b).abs() < 1e-6;
     let row_major = close(m[2][0], 0.0) && close(m[2][1], 0.0) && close(m[2][2], 1.0);
     let transposed = close(m[0][2], 0.0) && close(m[1][2], 0.0) && close(m[2][2], 1.0);
     let (k, note) = if row_major {
         ([m[0][0], m[1][1], m[0][2], m[1][2]], None)
     } else if transposed {
-        (
-            [m[0][0], m[1][1], m[2][0], m[2][1]],
-            Some("camera_matrix.csv is transposed (column-major); read it as such".to_string()),
-        )
+        ([m[0][0], m[1][1], m[2][0], m[2][1]], Some("camera_matrix.csv is transposed (column-major); read it as such".to_string()))
     } else {
-        return Err(err(
-            "not a pinhole matrix: neither the last row nor the last column is (0, 0, 1)".into(),
-        ));
+        return Err(err("not a pinhole matrix: neither the last row nor the last column is (0, 0, 1)".into()));
     };
     if k[0] <= 0.0 || k[1] <= 0.0 {
-        return Err(err(format!(
-            "focal lengths fx {} fy {} must be positive",
-            k[0], k[1]
-        )));
+        return Err(err(format!("focal lengths fx {} fy {} must be positive", k[0], k[1])));
     }
     Ok((k, note))
 }
@@ -346,35 +249,17 @@ mod tests {
                     1.3, 000003, 0, 0, 0, 0, 0, 0, 1\n";
         let o = parse(p(), text).unwrap();
         assert_eq!(o.rows.len(), 4);
-        assert!(matches!(
-            &o.rows[0],
-            Err((Some(0), SkipReason::BadRecord { line: Some(2), .. }))
-        ));
-        assert!(matches!(
-            &o.rows[1],
-            Err((Some(1), SkipReason::BadRecord { .. }))
-        ));
-        assert!(matches!(
-            &o.rows[2],
-            Err((None, SkipReason::BadRecord { .. }))
-        ));
+        assert!(matches!(&o.rows[0], Err((Some(0), SkipReason::BadRecord { line: Some(2), .. }))));
+        assert!(matches!(&o.rows[1], Err((Some(1), SkipReason::BadRecord { .. }))));
+        assert!(matches!(&o.rows[2], Err((None, SkipReason::BadRecord { .. }))));
         assert!(o.rows[3].is_ok());
     }
 
     #[test]
     fn layouts_without_what_we_need_are_errors() {
-        assert!(matches!(
-            parse(p(), ""),
-            Err(ImportError::UnsupportedLayout { .. })
-        ));
-        assert!(matches!(
-            parse(p(), "0.1, 0.2, 0.3, 0, 0, 0, 1\n"),
-            Err(ImportError::UnsupportedLayout { .. })
-        ));
-        assert!(matches!(
-            parse(p(), "timestamp, x, y, z\n1, 2, 3, 4\n"),
-            Err(ImportError::UnsupportedLayout { .. })
-        ));
+        assert!(matches!(parse(p(), ""), Err(ImportError::UnsupportedLayout { .. })));
+        assert!(matches!(parse(p(), "0.1, 0.2, 0.3, 0, 0, 0, 1\n"), Err(ImportError::UnsupportedLayout { .. })));
+        assert!(matches!(parse(p(), "timestamp, x, y, z\n1, 2, 3, 4\n"), Err(ImportError::UnsupportedLayout { .. })));
         let o = parse(p(), "5.0, 3, 0, 0, 0, 0, 0, 0, 1\n").unwrap();
         assert_eq!(o.rows[0].as_ref().unwrap().frame, 3);
     }
@@ -382,10 +267,7 @@ mod tests {
     #[test]
     fn camera_matrix_layouts() {
         let k = "1600.0, 0.0, 959.5\n0.0, 1601.0, 719.5\n0.0, 0.0, 1.0";
-        assert_eq!(
-            parse_camera_matrix(p(), k).unwrap(),
-            ([1600.0, 1601.0, 959.5, 719.5], None)
-        );
+        assert_eq!(parse_camera_matrix(p(), k).unwrap(), ([1600.0, 1601.0, 959.5, 719.5], None));
         let t = "1600 0 0\n0 1601 0\n959.5 719.5 1\n";
         let (kt, note) = parse_camera_matrix(p(), t).unwrap();
         assert_eq!(kt, [1600.0, 1601.0, 959.5, 719.5]);

@@ -129,10 +129,7 @@ impl Common {
     }
 
     fn dt(&mut self, t_s: f64) -> f32 {
-        let dt = self
-            .last_t_s
-            .map_or(0.0, |l| (t_s - l) as f32)
-            .clamp(0.0, 0.1);
+        let dt = self.last_t_s.map_or(0.0, |l| (t_s - l) as f32).clamp(0.0, 0.1);
         self.last_t_s = Some(t_s);
         dt
     }
@@ -140,11 +137,7 @@ impl Common {
     /// Walk `metres` along `heading` with the distance error of walking blind.
     fn walk(&mut self, t_s: f64, heading_rad: f32, metres: f32) -> Doing {
         let (heading_rad, left_m) = self.person.set_off(heading_rad, metres, &mut self.rng);
-        Doing::Walk {
-            heading_rad,
-            left_m,
-            since_s: t_s,
-        }
+        Doing::Walk { heading_rad, left_m, since_s: t_s }
     }
 
     /// Advance the current action; true when it is finished.
@@ -155,37 +148,18 @@ impl Common {
                 t_s >= until_s
             }
             Doing::Turn { to_yaw } => self.mover.turn_toward(to_yaw, TURN_RATE_RAD_S, dt, false),
-            Doing::Walk {
-                heading_rad,
-                left_m,
-                since_s,
-            } => {
+            Doing::Walk { heading_rad, left_m, since_s } => {
                 let before = self.mover.pos_m;
-                let (stride, moved) = self.mover.walk(
-                    heading_rad,
-                    self.person.speed_m_s,
-                    self.person.step_m,
-                    dt,
-                    &self.person,
-                    &mut self.rng,
-                );
+                let (stride, moved) = self.mover.walk(heading_rad, self.person.speed_m_s, self.person.step_m, dt, &self.person, &mut self.rng);
                 let heading = self.person.veer(heading_rad, moved, &mut self.rng);
                 let left = left_m - before.distance(self.mover.pos_m);
-                self.doing = Doing::Walk {
-                    heading_rad: heading,
-                    left_m: left,
-                    since_s,
-                };
+                self.doing = Doing::Walk { heading_rad: heading, left_m: left, since_s };
                 left <= 0.0 || stride != Stride::Moved
             }
             Doing::Search { centre, t0_s } => {
                 let (right, forward) = self.mover.axes();
                 let speed = self.person.swept.sweep_speed_m_s * HAND_SEARCH_SPEED_FACTOR;
-                match sweep_offset(
-                    HAND_SEARCH_HALF_M,
-                    HAND_SEARCH_ROW_M,
-                    (t_s - t0_s) as f32 * speed,
-                ) {
+                match sweep_offset(HAND_SEARCH_HALF_M, HAND_SEARCH_ROW_M, (t_s - t0_s) as f32 * speed) {
                     Some((r, f)) => {
                         self.mover.palm_goal_m = Some(centre + right * r + forward * f);
                         self.mover.move_hand(dt, Some(speed * 2.0));
@@ -211,9 +185,7 @@ impl Common {
             Some(Touch::Other { index, label }) if !self.touched.contains(&index) => {
                 self.touched.push(index);
                 self.wrong_touches += 1;
-                if label == super::super::distractors::DISTRACTOR_LABEL
-                    && self.rng.chance(TACTILE_CONFUSION)
-                {
+                if label == super::super::distractors::DISTRACTOR_LABEL && self.rng.chance(TACTILE_CONFUSION) {
                     self.ending = Some((t_s, Ending::WrongTarget));
                 }
             }
@@ -224,12 +196,8 @@ impl Common {
     /// A hand search of the surface ahead at the height of whatever is there.
     fn search_ahead(&mut self, t_s: f64, distance_m: f32, surface_y_m: f32) -> Doing {
         let (_, forward) = self.mover.axes();
-        let c =
-            Vec3::new(self.mover.pos_m.x, surface_y_m, self.mover.pos_m.y) + forward * distance_m;
-        Doing::Search {
-            centre: c,
-            t0_s: t_s,
-        }
+        let c = Vec3::new(self.mover.pos_m.x, surface_y_m, self.mover.pos_m.y) + forward * distance_m;
+        Doing::Search { centre: c, t0_s: t_s }
     }
 }
 
@@ -239,9 +207,7 @@ pub fn open_heading(m: &Mover) -> f32 {
         .map(|i| wrap_angle(m.yaw_rad + i as f32 * std::f32::consts::FRAC_PI_4))
         .map(|yaw| {
             let dir = super::super::geometry::direction_of_yaw(yaw);
-            let free = (1..=20)
-                .take_while(|k| m.clearance_m(m.pos_m + dir * (*k as f32 * 0.15)) > 0.35)
-                .count();
+            let free = (1..=20).take_while(|k| m.clearance_m(m.pos_m + dir * (*k as f32 * 0.15)) > 0.35).count();
             (free, yaw)
         })
         .max_by(|a, b| a.0.cmp(&b.0))
@@ -264,21 +230,13 @@ fn surface_height_at(room: &Room, p: Vec2) -> f32 {
 
 /// The furniture parts whose tops a hand can find (every condition's hand search uses them).
 pub(super) fn furniture_parts(room: &Room) -> Vec<crate::sim::geometry::Shape> {
-    room.objects
-        .iter()
-        .filter(|o| o.kind == ObjectKind::Furniture)
-        .flat_map(|o| o.parts.iter().map(|p| p.shape))
-        .collect()
+    room.objects.iter().filter(|o| o.kind == ObjectKind::Furniture).flat_map(|o| o.parts.iter().map(|p| p.shape)).collect()
 }
 
 /// Where a palm at `p` lowered onto the furniture top under it rests (its height, the palm
 /// on the top), if such a top is at most `max_drop_m` below the palm and not above it: a hand
 /// that feels nothing in the air over a table goes down to the table and searches on it.
-pub(super) fn palm_on_surface_below(
-    parts: &[crate::sim::geometry::Shape],
-    p: Vec3,
-    max_drop_m: f32,
-) -> Option<f32> {
+pub(super) fn palm_on_surface_below(parts: &[crate::sim::geometry::Shape], p: Vec3, max_drop_m: f32) -> Option<f32> {
     let under = Vec2::new(p.x, p.z);
     parts
         .iter()
@@ -308,13 +266,7 @@ pub struct DescribeWalker {
 }
 
 impl DescribeWalker {
-    pub fn new(
-        room: &Room,
-        target: &Target,
-        person: Person,
-        mover: Mover,
-        rng: Rng,
-    ) -> DescribeWalker {
+    pub fn new(room: &Room, target: &Target, person: Person, mover: Mover, rng: Rng) -> DescribeWalker {
         DescribeWalker {
             c: Common::new(room, target, person, mover, rng),
             room: room.clone(),
@@ -344,19 +296,11 @@ impl DescribeWalker {
             let d = p - cam;
             let h = Vec2::new(d.x, d.z);
             let a = Vec2::new(axis.x, axis.z).normalize_or_zero();
-            h.length() <= DESCRIBE_RANGE_M
-                && h.normalize_or_zero().dot(a) >= DESCRIBE_HALF_FOV_RAD.cos()
+            h.length() <= DESCRIBE_RANGE_M && h.normalize_or_zero().dot(a) >= DESCRIBE_HALF_FOV_RAD.cos()
         };
         let target = self.c.touch.target_centre();
-        let lookalike = self
-            .c
-            .touch
-            .others
-            .iter()
-            .find(|(_, l, b)| {
-                l == super::super::distractors::DISTRACTOR_LABEL && visible(b.center())
-            })
-            .map(|(_, _, b)| b.center());
+        let lookalike =
+            self.c.touch.others.iter().find(|(_, l, b)| l == super::super::distractors::DISTRACTOR_LABEL && visible(b.center())).map(|(_, _, b)| b.center());
         let seen = match (visible(target), lookalike) {
             (_, Some(l)) if self.c.rng.chance(DESCRIBE_CONFUSION) => l,
             (true, _) => target,
@@ -368,8 +312,7 @@ impl DescribeWalker {
         // Clock hours are 30 degrees; 3 o'clock is a right turn (negative yaw).
         let clock = ((-bearing / (std::f32::consts::PI / 6.0)).round() as i32).rem_euclid(12) as u8;
         let clock = if clock == 0 { 12 } else { clock };
-        let distance_m =
-            (to.length() * (1.0 + DESCRIBE_DISTANCE_SD * self.c.rng.normal()) as f32).max(0.2);
+        let distance_m = (to.length() * (1.0 + DESCRIBE_DISTANCE_SD * self.c.rng.normal()) as f32).max(0.2);
         Some(Description { distance_m, clock })
     }
 
@@ -377,12 +320,9 @@ impl DescribeWalker {
         self.asks += 1;
         let said = self.describe(t_s);
         let at = t_s + lognormal(&mut self.c.rng, DESCRIBE_LATENCY_S);
-        self.c
-            .note(t_s, |_| format!("asks; will hear at {at:.1}: {said:?}"));
+        self.c.note(t_s, |_| format!("asks; will hear at {at:.1}: {said:?}"));
         self.answer = Some((at, said));
-        self.c.doing = Doing::Stand {
-            until_s: f64::INFINITY,
-        };
+        self.c.doing = Doing::Stand { until_s: f64::INFINITY };
     }
 
     fn next(&mut self, t_s: f64) {
@@ -393,8 +333,7 @@ impl DescribeWalker {
                 let (_, forward) = self.c.mover.axes();
                 let ahead = self.c.mover.pos_m + Vec2::new(forward.x, forward.z) * STOP_SHORT_M;
                 let y = surface_height_at(&self.room, ahead);
-                self.c
-                    .note(t_s, |_| format!("searches by hand at height {y:.2}"));
+                self.c.note(t_s, |_| format!("searches by hand at height {y:.2}"));
                 self.c.doing = self.c.search_ahead(t_s, STOP_SHORT_M, y);
                 return;
             }
@@ -440,13 +379,8 @@ impl Walker for DescribeWalker {
                     Some(d) => {
                         self.unseen = 0;
                         let asked = clock_to_rad(d.clock);
-                        let heading = wrap_angle(
-                            self.c.mover.yaw_rad
-                                + self.c.person.executed_turn(asked, &mut self.c.rng),
-                        );
-                        self.c.doing = Doing::Stand {
-                            until_s: t_s + reaction,
-                        };
+                        let heading = wrap_angle(self.c.mover.yaw_rad + self.c.person.executed_turn(asked, &mut self.c.rng));
+                        self.c.doing = Doing::Stand { until_s: t_s + reaction };
                         self.last = Some(d);
                         // After the reaction: turn, then walk to just short of it.
                         self.pending_walk = Some((heading, (d.distance_m - STOP_SHORT_M).max(0.0)));
@@ -462,9 +396,7 @@ impl Walker for DescribeWalker {
                     self.c.doing = Doing::Turn { to_yaw: heading };
                     self.pending_walk = Some((heading, metres));
                 }
-                (Some((heading, metres)), Doing::Turn { .. }) => {
-                    self.c.doing = self.c.walk(t_s, heading, metres)
-                }
+                (Some((heading, metres)), Doing::Turn { .. }) => self.c.doing = self.c.walk(t_s, heading, metres),
                 (pending, _) => {
                     self.pending_walk = pending;
                     self.next(t_s);
@@ -497,23 +429,14 @@ pub struct UnassistedWalker {
 }
 
 impl UnassistedWalker {
-    pub fn new(
-        room: &Room,
-        target: &Target,
-        person: Person,
-        mover: Mover,
-        rng: Rng,
-    ) -> UnassistedWalker {
+    pub fn new(room: &Room, target: &Target, person: Person, mover: Mover, rng: Rng) -> UnassistedWalker {
         let hint = hint_noun(room, target);
         let hint_floor = hint == "floor";
         let surfaces = room
             .objects
             .iter()
             .enumerate()
-            .filter(|(_, o)| {
-                o.kind == ObjectKind::Furniture
-                    && o.label.split_whitespace().last().is_some_and(|w| w == hint)
-            })
+            .filter(|(_, o)| o.kind == ObjectKind::Furniture && o.label.split_whitespace().last().is_some_and(|w| w == hint))
             .map(|(i, o)| (i, o.bounds().max_m.y.min(1.3), false))
             .collect();
         let waypoints = search_waypoints(room);
@@ -546,27 +469,17 @@ impl UnassistedWalker {
     fn surface_near(&mut self) -> Option<Vec<Vec3>> {
         let p = self.c.mover.pos_m;
         let room = &self.room;
-        let (k, top) = self
-            .surfaces
-            .iter()
-            .enumerate()
-            .find_map(|(k, (i, top, searched))| {
-                let o = room.objects.get(*i)?;
-                let near = o
-                    .parts
-                    .iter()
-                    .any(|part| part.shape.footprint_distance(p) <= SURFACE_NEAR_M);
-                (!*searched && near).then_some((k, *top))
-            })?;
+        let (k, top) = self.surfaces.iter().enumerate().find_map(|(k, (i, top, searched))| {
+            let o = room.objects.get(*i)?;
+            let near = o.parts.iter().any(|part| part.shape.footprint_distance(p) <= SURFACE_NEAR_M);
+            (!*searched && near).then_some((k, *top))
+        })?;
         self.surfaces[k].2 = true;
         let o = &self.room.objects[self.surfaces[k].0];
         let b = o.bounds();
         // Hand searches every 0.6 m over the whole top (a person walks around the surface).
         let mut points = Vec::new();
-        let (nx, nz) = (
-            ((b.max_m.x - b.min_m.x) / 0.6).ceil().max(1.0) as usize,
-            ((b.max_m.z - b.min_m.z) / 0.6).ceil().max(1.0) as usize,
-        );
+        let (nx, nz) = (((b.max_m.x - b.min_m.x) / 0.6).ceil().max(1.0) as usize, ((b.max_m.z - b.min_m.z) / 0.6).ceil().max(1.0) as usize);
         for ix in 0..nx {
             for iz in 0..nz {
                 let x = b.min_m.x + (ix as f32 + 0.5) * (b.max_m.x - b.min_m.x) / nx as f32;
@@ -574,10 +487,7 @@ impl UnassistedWalker {
                 points.push(Vec3::new(x, top + 0.03, z));
             }
         }
-        points.sort_by(|a, b| {
-            b.distance(Vec3::new(p.x, a.y, p.y))
-                .total_cmp(&a.distance(Vec3::new(p.x, b.y, p.y)))
-        });
+        points.sort_by(|a, b| b.distance(Vec3::new(p.x, a.y, p.y)).total_cmp(&a.distance(Vec3::new(p.x, b.y, p.y))));
         Some(points)
     }
 
@@ -591,33 +501,17 @@ impl UnassistedWalker {
                 // Stand about half a metre from it, on the free side.
                 let yaw = yaw_of_direction(flat - p);
                 self.search_points.push(point);
-                self.c.doing = if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 {
-                    Doing::Turn { to_yaw: yaw }
-                } else {
-                    self.c.walk(t_s, yaw, (d - 0.55).min(1.5))
-                };
+                self.c.doing =
+                    if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 { Doing::Turn { to_yaw: yaw } } else { self.c.walk(t_s, yaw, (d - 0.55).min(1.5)) };
                 return;
             }
             self.c.mover.yaw_rad = yaw_of_direction(flat - p);
-            self.c.note(t_s, |_| {
-                format!(
-                    "hand search at ({:.2}, {:.2}, {:.2})",
-                    point.x, point.y, point.z
-                )
-            });
-            self.c.doing = Doing::Search {
-                centre: point,
-                t0_s: t_s,
-            };
+            self.c.note(t_s, |_| format!("hand search at ({:.2}, {:.2}, {:.2})", point.x, point.y, point.z));
+            self.c.doing = Doing::Search { centre: point, t0_s: t_s };
             return;
         }
         if let Some(points) = self.surface_near() {
-            self.c.note(t_s, |_| {
-                format!(
-                    "found a surface of the hinted kind: {} hand searches",
-                    points.len()
-                )
-            });
+            self.c.note(t_s, |_| format!("found a surface of the hinted kind: {} hand searches", points.len()));
             self.search_points = points;
             self.next(t_s);
             return;
@@ -633,12 +527,7 @@ impl UnassistedWalker {
         };
         let p = self.c.mover.pos_m;
         if goal.distance(p) < 0.5 || t_s - self.waypoint_since_s > WAYPOINT_GIVE_UP_S {
-            self.c.note(t_s, |_| {
-                format!(
-                    "waypoint {} ({:.2}, {:.2}) done",
-                    self.next_waypoint, goal.x, goal.y
-                )
-            });
+            self.c.note(t_s, |_| format!("waypoint {} ({:.2}, {:.2}) done", self.next_waypoint, goal.x, goal.y));
             self.next_waypoint += 1;
             self.waypoint_since_s = t_s;
             self.detour = 0;
@@ -650,8 +539,7 @@ impl UnassistedWalker {
             if left_m > 0.0 {
                 // Stopped by the cane: go around, alternating sides further each time.
                 self.detour += 1;
-                let k =
-                    self.detour.div_ceil(2) as f32 * if self.detour % 2 == 1 { 1.0 } else { -1.0 };
+                let k = self.detour.div_ceil(2) as f32 * if self.detour % 2 == 1 { 1.0 } else { -1.0 };
                 let side = wrap_angle(yaw + k * std::f32::consts::FRAC_PI_4);
                 self.c.doing = Doing::Turn { to_yaw: side };
                 self.pending_detour = Some(side);
@@ -662,11 +550,8 @@ impl UnassistedWalker {
             self.c.doing = self.c.walk(t_s, side, 0.7);
             return;
         }
-        self.c.doing = if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 {
-            Doing::Turn { to_yaw: yaw }
-        } else {
-            self.c.walk(t_s, yaw, goal.distance(p).min(2.0))
-        };
+        self.c.doing =
+            if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 { Doing::Turn { to_yaw: yaw } } else { self.c.walk(t_s, yaw, goal.distance(p).min(2.0)) };
     }
 
     /// The cane finds things on the floor ahead (a hint "on the floor").
@@ -726,26 +611,17 @@ pub fn hint_noun(room: &Room, target: &Target) -> String {
     if target.support == "floor" {
         return "floor".into();
     }
-    room.object(&target.support)
-        .and_then(|o| o.label.split_whitespace().last().map(str::to_string))
-        .unwrap_or_else(|| "floor".into())
+    room.object(&target.support).and_then(|o| o.label.split_whitespace().last().map(str::to_string)).unwrap_or_else(|| "floor".into())
 }
 
 /// The search route: a loop trailing the walls (inset), then lanes across the room.
 fn search_waypoints(room: &Room) -> Vec<Vec2> {
     let (w, d) = (room.size_m.x, room.size_m.y);
     let i = TRAIL_INSET_M;
-    let corners = [
-        Vec2::new(i, i),
-        Vec2::new(w - i, i),
-        Vec2::new(w - i, d - i),
-        Vec2::new(i, d - i),
-    ];
+    let corners = [Vec2::new(i, i), Vec2::new(w - i, i), Vec2::new(w - i, d - i), Vec2::new(i, d - i)];
     // Start at the corner nearest the start and go round.
     let s = room.start.position_m;
-    let first = (0..4)
-        .min_by(|a, b| corners[*a].distance(s).total_cmp(&corners[*b].distance(s)))
-        .unwrap_or(0);
+    let first = (0..4).min_by(|a, b| corners[*a].distance(s).total_cmp(&corners[*b].distance(s))).unwrap_or(0);
     let mut out: Vec<Vec2> = (0..=4).map(|k| corners[(first + k) % 4]).collect();
     let lanes = ((w - 2.0 * i) / LANE_SPACING_M).floor().max(1.0) as usize;
     for k in 1..lanes {
@@ -767,9 +643,7 @@ mod tests {
     #[test]
     fn lognormal_latency_has_the_papers_median() {
         let mut rng = Rng::new(3);
-        let mut v: Vec<f64> = (0..2001)
-            .map(|_| lognormal(&mut rng, DESCRIBE_LATENCY_S))
-            .collect();
+        let mut v: Vec<f64> = (0..2001).map(|_| lognormal(&mut rng, DESCRIBE_LATENCY_S)).collect();
         v.sort_by(f64::total_cmp);
         assert!((v[1000] - 3.2).abs() < 0.15, "{}", v[1000]);
     }
@@ -778,29 +652,12 @@ mod tests {
     fn a_hand_feeling_over_a_table_goes_down_onto_it_but_not_through_or_far() {
         use crate::sim::geometry::Shape;
         // A table top 0.74-0.78 m high, 1 x 0.6 m, centred at (2, 3).
-        let top = Shape::Box {
-            center_m: Vec3::new(2.0, 0.76, 3.0),
-            half_extents_m: Vec3::new(0.5, 0.02, 0.3),
-            yaw_rad: 0.0,
-        };
+        let top = Shape::Box { center_m: Vec3::new(2.0, 0.76, 3.0), half_extents_m: Vec3::new(0.5, 0.02, 0.3), yaw_rad: 0.0 };
         let parts = [top];
-        let y =
-            palm_on_surface_below(&parts, Vec3::new(2.2, 1.05, 3.1), 0.4).expect("over the table");
+        let y = palm_on_surface_below(&parts, Vec3::new(2.2, 1.05, 3.1), 0.4).expect("over the table");
         assert!((y - 0.81).abs() < 1e-4, "{y}");
-        assert_eq!(
-            palm_on_surface_below(&parts, Vec3::new(2.2, 0.70, 3.1), 0.4),
-            None,
-            "a hand under the top stays"
-        );
-        assert_eq!(
-            palm_on_surface_below(&parts, Vec3::new(2.2, 1.40, 3.1), 0.4),
-            None,
-            "a hand far above does not drop half a metre"
-        );
-        assert_eq!(
-            palm_on_surface_below(&parts, Vec3::new(3.0, 1.0, 3.1), 0.4),
-            None,
-            "beside the table"
-        );
+        assert_eq!(palm_on_surface_below(&parts, Vec3::new(2.2, 0.70, 3.1), 0.4), None, "a hand under the top stays");
+        assert_eq!(palm_on_surface_below(&parts, Vec3::new(2.2, 1.40, 3.1), 0.4), None, "a hand far above does not drop half a metre");
+        assert_eq!(palm_on_surface_below(&parts, Vec3::new(3.0, 1.0, 3.1), 0.4), None, "beside the table");
     }
 }

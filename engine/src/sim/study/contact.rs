@@ -36,13 +36,7 @@ impl Touchables {
             .filter(|(_, o)| o.kind == ObjectKind::Object && !o.obstacle)
             .map(|(i, o)| (i, o.label.clone(), o.bounds()))
             .collect();
-        Touchables {
-            target: Bounds {
-                min_m: centre - half,
-                max_m: centre + half,
-            },
-            others,
-        }
+        Touchables { target: Bounds { min_m: centre - half, max_m: centre + half }, others }
     }
 
     pub fn target_centre(&self) -> Vec3 {
@@ -54,13 +48,7 @@ impl Touchables {
         if self.target.distance(palm_m) <= TOUCH_M {
             return Some(Touch::Target);
         }
-        self.others
-            .iter()
-            .find(|(_, _, b)| b.distance(palm_m) <= TOUCH_M)
-            .map(|(index, label, _)| Touch::Other {
-                index: *index,
-                label: label.clone(),
-            })
+        self.others.iter().find(|(_, _, b)| b.distance(palm_m) <= TOUCH_M).map(|(index, label, _)| Touch::Other { index: *index, label: label.clone() })
     }
 
     /// Small objects whose box lies within `radius_m` (horizontally) of `p` and at most `dy_m`
@@ -68,8 +56,7 @@ impl Touchables {
     pub fn near(&self, p: Vec3, radius_m: f32, dy_m: f32) -> Vec<Touch> {
         let close = |b: &Bounds| {
             let c = b.center();
-            glam::Vec2::new(c.x - p.x, c.z - p.z).length() <= radius_m
-                && (b.min_m.y - p.y).abs() <= dy_m
+            glam::Vec2::new(c.x - p.x, c.z - p.z).length() <= radius_m && (b.min_m.y - p.y).abs() <= dy_m
         };
         let mut found: Vec<(f32, Touch)> = Vec::new();
         if close(&self.target) {
@@ -77,13 +64,7 @@ impl Touchables {
         }
         for (index, label, b) in &self.others {
             if close(b) {
-                found.push((
-                    b.distance(p),
-                    Touch::Other {
-                        index: *index,
-                        label: label.clone(),
-                    },
-                ));
+                found.push((b.distance(p), Touch::Other { index: *index, label: label.clone() }));
             }
         }
         found.sort_by(|a, b| a.0.total_cmp(&b.0));

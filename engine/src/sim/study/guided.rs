@@ -65,23 +65,11 @@ impl Inbox {
 #[derive(Debug, Clone, PartialEq)]
 enum Task {
     Idle,
-    Scan {
-        turned_rad: f32,
-    },
-    Turn {
-        to_yaw: f32,
-        then: Box<Task>,
-    },
-    Walk {
-        heading_rad: f32,
-        left_m: f32,
-        blocked_since_s: Option<f64>,
-    },
+    Scan { turned_rad: f32 },
+    Turn { to_yaw: f32, then: Box<Task> },
+    Walk { heading_rad: f32, left_m: f32, blocked_since_s: Option<f64> },
     Hand,
-    Sweep {
-        centre: Vec3,
-        t0_s: f64,
-    },
+    Sweep { centre: Vec3, t0_s: f64 },
 }
 
 pub struct GuidedWalker {
@@ -106,13 +94,7 @@ pub fn clock_to_rad(clock: u8) -> f32 {
 }
 
 impl GuidedWalker {
-    pub fn new(
-        person: Person,
-        mover: Mover,
-        touch: Touchables,
-        surfaces: Vec<crate::sim::geometry::Shape>,
-        rng: Rng,
-    ) -> GuidedWalker {
+    pub fn new(person: Person, mover: Mover, touch: Touchables, surfaces: Vec<crate::sim::geometry::Shape>, rng: Rng) -> GuidedWalker {
         GuidedWalker {
             inbox: Rc::new(RefCell::new(Inbox::default())),
             person,
@@ -133,24 +115,13 @@ impl GuidedWalker {
             return then;
         }
         let turn = self.person.executed_turn(asked, &mut self.rng);
-        Task::Turn {
-            to_yaw: wrap_angle(self.mover.yaw_rad + turn),
-            then: Box::new(then),
-        }
+        Task::Turn { to_yaw: wrap_angle(self.mover.yaw_rad + turn), then: Box::new(then) }
     }
 
     /// A walk of `steps` of the person's own steps.
     fn walk_task(&mut self, steps: u32, heading_rad: f32) -> Task {
-        let (heading_rad, left_m) = self.person.set_off(
-            heading_rad,
-            steps as f32 * self.person.step_m,
-            &mut self.rng,
-        );
-        Task::Walk {
-            heading_rad,
-            left_m,
-            blocked_since_s: None,
-        }
+        let (heading_rad, left_m) = self.person.set_off(heading_rad, steps as f32 * self.person.step_m, &mut self.rng);
+        Task::Walk { heading_rad, left_m, blocked_since_s: None }
     }
 
     fn measure_m(&mut self, m: Option<BodyMeasure>) -> f32 {
@@ -164,23 +135,12 @@ impl GuidedWalker {
 
     fn noisy(&mut self, v: Vec3) -> Vec3 {
         let n = self.person.swept.reach_noise_m as f64;
-        v + Vec3::new(
-            (n * self.rng.normal()) as f32,
-            (n * self.rng.normal()) as f32,
-            (n * self.rng.normal()) as f32,
-        )
+        v + Vec3::new((n * self.rng.normal()) as f32, (n * self.rng.normal()) as f32, (n * self.rng.normal()) as f32)
     }
 
     fn act_on(&mut self, t_s: f64, cue: Cue) {
         let (p, yaw) = (self.mover.pos_m, self.mover.yaw_rad);
-        self.inbox.borrow_mut().note(t_s, || {
-            format!(
-                "{cue:?} at ({:.2}, {:.2}) facing {:.0} deg",
-                p.x,
-                p.y,
-                yaw.to_degrees()
-            )
-        });
+        self.inbox.borrow_mut().note(t_s, || format!("{cue:?} at ({:.2}, {:.2}) facing {:.0} deg", p.x, p.y, yaw.to_degrees()));
         match cue {
             Cue::Scan { .. } => {
                 // "Or take a few steps" is left to the engine, which says where (an explicit
@@ -196,47 +156,21 @@ impl GuidedWalker {
                 // An update of the count while walking straight on keeps the walk going.
                 if let (12, Task::Walk { heading_rad, .. }) = (clock, &self.task) {
                     let heading = *heading_rad;
-                    let left_m = super::person::walked_distance(
-                        steps as f32 * self.person.step_m,
-                        &mut self.rng,
-                    );
-                    self.task = Task::Walk {
-                        heading_rad: heading,
-                        left_m,
-                        blocked_since_s: None,
-                    };
+                    let left_m = super::person::walked_distance(steps as f32 * self.person.step_m, &mut self.rng);
+                    self.task = Task::Walk { heading_rad: heading, left_m, blocked_since_s: None };
                     return;
                 }
                 let asked = clock_to_rad(clock);
-                let heading = if asked.abs() < 1e-3 {
-                    self.mover.yaw_rad
-                } else {
-                    wrap_angle(self.mover.yaw_rad + self.person.executed_turn(asked, &mut self.rng))
-                };
+                let heading =
+                    if asked.abs() < 1e-3 { self.mover.yaw_rad } else { wrap_angle(self.mover.yaw_rad + self.person.executed_turn(asked, &mut self.rng)) };
                 let walk = self.walk_task(steps, heading);
-                self.task = if asked.abs() < 1e-3 {
-                    walk
-                } else {
-                    Task::Turn {
-                        to_yaw: heading,
-                        then: Box::new(walk),
-                    }
-                };
+                self.task = if asked.abs() < 1e-3 { walk } else { Task::Turn { to_yaw: heading, then: Box::new(walk) } };
             }
             Cue::Stop => self.task = Task::Idle,
             Cue::Keep { side } => {
-                if let Task::Walk {
-                    heading_rad,
-                    left_m,
-                    ..
-                } = self.task.clone()
-                {
+                if let Task::Walk { heading_rad, left_m, .. } = self.task.clone() {
                     let veer = if side == Side::Left { 0.4 } else { -0.4 };
-                    self.task = Task::Walk {
-                        heading_rad: heading_rad + veer,
-                        left_m: left_m.max(0.6),
-                        blocked_since_s: None,
-                    };
+                    self.task = Task::Walk { heading_rad: heading_rad + veer, left_m: left_m.max(0.6), blocked_since_s: None };
                 }
             }
             Cue::Arrived { clock } => {
@@ -246,10 +180,7 @@ impl GuidedWalker {
             }
             Cue::ReachTurn { side } => {
                 let turn = if side == Side::Left { 0.35 } else { -0.35 };
-                self.task = Task::Turn {
-                    to_yaw: wrap_angle(self.mover.yaw_rad + turn),
-                    then: Box::new(Task::Hand),
-                };
+                self.task = Task::Turn { to_yaw: wrap_angle(self.mover.yaw_rad + turn), then: Box::new(Task::Hand) };
                 self.hand_cue_s = t_s;
             }
             Cue::Posture { zone, posture } => {
@@ -270,11 +201,7 @@ impl GuidedWalker {
             }
             Cue::Hand { right, up, forward } => {
                 let (r_axis, f_axis) = self.mover.axes();
-                let (r, u, f) = (
-                    self.measure_m(right),
-                    self.measure_m(up),
-                    self.measure_m(forward),
-                );
+                let (r, u, f) = (self.measure_m(right), self.measure_m(up), self.measure_m(forward));
                 let from = self.mover.palm_m.unwrap_or_else(|| self.mover.ready_palm());
                 let goal = from + r_axis * r + Vec3::Y * u + f_axis * f;
                 self.mover.palm_goal_m = Some(self.noisy(goal));
@@ -300,26 +227,20 @@ impl GuidedWalker {
                     // A look-alike is taken for the thermos as often as in the baselines;
                     // otherwise the person feels it is not, and says so.
                     Some(Touch::Other { label, .. })
-                        if label == super::super::distractors::DISTRACTOR_LABEL
-                            && self.rng.chance(super::baselines::TACTILE_CONFUSION) =>
+                        if label == super::super::distractors::DISTRACTOR_LABEL && self.rng.chance(super::baselines::TACTILE_CONFUSION) =>
                     {
                         inbox.ending = Some((t_s, Ending::WrongTarget))
                     }
                     Some(Touch::Other { .. }) => {
                         let reaction = self.person.swept.reaction_s as f64;
-                        inbox
-                            .says
-                            .push_back((t_s + reaction, "that's not it".to_string()));
+                        inbox.says.push_back((t_s + reaction, "that's not it".to_string()));
                         drop(inbox);
                         self.mover.lower_hand();
                         self.task = Task::Idle;
                     }
                     None => {
                         drop(inbox);
-                        self.task = Task::Sweep {
-                            centre: palm,
-                            t0_s: t_s,
-                        };
+                        self.task = Task::Sweep { centre: palm, t0_s: t_s };
                     }
                 }
             }
@@ -335,66 +256,38 @@ impl GuidedWalker {
             Task::Idle => self.mover.stand(),
             Task::Scan { turned_rad } => {
                 let rate = self.person.swept.scan_rate_deg_s.to_radians();
-                self.mover
-                    .turn_toward(self.mover.yaw_rad + 1.0, rate, dt, true);
-                self.task = Task::Scan {
-                    turned_rad: turned_rad + rate * dt,
-                };
+                self.mover.turn_toward(self.mover.yaw_rad + 1.0, rate, dt, true);
+                self.task = Task::Scan { turned_rad: turned_rad + rate * dt };
             }
             Task::Turn { to_yaw, then } => {
                 if self.mover.turn_toward(to_yaw, TURN_RATE_RAD_S, dt, false) {
                     self.task = *then;
                 }
             }
-            Task::Walk {
-                heading_rad,
-                left_m,
-                blocked_since_s,
-            } => {
+            Task::Walk { heading_rad, left_m, blocked_since_s } => {
                 let speed = self.person.speed_m_s;
                 let before = self.mover.pos_m;
-                let (stride, moved) = self.mover.walk(
-                    heading_rad,
-                    speed,
-                    self.person.step_m,
-                    dt,
-                    &self.person,
-                    &mut self.rng,
-                );
+                let (stride, moved) = self.mover.walk(heading_rad, speed, self.person.step_m, dt, &self.person, &mut self.rng);
                 let heading = self.person.veer(heading_rad, moved, &mut self.rng);
                 let left = left_m - before.distance(self.mover.pos_m);
                 self.task = match stride {
                     Stride::Moved if left <= 0.0 => Task::Idle,
-                    Stride::Moved => Task::Walk {
-                        heading_rad: heading,
-                        left_m: left,
-                        blocked_since_s: None,
-                    },
+                    Stride::Moved => Task::Walk { heading_rad: heading, left_m: left, blocked_since_s: None },
                     Stride::Blocked | Stride::Collided => {
                         if blocked_since_s.is_none() {
-                            let (p, c) =
-                                (self.mover.pos_m, self.mover.clearance_m(self.mover.pos_m));
-                            self.inbox.borrow_mut().note(t_s, || format!("{stride:?} at ({:.2}, {:.2}), clearance {c:.2} m, heading {:.0} deg", p.x, p.y, heading_rad.to_degrees()));
+                            let (p, c) = (self.mover.pos_m, self.mover.clearance_m(self.mover.pos_m));
+                            self.inbox.borrow_mut().note(t_s, || {
+                                format!("{stride:?} at ({:.2}, {:.2}), clearance {c:.2} m, heading {:.0} deg", p.x, p.y, heading_rad.to_degrees())
+                            });
                         }
                         let since = blocked_since_s.unwrap_or(t_s);
                         if t_s - since > BLOCKED_SIDESTEP_S {
                             // Feel along the obstacle: half a metre to the clearer side.
                             let side = self.open_heading();
-                            let walk = Task::Walk {
-                                heading_rad: side,
-                                left_m: 0.5,
-                                blocked_since_s: Some(t_s),
-                            };
-                            Task::Turn {
-                                to_yaw: side,
-                                then: Box::new(walk),
-                            }
+                            let walk = Task::Walk { heading_rad: side, left_m: 0.5, blocked_since_s: Some(t_s) };
+                            Task::Turn { to_yaw: side, then: Box::new(walk) }
                         } else {
-                            Task::Walk {
-                                heading_rad: heading,
-                                left_m: left,
-                                blocked_since_s: Some(since),
-                            }
+                            Task::Walk { heading_rad: heading, left_m: left, blocked_since_s: Some(since) }
                         }
                     }
                 };
@@ -413,11 +306,7 @@ impl GuidedWalker {
                     Some((r, f)) => {
                         let mut goal = centre + right * r + forward * f;
                         // Searching by touch is done on the surface, not in the air above it.
-                        if let Some(y) = super::baselines::palm_on_surface_below(
-                            &self.surfaces,
-                            goal,
-                            SWEEP_LOWER_M,
-                        ) {
+                        if let Some(y) = super::baselines::palm_on_surface_below(&self.surfaces, goal, SWEEP_LOWER_M) {
                             goal.y = y;
                         }
                         self.mover.palm_goal_m = Some(goal);
@@ -476,20 +365,13 @@ pub fn sweep_offset(half_m: f32, row_m: f32, s_m: f32) -> Option<(f32, f32)> {
     let k = row.div_ceil(2) as f32 * if !row.is_multiple_of(2) { 1.0 } else { -1.0 };
     let f = k * row_m;
     let x = along.min(width);
-    let r = if row.is_multiple_of(2) {
-        -half_m + x
-    } else {
-        half_m - x
-    };
+    let r = if row.is_multiple_of(2) { -half_m + x } else { half_m - x };
     Some((r, f))
 }
 
 impl Walker for GuidedWalker {
     fn body_at(&mut self, t_s: f64) -> BodyState {
-        let dt = self
-            .last_t_s
-            .map_or(0.0, |l| (t_s - l) as f32)
-            .clamp(0.0, 0.1);
+        let dt = self.last_t_s.map_or(0.0, |l| (t_s - l) as f32).clamp(0.0, 0.1);
         self.last_t_s = Some(t_s);
         let (hold, soft_hold) = {
             let mut inbox = self.inbox.borrow_mut();
@@ -505,11 +387,7 @@ impl Walker for GuidedWalker {
             }
             (hold, soft)
         };
-        if hold
-            && matches!(
-                self.task,
-                Task::Turn { .. } | Task::Walk { .. } | Task::Scan { .. }
-            )
+        if hold && matches!(self.task, Task::Turn { .. } | Task::Walk { .. } | Task::Scan { .. })
             || soft_hold && matches!(self.task, Task::Turn { .. } | Task::Scan { .. })
         {
             self.task = Task::Idle;
@@ -545,10 +423,7 @@ mod tests {
     #[test]
     fn clock_hours_turn_the_right_way() {
         assert!(clock_to_rad(12).abs() < 1e-6);
-        assert!(
-            (clock_to_rad(3) + std::f32::consts::FRAC_PI_2).abs() < 1e-5,
-            "3 o'clock is to the right (negative yaw)"
-        );
+        assert!((clock_to_rad(3) + std::f32::consts::FRAC_PI_2).abs() < 1e-5, "3 o'clock is to the right (negative yaw)");
         assert!((clock_to_rad(9) - std::f32::consts::FRAC_PI_2).abs() < 1e-5);
         assert!((clock_to_rad(6).abs() - std::f32::consts::PI).abs() < 1e-5);
     }

@@ -55,12 +55,7 @@ pub enum Condition {
 }
 
 impl Condition {
-    pub const ALL: [Condition; 4] = [
-        Condition::Touvigation,
-        Condition::TouvigationOffline,
-        Condition::DescribeOnDemand,
-        Condition::Unassisted,
-    ];
+    pub const ALL: [Condition; 4] = [Condition::Touvigation, Condition::TouvigationOffline, Condition::DescribeOnDemand, Condition::Unassisted];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -132,42 +127,18 @@ pub struct StudySettings {
 
 impl Default for StudySettings {
     fn default() -> Self {
-        StudySettings {
-            cap_s: CAP_S,
-            swept: Swept::default(),
-            distractors_elsewhere: 2,
-            oracle: OracleOptions::default(),
-            trace: false,
-        }
+        StudySettings { cap_s: CAP_S, swept: Swept::default(), distractors_elsewhere: 2, oracle: OracleOptions::default(), trace: false }
     }
 }
 
 /// One participant (`seed`) looking for target `target_number` in `room` under `condition`.
-pub fn run_trial(
-    room: &Room,
-    target_number: usize,
-    seed: u64,
-    condition: Condition,
-    settings: &StudySettings,
-) -> Result<TrialOutcome, SimError> {
-    let target = room
-        .target(target_number)
-        .ok_or_else(|| SimError::NoSuchTarget {
-            room: room.name.clone(),
-            number: target_number,
-            count: room.targets.len(),
-        })?
-        .clone();
+pub fn run_trial(room: &Room, target_number: usize, seed: u64, condition: Condition, settings: &StudySettings) -> Result<TrialOutcome, SimError> {
+    let target =
+        room.target(target_number).ok_or_else(|| SimError::NoSuchTarget { room: room.name.clone(), number: target_number, count: room.targets.len() })?.clone();
     // The same room, look-alikes and person in every condition.
     let room = with_similar_distractors(room, &target, true, settings.distractors_elsewhere, seed);
     let person = Person::draw(settings.swept, &mut Rng::fork(seed, "participant"));
-    let mut opts = SimOptions {
-        seed,
-        user_height_m: person.height_m,
-        target_lock_at_s: None,
-        max_duration_s: settings.cap_s,
-        ..SimOptions::default()
-    };
+    let mut opts = SimOptions { seed, user_height_m: person.height_m, target_lock_at_s: None, max_duration_s: settings.cap_s, ..SimOptions::default() };
     opts.detector.min_box_side *= settings.swept.detector_size_scale;
     opts.detector.full_box_side *= settings.swept.detector_size_scale;
     let body = BodyModel::new(person.height_m, &opts.camera, &mut Rng::fork(seed, "body"));
@@ -191,20 +162,13 @@ pub fn run_trial(
     };
     let (ending, positions) = match condition {
         Condition::Touvigation | Condition::TouvigationOffline => {
-            let walker = GuidedWalker::new(
-                person.clone(),
-                mover,
-                touch,
-                baselines::furniture_parts(&room),
-                rng,
-            );
+            let walker = GuidedWalker::new(person.clone(), mover, touch, baselines::furniture_parts(&room), rng);
             let inbox = walker.inbox.clone();
             if settings.trace {
                 inbox.borrow_mut().log = Some(Vec::new());
             }
             let mut sim = Simulator::new(&room, &target, &opts, Box::new(walker), body);
-            let oracle = (condition == Condition::Touvigation)
-                .then(|| LlmOracle::new(&room, &target, settings.oracle.clone(), seed));
+            let oracle = (condition == Condition::Touvigation).then(|| LlmOracle::new(&room, &target, settings.oracle.clone(), seed));
             let trace = settings.trace.then_some(&mut outcome.trace);
             let ending = run_engine(&mut sim, oracle, &person, seed, &inbox, trace);
             {
@@ -214,15 +178,9 @@ pub fn run_trial(
                 outcome.lock_s = b.lock_s;
                 outcome.reach_s = b.reach_s;
             }
-            let positions: Vec<(f64, Vec2)> = sim
-                .truth()
-                .iter()
-                .map(|f| (f.t_s, Vec2::from_array(f.body_position_m)))
-                .collect();
+            let positions: Vec<(f64, Vec2)> = sim.truth().iter().map(|f| (f.t_s, Vec2::from_array(f.body_position_m))).collect();
             if settings.trace {
-                outcome
-                    .trace
-                    .extend(inbox.borrow_mut().log.take().unwrap_or_default());
+                outcome.trace.extend(inbox.borrow_mut().log.take().unwrap_or_default());
                 let mut next_s = 0.0;
                 for f in sim.truth() {
                     if f.t_s >= next_s {
@@ -246,10 +204,7 @@ pub fn run_trial(
                 let offset_s = sim.frame_clock_offset_s();
                 for (t, b) in sim.target_detections() {
                     let t = t - offset_s;
-                    let (second, side) = (
-                        t.floor() as i64,
-                        ((b[2] - b[0]) * (b[3] - b[1])).max(0.0).sqrt(),
-                    );
+                    let (second, side) = (t.floor() as i64, ((b[2] - b[0]) * (b[3] - b[1])).max(0.0).sqrt());
                     match seen.last_mut() {
                         Some(last) if last.0 == second => {
                             last.1 += 1;
@@ -259,7 +214,11 @@ pub fn run_trial(
                     }
                 }
                 for (second, n, side) in seen {
-                    outcome.trace.push(format!("    {:7.3} truth: the detector reported the target {n} times this second (box side up to {:.1} %)", second as f64 + 0.999, side * 100.0));
+                    outcome.trace.push(format!(
+                        "    {:7.3} truth: the detector reported the target {n} times this second (box side up to {:.1} %)",
+                        second as f64 + 0.999,
+                        side * 100.0
+                    ));
                 }
                 // Stable, keyed by the line's time or its parent's.
                 let mut key = 0.0;
@@ -296,11 +255,7 @@ pub fn run_trial(
     };
     if let Some((t, e)) = ending.filter(|(t, _)| *t <= settings.cap_s) {
         outcome.ending = e;
-        outcome.time_s = if e == Ending::Success {
-            t
-        } else {
-            settings.cap_s
-        };
+        outcome.time_s = if e == Ending::Success { t } else { settings.cap_s };
     }
     outcome.distance_m = distance_trace(&positions, Vec2::new(goal.x, goal.z), settings.cap_s);
     Ok(outcome)
@@ -316,22 +271,11 @@ fn run_engine(
     inbox: &std::rc::Rc<std::cell::RefCell<guided::Inbox>>,
     mut trace: Option<&mut Vec<String>>,
 ) -> Option<(f64, Ending)> {
-    let config = Config {
-        user_height_m: person.height_m,
-        seed,
-        ..Config::default()
-    };
+    let config = Config { user_height_m: person.height_m, seed, ..Config::default() };
     let mut engine = Engine::new(config.clone());
-    let llm = Input::Settings(SettingsPatch {
-        llm_enabled: Some(oracle.is_some()),
-        ..SettingsPatch::default()
-    });
+    let llm = Input::Settings(SettingsPatch { llm_enabled: Some(oracle.is_some()), ..SettingsPatch::default() });
     let _ = engine.handle_input(0.0, llm);
-    let mut voice = Voice {
-        speaking_until_s: 0.0,
-        reaction_s: person.swept.reaction_s as f64,
-        rate: config.speech_rate,
-    };
+    let mut voice = Voice { speaking_until_s: 0.0, reaction_s: person.swept.reaction_s as f64, rate: config.speech_rate };
     // Traced: the walking route's turns whenever they move (10 cm), to tell a route that flips
     // from a user who strays. (The walk stage's own snapshot: the engine's whole one samples
     // the depth points, too much for every input.)
@@ -341,40 +285,17 @@ fn run_engine(
     while let Some((t_s, input)) = sim.next() {
         if let Some(t) = trace.as_deref_mut() {
             let leads = engine.ground().far_leads();
-            let cells: Vec<[i32; 2]> = leads
-                .iter()
-                .map(|p| [(p.x * 2.0).round() as i32, (p.y * 2.0).round() as i32])
-                .collect();
+            let cells: Vec<[i32; 2]> = leads.iter().map(|p| [(p.x * 2.0).round() as i32, (p.y * 2.0).round() as i32]).collect();
             if cells != traced_leads {
-                let shown: Vec<String> = leads
-                    .iter()
-                    .map(|p| format!("({:.1}, {:.1})", p.x, p.y))
-                    .collect();
-                t.push(format!(
-                    "  {t_s:7.3}   engine far sightings: [{}]",
-                    shown.join(" ")
-                ));
+                let shown: Vec<String> = leads.iter().map(|p| format!("({:.1}, {:.1})", p.x, p.y)).collect();
+                t.push(format!("  {t_s:7.3}   engine far sightings: [{}]", shown.join(" ")));
                 traced_leads = cells;
             }
             if let Some(route) = engine.walk().snapshot().route {
-                let turns: Vec<[i32; 2]> = route
-                    .waypoints_m
-                    .iter()
-                    .skip(1)
-                    .map(|p| [(p[0] * 10.0).round() as i32, (p[1] * 10.0).round() as i32])
-                    .collect();
+                let turns: Vec<[i32; 2]> = route.waypoints_m.iter().skip(1).map(|p| [(p[0] * 10.0).round() as i32, (p[1] * 10.0).round() as i32]).collect();
                 if turns != traced_turns {
-                    let shown: Vec<String> = route
-                        .waypoints_m
-                        .iter()
-                        .skip(1)
-                        .map(|p| format!("({:.1}, {:.1})", p[0], p[1]))
-                        .collect();
-                    t.push(format!(
-                        "  {t_s:7.3}   engine route via {} ({:.1} m)",
-                        shown.join(" "),
-                        route.length_m
-                    ));
+                    let shown: Vec<String> = route.waypoints_m.iter().skip(1).map(|p| format!("({:.1}, {:.1})", p[0], p[1])).collect();
+                    t.push(format!("  {t_s:7.3}   engine route via {} ({:.1} m)", shown.join(" "), route.length_m));
                     traced_turns = turns;
                 }
             }
@@ -384,14 +305,7 @@ fn run_engine(
                 break;
             };
             engine.handle_timeout(deadline);
-            drain(
-                &mut engine,
-                sim,
-                &mut oracle,
-                inbox,
-                &mut voice,
-                trace.as_deref_mut(),
-            );
+            drain(&mut engine, sim, &mut oracle, inbox, &mut voice, trace.as_deref_mut());
         }
         let hand = matches!(input, Input::HandPose(_));
         let _ = engine.handle_input(t_s, input);
@@ -404,14 +318,7 @@ fn run_engine(
                 ));
             }
         }
-        drain(
-            &mut engine,
-            sim,
-            &mut oracle,
-            inbox,
-            &mut voice,
-            trace.as_deref_mut(),
-        );
+        drain(&mut engine, sim, &mut oracle, inbox, &mut voice, trace.as_deref_mut());
         // What the person said by now (their voice goes in like any other input).
         loop {
             let said = {
@@ -425,21 +332,8 @@ fn run_engine(
             if let Some(t) = trace.as_deref_mut() {
                 t.push(format!("  {t_s:7.3}   participant says {text:?}"));
             }
-            let _ = engine.handle_input(
-                t_s,
-                Input::UserCommand(crate::input::UserCommand {
-                    text,
-                    source: crate::input::CommandSource::Voice,
-                }),
-            );
-            drain(
-                &mut engine,
-                sim,
-                &mut oracle,
-                inbox,
-                &mut voice,
-                trace.as_deref_mut(),
-            );
+            let _ = engine.handle_input(t_s, Input::UserCommand(crate::input::UserCommand { text, source: crate::input::CommandSource::Voice }));
+            drain(&mut engine, sim, &mut oracle, inbox, &mut voice, trace.as_deref_mut());
         }
         if let Some(end) = inbox.borrow().ending {
             return Some(end);
@@ -447,12 +341,7 @@ fn run_engine(
     }
     if let Some(t) = trace {
         let snap = engine.snapshot();
-        t.push(format!(
-            "  {:7.3} engine at the end: stage {:?}, walk {}",
-            snap.t_s,
-            snap.stage,
-            serde_json::to_string(&snap.walk).unwrap_or_default()
-        ));
+        t.push(format!("  {:7.3} engine at the end: stage {:?}, walk {}", snap.t_s, snap.stage, serde_json::to_string(&snap.walk).unwrap_or_default()));
     }
     inbox.borrow().ending
 }
@@ -479,10 +368,7 @@ fn drain(
                 let mut b = inbox.borrow_mut();
                 b.lock_s = b.lock_s.or(Some(e.t_s));
             }
-            Output::StageChanged {
-                to: crate::output::Stage::Reaching,
-                ..
-            } => {
+            Output::StageChanged { to: crate::output::Stage::Reaching, .. } => {
                 let mut b = inbox.borrow_mut();
                 b.reach_s = b.reach_s.or(Some(e.t_s));
             }
@@ -502,11 +388,7 @@ fn drain(
             Output::Utterance(u) => {
                 // The host speaks utterances one after another; an interrupting one cuts off
                 // what was being said and what was queued behind it.
-                let start = if u.interrupt {
-                    e.t_s
-                } else {
-                    e.t_s.max(voice.speaking_until_s)
-                };
+                let start = if u.interrupt { e.t_s } else { e.t_s.max(voice.speaking_until_s) };
                 let end = start + estimate_speech_duration_s(&u.text, u.language, voice.rate);
                 voice.speaking_until_s = end;
                 let mut b = inbox.borrow_mut();
@@ -516,15 +398,8 @@ fn drain(
                     b.soft_holds.retain(|h| *h <= e.t_s);
                 }
                 if let Some(cue) = &u.cue {
-                    let redirects = matches!(
-                        cue,
-                        Cue::Turn { .. }
-                            | Cue::Found { .. }
-                            | Cue::Stop
-                            | Cue::Arrived { .. }
-                            | Cue::ReachTurn { .. }
-                            | Cue::Retry
-                    ) || matches!(cue, Cue::Walk { clock, .. } if *clock != 12);
+                    let redirects = matches!(cue, Cue::Turn { .. } | Cue::Found { .. } | Cue::Stop | Cue::Arrived { .. } | Cue::ReachTurn { .. } | Cue::Retry)
+                        || matches!(cue, Cue::Walk { clock, .. } if *clock != 12);
                     if redirects {
                         b.holds.push_back(start);
                     } else if matches!(cue, Cue::Walk { .. }) {
@@ -533,11 +408,7 @@ fn drain(
                     // "Stop" is acted on at its first word; everything else once heard out.
                     let heard = if *cue == Cue::Stop { start } else { end };
                     let ready = heard + voice.reaction_s;
-                    let at = b
-                        .cues
-                        .iter()
-                        .position(|(r, _)| *r > ready)
-                        .unwrap_or(b.cues.len());
+                    let at = b.cues.iter().position(|(r, _)| *r > ready).unwrap_or(b.cues.len());
                     b.cues.insert(at, (ready, cue.clone()));
                     if let Some(t) = trace.as_deref_mut() {
                         t.push(format!("          -> acted on at {ready:.2}: {cue:?}"));
@@ -558,11 +429,7 @@ fn trace_time(line: &str) -> Option<f64> {
 }
 
 /// A baseline without sensors or engine: the walker alone at 20 Hz. Returns the body positions.
-fn run_kinematic<W: Walker>(
-    w: &mut W,
-    cap_s: f64,
-    ending: impl Fn(&W) -> Option<(f64, Ending)>,
-) -> (Positions, Option<(f64, Ending)>) {
+fn run_kinematic<W: Walker>(w: &mut W, cap_s: f64, ending: impl Fn(&W) -> Option<(f64, Ending)>) -> (Positions, Option<(f64, Ending)>) {
     let mut positions = Vec::new();
     let steps = (cap_s * 20.0).ceil() as usize;
     for i in 0..=steps {
@@ -611,11 +478,7 @@ pub struct ConditionSummary {
 
 pub fn summarise(outcomes: &[TrialOutcome]) -> ConditionSummary {
     let n = outcomes.len();
-    let ok: Vec<f64> = outcomes
-        .iter()
-        .filter(|o| o.ending == Ending::Success)
-        .map(|o| o.time_s)
-        .collect();
+    let ok: Vec<f64> = outcomes.iter().filter(|o| o.ending == Ending::Success).map(|o| o.time_s).collect();
     let mut times: Vec<f64> = outcomes.iter().map(|o| o.time_s).collect();
     times.sort_by(f64::total_cmp);
     let collisions: u64 = outcomes.iter().map(|o| o.collisions as u64).sum();
@@ -626,14 +489,8 @@ pub fn summarise(outcomes: &[TrialOutcome]) -> ConditionSummary {
         mean_time_s: times.iter().sum::<f64>() / n.max(1) as f64,
         median_time_s: times.get(n / 2).copied().unwrap_or(0.0),
         mean_success_time_s: (!ok.is_empty()).then(|| ok.iter().sum::<f64>() / ok.len() as f64),
-        timeouts: outcomes
-            .iter()
-            .filter(|o| o.ending == Ending::Timeout)
-            .count(),
-        wrong_targets: outcomes
-            .iter()
-            .filter(|o| o.ending == Ending::WrongTarget)
-            .count(),
+        timeouts: outcomes.iter().filter(|o| o.ending == Ending::Timeout).count(),
+        wrong_targets: outcomes.iter().filter(|o| o.ending == Ending::WrongTarget).count(),
         collisions,
         collisions_per_trial: collisions as f64 / n.max(1) as f64,
         wrong_touches: outcomes.iter().map(|o| o.wrong_touches as u64).sum(),

@@ -96,19 +96,13 @@ impl Mover {
     }
 
     fn wall_distance_m(&self, p: Vec2) -> f32 {
-        p.x.min(p.y)
-            .min(self.room_size_m.x - p.x)
-            .min(self.room_size_m.y - p.y)
+        p.x.min(p.y).min(self.room_size_m.x - p.x).min(self.room_size_m.y - p.y)
     }
 
     /// Stand still this tick.
     pub fn stand(&mut self) {
         self.amplitude = 0.0;
-        self.activity = if self.palm_goal_m.is_some() {
-            Activity::Reaching
-        } else {
-            Activity::Standing
-        };
+        self.activity = if self.palm_goal_m.is_some() { Activity::Reaching } else { Activity::Standing };
     }
 
     /// Turn toward `yaw` at `rate`; true once facing it.
@@ -118,33 +112,16 @@ impl Mover {
         self.yaw_rad = wrap_angle(self.yaw_rad + step);
         self.gait += step.abs() / TURN_STEP_RAD;
         self.amplitude = 0.3;
-        self.activity = if scanning {
-            Activity::Scanning
-        } else {
-            Activity::Turning
-        };
+        self.activity = if scanning { Activity::Scanning } else { Activity::Turning };
         (err - step).abs() < 1e-3
     }
 
     /// Walk along `heading_rad` for `dt_s` at `speed`, with the cane ahead. Returns what
     /// happened and the distance moved.
-    pub fn walk(
-        &mut self,
-        heading_rad: f32,
-        speed_m_s: f32,
-        step_m: f32,
-        dt_s: f32,
-        person: &Person,
-        rng: &mut Rng,
-    ) -> (Stride, f32) {
+    pub fn walk(&mut self, heading_rad: f32, speed_m_s: f32, step_m: f32, dt_s: f32, person: &Person, rng: &mut Rng) -> (Stride, f32) {
         self.yaw_rad = heading_rad;
         let dir = direction_of_yaw(heading_rad);
-        let ahead = (1..=6)
-            .map(|i| {
-                self.grid
-                    .clearance_at(self.pos_m + dir * (CANE_M * i as f32 / 6.0))
-            })
-            .fold(f32::INFINITY, f32::min);
+        let ahead = (1..=6).map(|i| self.grid.clearance_at(self.pos_m + dir * (CANE_M * i as f32 / 6.0))).fold(f32::INFINITY, f32::min);
         if ahead >= CANE_STOP_M + 0.05 {
             self.encounter = None;
         } else if self.encounter.is_none() {
@@ -161,16 +138,11 @@ impl Mover {
         // Only a step toward the obstacle is stopped: along it (within 30 degrees) or away
         // from it is free. The clearance gradient is measured over a probe longer than a cell.
         // Walls: the cane always finds them, and nobody walks through one.
-        if self.wall_distance_m(next) < CANE_STOP_M
-            && self.wall_distance_m(next) < self.wall_distance_m(self.pos_m)
-        {
+        if self.wall_distance_m(next) < CANE_STOP_M && self.wall_distance_m(next) < self.wall_distance_m(self.pos_m) {
             self.stand();
             return (Stride::Blocked, 0.0);
         }
-        let (here, there) = (
-            self.grid.clearance_at(self.pos_m),
-            self.grid.clearance_at(next),
-        );
+        let (here, there) = (self.grid.clearance_at(self.pos_m), self.grid.clearance_at(next));
         let probe = self.grid.clearance_at(self.pos_m + dir * 0.15);
         let closing = there < here && here - probe > 0.5 * 0.15;
         if self.encounter == Some(true) && there < CANE_STOP_M && closing {
@@ -205,63 +177,38 @@ impl Mover {
         };
         // Beyond the arm's reach a person leans a little, then shuffles a small step forward if
         // the floor ahead is free, and leans further only when it is not.
-        let reach =
-            0.95 * (self.body.upper_arm_m() + self.body.forearm_m() + self.body.palm_offset_m());
+        let reach = 0.95 * (self.body.upper_arm_m() + self.body.forearm_m() + self.body.palm_offset_m());
         let lean_for = |m: &Mover, max: f32| {
             let mut lean = 0.0f32;
-            while lean < max
-                && m.body
-                    .right_shoulder(&m.state_with_lean(lean))
-                    .distance(goal)
-                    > reach
-            {
+            while lean < max && m.body.right_shoulder(&m.state_with_lean(lean)).distance(goal) > reach {
                 lean += 0.05;
             }
             lean
         };
         let mut lean = lean_for(self, COMFORT_LEAN_RAD);
-        let short_m = self
-            .body
-            .right_shoulder(&self.state_with_lean(lean))
-            .distance(goal)
-            - reach;
+        let short_m = self.body.right_shoulder(&self.state_with_lean(lean)).distance(goal) - reach;
         if short_m > 0.01 {
             let (_, forward) = self.axes();
             let ahead = Vec2::new(forward.x, forward.z);
-            let done_m = self
-                .shuffled
-                .filter(|(g, _)| g.distance(goal) < 0.01)
-                .map_or(0.0, |(_, d)| d);
+            let done_m = self.shuffled.filter(|(g, _)| g.distance(goal) < 0.01).map_or(0.0, |(_, d)| d);
             let goal_ahead_m = (Vec2::new(goal.x, goal.z) - self.pos_m).dot(ahead);
             let step = (short_m + 0.02).min(SHUFFLE_M - done_m);
             let to = self.pos_m + ahead * step;
-            if step > 0.005
-                && goal_ahead_m > SHUFFLE_MIN_AHEAD_M
-                && self.grid.clearance_at(to) >= CONTACT_M + 0.04
-            {
+            if step > 0.005 && goal_ahead_m > SHUFFLE_MIN_AHEAD_M && self.grid.clearance_at(to) >= CONTACT_M + 0.04 {
                 self.pos_m = to;
                 self.gait += step / 0.3;
                 self.shuffled = Some((goal, done_m + step));
             } else {
                 lean = lean_for(self, MAX_LEAN_RAD);
-                let low =
-                    goal.y < self.body.right_shoulder(&self.state_with_lean(lean)).y - 0.7 * reach;
-                if low
-                    && self
-                        .body
-                        .right_shoulder(&self.state_with_lean(lean))
-                        .distance(goal)
-                        > reach
-                {
-                    self.crouch_m = (self.crouch_m + KNEEL_RATE_M_S * dt_s)
-                        .min(DEEP_SQUAT_OF_STATURE * self.body.height_m);
+                let low = goal.y < self.body.right_shoulder(&self.state_with_lean(lean)).y - 0.7 * reach;
+                if low && self.body.right_shoulder(&self.state_with_lean(lean)).distance(goal) > reach {
+                    self.crouch_m = (self.crouch_m + KNEEL_RATE_M_S * dt_s).min(DEEP_SQUAT_OF_STATURE * self.body.height_m);
                 }
             }
         }
         // Lean eases toward what the goal needs (and back up when it needs less).
         let want = lean.min(MAX_LEAN_RAD);
-        self.lean_rad +=
-            (want - self.lean_rad).clamp(-LEAN_RATE_RAD_S * dt_s, LEAN_RATE_RAD_S * dt_s);
+        self.lean_rad += (want - self.lean_rad).clamp(-LEAN_RATE_RAD_S * dt_s, LEAN_RATE_RAD_S * dt_s);
         let state = self.state_without_arm();
         let shoulder = self.body.right_shoulder(&state);
         let goal = shoulder + (goal - shoulder).clamp_length_max(reach);
@@ -312,13 +259,7 @@ impl Mover {
             let wrist = palm - dir * self.body.palm_offset_m();
             let elbow = self.body.elbow_for(shoulder, wrist, s.yaw_rad);
             let thumb = (Vec3::Y - dir * dir.y).normalize_or(Vec3::Y);
-            s.arm = Some(ArmState {
-                elbow_m: elbow,
-                wrist_m: wrist,
-                palm_center_m: palm,
-                palm_forward: dir,
-                thumb_side: thumb,
-            });
+            s.arm = Some(ArmState { elbow_m: elbow, wrist_m: wrist, palm_center_m: palm, palm_forward: dir, thumb_side: thumb });
         }
         s
     }
@@ -333,11 +274,7 @@ impl Mover {
     /// hand when asked to show it.
     pub fn ready_palm(&self) -> Vec3 {
         let (right, forward) = self.axes();
-        let chest = Vec3::new(
-            self.pos_m.x,
-            self.body.chest_height_m - self.crouch_m - 0.15,
-            self.pos_m.y,
-        );
+        let chest = Vec3::new(self.pos_m.x, self.body.chest_height_m - self.crouch_m - 0.15, self.pos_m.y);
         chest + forward * 0.45 + right * 0.06
     }
 }

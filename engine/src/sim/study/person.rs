@@ -31,15 +31,7 @@ pub struct Swept {
 
 impl Default for Swept {
     fn default() -> Self {
-        Swept {
-            clock_turn_sd_deg: 20.0,
-            reaction_s: 1.0,
-            reach_noise_m: 0.04,
-            sweep_speed_m_s: 0.10,
-            scan_rate_deg_s: 25.0,
-            veer_scale: 1.0,
-            detector_size_scale: 1.0,
-        }
+        Swept { clock_turn_sd_deg: 20.0, reaction_s: 1.0, reach_noise_m: 0.04, sweep_speed_m_s: 0.10, scan_rate_deg_s: 25.0, veer_scale: 1.0, detector_size_scale: 1.0 }
     }
 }
 
@@ -64,11 +56,7 @@ impl Swept {
             _ => return Err(format!("no swept parameter named {name:?}")),
         };
         if !range.contains(&value) {
-            return Err(format!(
-                "{name} must be from {} to {}",
-                range.start(),
-                range.end()
-            ));
+            return Err(format!("{name} must be from {} to {}", range.start(), range.end()));
         }
         *slot = value;
         Ok(())
@@ -85,21 +73,13 @@ impl Swept {
                 out.push((SweepPoint { parameter, value }, s));
             }
         };
-        add("clock_turn_sd_deg", [10.0, 30.0], |s, v| {
-            s.clock_turn_sd_deg = v
-        });
+        add("clock_turn_sd_deg", [10.0, 30.0], |s, v| s.clock_turn_sd_deg = v);
         add("reaction_s", [0.5, 1.5], |s, v| s.reaction_s = v);
         add("reach_noise_m", [0.02, 0.08], |s, v| s.reach_noise_m = v);
-        add("sweep_speed_m_s", [0.05, 0.20], |s, v| {
-            s.sweep_speed_m_s = v
-        });
-        add("scan_rate_deg_s", [15.0, 40.0], |s, v| {
-            s.scan_rate_deg_s = v
-        });
+        add("sweep_speed_m_s", [0.05, 0.20], |s, v| s.sweep_speed_m_s = v);
+        add("scan_rate_deg_s", [15.0, 40.0], |s, v| s.scan_rate_deg_s = v);
         add("veer_scale", [0.5, 2.0], |s, v| s.veer_scale = v);
-        add("detector_size_scale", [0.5, 1.5], |s, v| {
-            s.detector_size_scale = v
-        });
+        add("detector_size_scale", [0.5, 1.5], |s, v| s.detector_size_scale = v);
         out
     }
 }
@@ -183,18 +163,13 @@ impl Person {
     /// error of walking blind, the heading with an initial error.
     pub fn set_off(&self, heading_rad: f32, metres: f32, rng: &mut Rng) -> (f32, f32) {
         let metres = walked_distance(metres, rng);
-        (
-            heading_rad + (self.initial_heading_sd_rad as f64 * rng.normal()) as f32,
-            metres,
-        )
+        (heading_rad + (self.initial_heading_sd_rad as f64 * rng.normal()) as f32, metres)
     }
 
     /// The heading after walking `moved_m`: the personal bias and per-step noise of veering.
     pub fn veer(&self, heading_rad: f32, moved_m: f32, rng: &mut Rng) -> f32 {
         let steps = moved_m / self.step_m.max(0.1);
-        heading_rad
-            + self.veer_bias_rad * steps
-            + (self.step_noise_sd_rad as f64 * rng.normal() * (steps as f64).sqrt()) as f32
+        heading_rad + self.veer_bias_rad * steps + (self.step_noise_sd_rad as f64 * rng.normal() * (steps as f64).sqrt()) as f32
     }
 
     /// The angle a person turns when asked to turn by `asked_rad`: over-rotation in the turn's
@@ -203,11 +178,8 @@ impl Person {
         if asked_rad.abs() < 10f32.to_radians() {
             return asked_rad;
         }
-        let over =
-            self.over_rotation_rad * (asked_rad.abs() / std::f32::consts::FRAC_PI_2).min(1.0);
-        asked_rad
-            + asked_rad.signum() * over
-            + (self.swept.clock_turn_sd_deg as f64 * rng.normal()).to_radians() as f32
+        let over = self.over_rotation_rad * (asked_rad.abs() / std::f32::consts::FRAC_PI_2).min(1.0);
+        asked_rad + asked_rad.signum() * over + (self.swept.clock_turn_sd_deg as f64 * rng.normal()).to_radians() as f32
     }
 }
 
@@ -218,33 +190,19 @@ mod tests {
     #[test]
     fn people_are_drawn_within_the_published_ranges() {
         let mut rng = Rng::new(5);
-        let people: Vec<Person> = (0..400)
-            .map(|_| Person::draw(Swept::default(), &mut rng))
-            .collect();
-        let mean =
-            |f: &dyn Fn(&Person) -> f32| people.iter().map(f).sum::<f32>() / people.len() as f32;
+        let people: Vec<Person> = (0..400).map(|_| Person::draw(Swept::default(), &mut rng)).collect();
+        let mean = |f: &dyn Fn(&Person) -> f32| people.iter().map(f).sum::<f32>() / people.len() as f32;
         assert!((mean(&|p| p.height_m) - 1.69).abs() < 0.02);
         assert!((mean(&|p| p.step_m) - 0.565).abs() < 0.03);
         assert!((mean(&|p| p.speed_m_s) - 0.55).abs() < 0.03);
         assert!((mean(&|p| p.over_rotation_rad.to_degrees()) - 17.0).abs() < 1.0);
-        assert!(people
-            .iter()
-            .all(|p| (0.55..=0.66).contains(&p.cane_detection)));
+        assert!(people.iter().all(|p| (0.55..=0.66).contains(&p.cane_detection)));
         let p = &people[0];
         let mut r = Rng::new(1);
-        let turns: Vec<f32> = (0..500)
-            .map(|_| p.executed_turn(std::f32::consts::FRAC_PI_2, &mut r))
-            .collect();
+        let turns: Vec<f32> = (0..500).map(|_| p.executed_turn(std::f32::consts::FRAC_PI_2, &mut r)).collect();
         let m = turns.iter().sum::<f32>() / 500.0;
-        assert!(
-            (m - std::f32::consts::FRAC_PI_2 - p.over_rotation_rad).abs() < 0.05,
-            "over-rotation is in the turn's direction"
-        );
-        assert_eq!(
-            p.executed_turn(0.05, &mut r),
-            0.05,
-            "small corrections are made as asked"
-        );
+        assert!((m - std::f32::consts::FRAC_PI_2 - p.over_rotation_rad).abs() < 0.05, "over-rotation is in the turn's direction");
+        assert_eq!(p.executed_turn(0.05, &mut r), 0.05, "small corrections are made as asked");
     }
 
     #[test]
@@ -266,15 +224,7 @@ mod tests {
         assert_eq!(points.len(), 14);
         let d = Swept::default();
         for (p, s) in points {
-            let changed = [
-                s.clock_turn_sd_deg != d.clock_turn_sd_deg,
-                s.reaction_s != d.reaction_s,
-                s.reach_noise_m != d.reach_noise_m,
-                s.sweep_speed_m_s != d.sweep_speed_m_s,
-                s.scan_rate_deg_s != d.scan_rate_deg_s,
-                s.veer_scale != d.veer_scale,
-                s.detector_size_scale != d.detector_size_scale,
-            ];
+            let changed = [s.clock_turn_sd_deg != d.clock_turn_sd_deg, s.reaction_s != d.reaction_s, s.reach_noise_m != d.reach_noise_m, s.sweep_speed_m_s != d.sweep_speed_m_s, s.scan_rate_deg_s != d.scan_rate_deg_s, s.veer_scale != d.veer_scale, s.detector_size_scale != d.detector_size_scale];
             assert_eq!(changed.iter().filter(|c| **c).count(), 1, "{p:?}");
         }
     }
