@@ -410,32 +410,45 @@ pub(crate) mod tests {
         TraversabilityGrid::from_classes((0, 0), w, h, classes).expect("grid")
     }
 
+    /// The block-and-shelf room of the tour tests: 8 x 10 m, a table block across the middle
+    /// with a gap at its east end, a shelf on the north wall.
+    fn block_and_shelf_grid() -> TraversabilityGrid {
+        let block = |x: f32, z: f32| (0.0..6.5).contains(&x) && (4.0..5.0).contains(&z);
+        let shelf = |x: f32, z: f32| (2.0..4.0).contains(&x) && (0.0..0.6).contains(&z);
+        sized_grid(8.0, 10.0, |x, z| block(x, z) || shelf(x, z))
+    }
+
+    /// Walk `first` and each leg `continue_tour` gives after it exactly as said, from `at`:
+    /// the legs, and where the user ends.
+    fn walk_tour(e: &mut Explorer, grid: &TraversabilityGrid, planner: &mut RoutePlanner, mut at: Vec2, first: Leg) -> (Vec<Leg>, Vec2) {
+        let mut legs = vec![first];
+        at += first.direction * first.distance_m;
+        while let Some(next) = e.continue_tour(grid, planner, at, 1.70) {
+            legs.push(next);
+            at += next.direction * next.distance_m;
+            assert!(legs.len() < 6, "{legs:?}");
+        }
+        (legs, at)
+    }
+
     #[test]
     fn a_tour_walks_around_furniture_leg_by_leg_and_scans_only_at_its_spot() {
         // 8 x 10 m; a table block across the middle with a gap at its east end, seen close from
         // the south; a shelf on the north wall not yet. The tour goes around the block's end.
-        let block = |x: f32, z: f32| (0.0..6.5).contains(&x) && (4.0..5.0).contains(&z);
-        let shelf = |x: f32, z: f32| (2.0..4.0).contains(&x) && (0.0..0.6).contains(&z);
-        let grid = sized_grid(8.0, 10.0, |x, z| block(x, z) || shelf(x, z));
+        let grid = block_and_shelf_grid();
         let mut planner = RoutePlanner::default();
         let mut e = Explorer::default();
         for at in [Vec2::new(1.5, 6.5), Vec2::new(4.5, 6.5)] {
             scan(&mut e, at);
             let _ = e.next_leg(&grid, at, 0.3, &[]);
         }
-        let mut at = Vec2::new(2.0, 8.5);
-        scan(&mut e, at);
-        let first = e.next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[]).expect("a leg");
+        let start = Vec2::new(2.0, 8.5);
+        scan(&mut e, start);
+        let first = e.next_tour_leg(&grid, &mut planner, start, 0.3, 1.70, &[]).expect("a leg");
         let goal = e.goal_m().expect("a spot to walk to");
         assert!(goal.y < 4.0 && !first.then_scan, "a spot north of the block, reached leg by leg: {first:?} to {goal}");
         // Walk each leg as said; the next comes without a scan until the last, which ends in one.
-        let mut legs = vec![first];
-        at += first.direction * first.distance_m;
-        while let Some(next) = e.continue_tour(&grid, &mut planner, at, 1.70) {
-            legs.push(next);
-            at += next.direction * next.distance_m;
-            assert!(legs.len() < 6, "{legs:?}");
-        }
+        let (legs, at) = walk_tour(&mut e, &grid, &mut planner, start, first);
         assert!(legs.len() >= 2 && legs.last().is_some_and(|l| l.then_scan), "{legs:?}");
         assert!(at.distance(goal) <= tour::SPOT_REACHED_M, "ended at {at}, spot {goal}");
         assert!(e.goal_m().is_none() && e.continue_tour(&grid, &mut planner, at, 1.70).is_none(), "the tour is over");
@@ -446,24 +459,16 @@ pub(crate) mod tests {
         // The same block; a glimpse of what may be the thermos on the shelf, 8 m north. A
         // straight leg would stop at the block; the route goes around its east end and ends
         // where the object can be seen close, with one scan there.
-        let block = |x: f32, z: f32| (0.0..6.5).contains(&x) && (4.0..5.0).contains(&z);
-        let shelf = |x: f32, z: f32| (2.0..4.0).contains(&x) && (0.0..0.6).contains(&z);
-        let grid = sized_grid(8.0, 10.0, |x, z| block(x, z) || shelf(x, z));
+        let grid = block_and_shelf_grid();
         let mut planner = RoutePlanner::default();
         let mut e = Explorer::default();
-        let mut at = Vec2::new(2.0, 8.5);
-        scan(&mut e, at);
+        let start = Vec2::new(2.0, 8.5);
+        scan(&mut e, start);
         let lead = Vec2::new(3.0, 0.4);
-        let first = e.next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[lead]).expect("a leg");
+        let first = e.next_tour_leg(&grid, &mut planner, start, 0.3, 1.70, &[lead]).expect("a leg");
         assert!(!first.then_scan && e.goal_m().is_some(), "leg by leg: {first:?}");
         assert!(first.direction.x > 0.5, "toward the block's open east end first: {first:?}");
-        let mut legs = vec![first];
-        at += first.direction * first.distance_m;
-        while let Some(next) = e.continue_tour(&grid, &mut planner, at, 1.70) {
-            legs.push(next);
-            at += next.direction * next.distance_m;
-            assert!(legs.len() < 6, "{legs:?}");
-        }
+        let (legs, at) = walk_tour(&mut e, &grid, &mut planner, start, first);
         assert!(legs.last().is_some_and(|l| l.then_scan), "one scan, at the end: {legs:?}");
         assert!(at.distance(lead) <= tour::LEAD_ROUTE_END_M, "ended at {at}, near the glimpse");
         // Already that close, a glimpse is left to the scan (the depth places it from there).

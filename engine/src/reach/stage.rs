@@ -541,20 +541,26 @@ mod tests {
         assert_eq!(told, vec![Phrase::ReachTurn { side: Side::Right }]);
     }
 
-    #[test]
-    fn standing_still_while_the_arrival_is_said_is_not_judged_as_facing() {
-        // Entered 90 degrees off (the arrival said "at 3 o'clock"); the user stands still while
-        // it is said and reacts (until 4 s), then turns right onto it in 1.5 s.
+    /// Entered at 0 s without a touch route: what is said while the user faces `yaw(t)` degrees
+    /// left of the target until `until_s`, able to act on what was said from `act_from_s`.
+    fn told_while_facing(until_s: f64, act_from_s: f64, yaw: impl Fn(f64) -> f32) -> Vec<Phrase> {
         let mut s = ReachStage::default();
         let route = TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true };
         s.enter(0.0, "cup", &target(), None, 1.7, route);
         let mut told = Vec::new();
         let mut t = 0.0;
-        while t < 7.0 {
+        while t < until_s {
             t += 1.0 / 30.0;
-            let yaw = if t < 4.0 { 90.0 } else { (90.0 - 60.0 * (t - 4.0) as f32).max(0.0) };
-            told.extend(said(&s.on_frame(t, &at(t, yaw), &target(), 1.7, 4.0)));
+            told.extend(said(&s.on_frame(t, &at(t, yaw(t)), &target(), 1.7, act_from_s)));
         }
+        told
+    }
+
+    #[test]
+    fn standing_still_while_the_arrival_is_said_is_not_judged_as_facing() {
+        // Entered 90 degrees off (the arrival said "at 3 o'clock"); the user stands still while
+        // it is said and reacts (until 4 s), then turns right onto it in 1.5 s.
+        let told = told_while_facing(7.0, 4.0, |t| if t < 4.0 { 90.0 } else { (90.0 - 60.0 * (t - 4.0) as f32).max(0.0) });
         assert!(!told.iter().any(|p| matches!(p, Phrase::TurnTo { .. } | Phrase::ReachTurn { .. })), "not told to turn while listening: {told:?}");
         assert!(told.iter().any(|p| matches!(p, Phrase::ReachContext { .. })), "facing it: {told:?}");
     }
@@ -564,16 +570,7 @@ mod tests {
         // 90 degrees off; the user turns right at 60 degrees a second through the target and
         // on to 40 degrees past it, then stands. Facing it for a moment mid-turn is not facing
         // it: the turn back comes once they stand, and the context only after that.
-        let mut s = ReachStage::default();
-        let route = TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true };
-        s.enter(0.0, "cup", &target(), None, 1.7, route);
-        let mut told = Vec::new();
-        let mut t = 0.0;
-        while t < 5.0 {
-            t += 1.0 / 30.0;
-            let yaw = (90.0 - 60.0 * t as f32).max(-40.0);
-            told.extend(said(&s.on_frame(t, &at(t, yaw), &target(), 1.7, 0.0)));
-        }
+        let told = told_while_facing(5.0, 0.0, |t| (90.0 - 60.0 * t as f32).max(-40.0));
         assert!(matches!(told.first(), Some(Phrase::TurnTo { .. } | Phrase::ReachTurn { side: Side::Left })), "{told:?}");
         assert!(!told.iter().any(|p| matches!(p, Phrase::ReachContext { .. })), "{told:?}");
     }
