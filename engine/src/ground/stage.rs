@@ -391,14 +391,16 @@ impl GroundStage {
         let camera_m = frame.world_from_camera.translation();
         self.far.prune(t_s, Vec2::new(camera_m.x, camera_m.z), FAR_LEAD_REACHED_M);
         // Placed objects of the wanted kind (or its stand-ins) are judged as entities; a lead
-        // toward one of them adds nothing.
-        let placed: Vec<Vec2> = self
-            .entities
-            .iter()
-            .filter(|e| e.hits >= MIN_CANDIDATE_HITS && e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
-            .map(|e| Vec2::new(e.centre_m.x, e.centre_m.z))
-            .collect();
-        self.far.covered_by(&placed);
+        // toward one of them adds nothing. (Skipped without leads: this runs every detector frame.)
+        if !self.far.leads().is_empty() {
+            let placed: Vec<Vec2> = self
+                .entities
+                .iter()
+                .filter(|e| e.hits >= MIN_CANDIDATE_HITS && e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
+                .map(|e| Vec2::new(e.centre_m.x, e.centre_m.z))
+                .collect();
+            self.far.covered_by(&placed);
+        }
         for (d, det) in dets.items.iter().enumerate() {
             if matched.get(d).is_some_and(|m| m.is_some())
                 || measured.get(d).is_some_and(|m| m.is_some())
