@@ -31,6 +31,18 @@ pub const START_SNAP_M: f32 = 0.6;
 pub const KEEP_RATIO: f32 = 0.15;
 /// ...and by at least this much: near-equal alternatives must not make the route flip.
 pub const KEEP_MARGIN_M: f32 = 0.5;
+/// The first cell within reach is on the reach boundary, where a walker who stops a few
+/// centimetres short (step counts are whole steps, distances are felt) is told "1 more step" again
+/// and again. The route's end is carried this much further in, where the floor allows, so that
+/// arrival (at the boundary) is passed on the way rather than aimed at.
+pub const APPROACH_DEPTH_M: f32 = 0.3;
+/// The deepened end keeps at least this far from the target's footprint (the body's front).
+pub const APPROACH_MIN_TO_TARGET_M: f32 = 0.3;
+/// The last leg is carried on straight when it heads at least this much toward the target
+/// (cosine); otherwise the end moves toward the target, one short extra leg.
+const APPROACH_STRAIGHT_COS: f32 = 0.7;
+/// Deepening probes the grid in these increments.
+const APPROACH_PROBE_M: f32 = 0.05;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Route {
@@ -127,6 +139,9 @@ impl RoutePlanner {
         if let Some(first) = waypoints.first_mut() {
             *first = from_m.to_array();
         }
+        if reaches {
+            deepen_end(grid, origin, &mut waypoints, target);
+        }
         let end_to_target_m = waypoints.last().map_or(f32::INFINITY, |e| distance_to_box_m(Vec2::from_array(*e), target));
         let fresh = Route { length_m: polyline_length_m(&waypoints), waypoints_m: waypoints, reaches_target: reaches, end_to_target_m };
         let keep = self.route.as_ref().and_then(|old| remaining_if_clear(old, from_m, start, grid, origin)).filter(|old| {
@@ -198,6 +213,43 @@ impl RoutePlanner {
         self.origin_m = Vec2::new(i0 as f32 * CELL_M, j0 as f32 * CELL_M);
         self.grid = Some(grid);
         self.grid_key = Some(key);
+    }
+}
+
+/// Carry the route's end up to `APPROACH_DEPTH_M` further toward the target over passable
+/// cells: straight on when the last leg already heads at the target, else as one short leg toward
+/// it. A route of a single point (the user is already within reach) is left alone.
+fn deepen_end(grid: &Grid, origin_m: Vec2, waypoints: &mut Vec<[f32; 2]>, target: &TargetBox) {
+    let n = waypoints.len();
+    if n < 2 {
+        return;
+    }
+    let (prev, end) = (Vec2::from_array(waypoints[n - 2]), Vec2::from_array(waypoints[n - 1]));
+    let nearest = Vec2::new(end.x.clamp(target.min_m[0], target.max_m[0]), end.y.clamp(target.min_m[2], target.max_m[2]));
+    let (Some(along), Some(toward)) = ((end - prev).try_normalize(), (nearest - end).try_normalize()) else { return };
+    let straight = along.dot(toward) >= APPROACH_STRAIGHT_COS;
+    let dir = if straight { along } else { toward };
+    let passable = |p: Vec2| {
+        let q = (p - origin_m) / CELL_M;
+        q.x >= 0.0 && q.y >= 0.0 && grid.is_passable_at(q.x as i64, q.y as i64)
+    };
+    let probes = (APPROACH_DEPTH_M / APPROACH_PROBE_M).round() as u32;
+    let mut best = end;
+    for k in 1..=probes {
+        let p = end + dir * (k as f32 * APPROACH_PROBE_M);
+        let d = distance_to_box_m(p, target);
+        if !passable(p) || d < APPROACH_MIN_TO_TARGET_M || d >= distance_to_box_m(best, target) {
+            break;
+        }
+        best = p;
+    }
+    if best == end {
+        return;
+    }
+    if straight {
+        waypoints[n - 1] = best.to_array();
+    } else {
+        waypoints.push(best.to_array());
     }
 }
 

@@ -405,8 +405,10 @@ fn drain(
                     } else if matches!(cue, Cue::Walk { .. }) {
                         b.soft_holds.push_back(start);
                     }
-                    // "Stop" is acted on at its first word; everything else once heard out.
-                    let heard = if *cue == Cue::Stop { start } else { end };
+                    // "Stop" is acted on at its first word, and so is "That is the thermos cup":
+                    // a hand feeling its way stops there, it does not sweep on while the sentence
+                    // ends. Everything else is acted on once heard out.
+                    let heard = if matches!(cue, Cue::Stop | Cue::Reached) { start } else { end };
                     let ready = heard + voice.reaction_s;
                     let at = b.cues.iter().position(|(r, _)| *r > ready).unwrap_or(b.cues.len());
                     b.cues.insert(at, (ready, cue.clone()));
