@@ -44,6 +44,11 @@ pub const STILL_LOOKING_INTERVAL_S: f64 = 15.0;
 /// "Still looking" is not said while the user is turning as asked: this much turn since the
 /// last reminder counts as scanning.
 const SCANNING_PROGRESS_RAD: f32 = 0.35;
+/// What stopped a user on a search leg is taken to be a disc this far ahead of the body
+/// centre and this wide (the body's centre keeps out of it: an obstacle's edge about a cane's
+/// tip ahead, plus the body's half-width), so the way around it starts at once.
+pub const FELT_AHEAD_M: f32 = 0.45;
+pub const FELT_RADIUS_M: f32 = 0.3;
 
 /// "What is around me" names at most this many things.
 pub const SURROUNDINGS_ITEMS: usize = 4;
@@ -465,8 +470,24 @@ impl Engine {
                     // A tour goes on to its scan spot without a scan at each turn of its route.
                     let height_m = self.config.user_height_m;
                     match self.explorer.continue_tour(self.mapper.grid(), &mut self.tour_planner, body, height_m) {
-                        Some(next) => self.start_leg(t_s, body, fw, next),
+                        Some(next) => self.start_leg(t_s, body, fw, next, false),
                         None => self.say(t_s, Phrase::ScanAgain),
+                    }
+                }
+                LegStep::Blocked { toward } => {
+                    // The map shows the way clear; the user says otherwise by standing there.
+                    let leg_end = leg.end_m();
+                    self.explore_leg = None;
+                    let felt_m = body + toward * FELT_AHEAD_M;
+                    self.tour_planner.add_felt_obstacle(felt_m, FELT_RADIUS_M);
+                    self.walk.add_felt_obstacle(felt_m, FELT_RADIUS_M);
+                    let height_m = self.config.user_height_m;
+                    match self.explorer.detour(self.mapper.grid(), &mut self.tour_planner, body, leg_end, height_m) {
+                        Some(next) => self.start_leg(t_s, body, fw, next, true),
+                        None => {
+                            self.search_said_s = t_s;
+                            self.say(t_s, Phrase::ScanAgain);
+                        }
                     }
                 }
                 LegStep::Correct { clock, to_end_m } => {
@@ -486,7 +507,7 @@ impl Engine {
             let radius = crate::map::body_radius_m(height_m);
             let leads = self.ground.leads(body, 2.0);
             if let Some(leg) = self.explorer.next_tour_leg(self.mapper.grid(), &mut self.tour_planner, body, radius, height_m, &leads) {
-                self.start_leg(t_s, body, fw, leg);
+                self.start_leg(t_s, body, fw, leg, false);
                 return;
             }
         }
@@ -504,14 +525,16 @@ impl Engine {
         }
     }
 
-    /// Say a search leg from where the body stands and follow it.
-    fn start_leg(&mut self, t_s: f64, body: glam::Vec2, facing: glam::Vec2, leg: crate::guide::explore::Leg) {
+    /// Say a search leg from where the body stands and follow it; `detour`: it goes around
+    /// something that stopped the user.
+    fn start_leg(&mut self, t_s: f64, body: glam::Vec2, facing: glam::Vec2, leg: crate::guide::explore::Leg, detour: bool) {
         let clock = clock_hour(signed_angle_deg(facing, leg.direction));
         let steps = self.walk.steps_for(leg.distance_m);
         let end_m = body + leg.direction * leg.distance_m;
         self.explore_leg = Some(ExploreLeg::new(end_m, leg.distance_m, body, t_s));
         self.search_said_s = t_s;
-        self.say(t_s, Phrase::Explore { clock, steps, then_scan: leg.then_scan });
+        let then_scan = leg.then_scan;
+        self.say(t_s, if detour { Phrase::Detour { clock, steps, then_scan } } else { Phrase::Explore { clock, steps, then_scan } });
     }
 
     fn on_ground_events(&mut self, t_s: f64, events: Vec<GroundEvent>) {

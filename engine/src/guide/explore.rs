@@ -166,6 +166,14 @@ impl Explorer {
         Some(leg)
     }
 
+    /// The user was stopped on the way to `leg_end_m` (the planner has been told what stopped
+    /// them): the first leg of a way around to the tour's spot, or to the leg's end when the leg
+    /// was not part of a tour; `None` when no way is found (the user then scans where they are).
+    pub fn detour(&mut self, grid: &TraversabilityGrid, planner: &mut RoutePlanner, position_m: Vec2, leg_end_m: Vec2, user_height_m: f32) -> Option<Leg> {
+        self.goal_m = Some(self.goal_m.unwrap_or(leg_end_m));
+        self.continue_tour(grid, planner, position_m, user_height_m)
+    }
+
     /// The scan spot being walked to, if a tour leg is under way.
     pub fn goal_m(&self) -> Option<Vec2> {
         self.goal_m
@@ -490,5 +498,36 @@ pub(crate) mod tests {
         assert!(leg.direction.x > 0.8, "toward the unseen table: {leg:?}");
         assert!(unseen_obstacle_m2(&grid, at + leg.direction * leg.distance_m, &[at]) > 0.9, "the table counts once seen close");
         assert!(unseen_obstacle_m2(&grid, at, &[at]) == 0.0, "nothing is new where the user already scanned");
+    }
+
+    #[test]
+    fn a_user_stopped_on_a_leg_is_led_around_what_stopped_them_to_the_same_end() {
+        // South of the block, walking west along it toward (1.0, 6.0); something the map does
+        // not show stops them at (3.5, 6.0).
+        let grid = block_and_shelf_grid();
+        let mut planner = RoutePlanner::default();
+        let mut e = Explorer::default();
+        let (at, end) = (Vec2::new(4.0, 6.0), Vec2::new(1.0, 6.0));
+        let bag = Vec2::new(3.55, 6.0);
+        planner.add_felt_obstacle(bag, 0.3);
+        let first = e.detour(&grid, &mut planner, at, end, 1.70).expect("a way around");
+        assert!(first.direction.dot(Vec2::NEG_X) < 0.95, "not straight on into it: {first:?}");
+        let (legs, stop) = walk_tour(&mut e, &grid, &mut planner, at, first);
+        for leg_pair in legs.iter().scan(at, |p, l| {
+            let a = *p;
+            *p += l.direction * l.distance_m;
+            Some((a, *p))
+        }) {
+            let (a, b) = leg_pair;
+            assert!((0..=20).all(|k| a.lerp(b, k as f32 / 20.0).distance(bag) > 0.25), "through it: {legs:?}");
+        }
+        assert!(stop.distance(end) <= tour::SPOT_REACHED_M, "ended at {stop}: {legs:?}");
+        // With no way around at all (boxed in), no leg: the user scans where they are.
+        let mut boxed = RoutePlanner::default();
+        for k in 0..8 {
+            let a = k as f32 * std::f32::consts::TAU / 8.0;
+            boxed.add_felt_obstacle(at + Vec2::new(a.cos(), a.sin()) * 0.6, 0.35);
+        }
+        assert!(Explorer::default().detour(&grid, &mut boxed, at, end, 1.70).is_none());
     }
 }

@@ -36,6 +36,12 @@ const STOPPED_AFTER_MIN_M: f32 = 0.8;
 const STOPPED_S: f64 = 1.5;
 /// Less movement than this is standing (chest sway, turning on the spot).
 const STILL_M: f32 = 0.15;
+/// A user who heard the leg, turned to within this of its way, and then stood this long
+/// without getting this far along it has met something in the way (a cane on a table edge, a
+/// bag the map missed). Telling them the same leg again only turns them back into it.
+const BLOCKED_FACING_DEG: f32 = 35.0;
+const BLOCKED_STILL_S: f64 = 2.5;
+const BLOCKED_WALKED_M: f32 = 0.5;
 
 /// A leg toward `end_m`, said (or last corrected) at `said_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,6 +58,8 @@ pub struct ExploreLeg {
     /// Where the user last moved `STILL_M` from, and when.
     moved_at_m: Vec2,
     moved_s: f64,
+    /// When the leg (or its last correction) was first known to be heard out.
+    heard_s: Option<f64>,
 }
 
 /// What a pose on the leg means.
@@ -61,12 +69,24 @@ pub enum LegStep {
     /// At (or near) the end, or out of time: scan here.
     Done,
     /// Turn back toward the end: this clock hour from the present facing, this far to go.
-    Correct { clock: u8, to_end_m: f32 },
+    Correct {
+        clock: u8,
+        to_end_m: f32,
+    },
+    /// Stopped facing the leg's way, as at an obstacle: this way (unit world x, z) is blocked.
+    Blocked {
+        toward: Vec2,
+    },
 }
 
 impl ExploreLeg {
     pub fn new(end_m: Vec2, length_m: f32, from_m: Vec2, said_s: f64) -> ExploreLeg {
-        ExploreLeg { end_m, length_m, from_m, said_s, best_off_deg: f32::INFINITY, improved_s: said_s, moved_at_m: from_m, moved_s: said_s }
+        ExploreLeg { end_m, length_m, from_m, said_s, best_off_deg: f32::INFINITY, improved_s: said_s, moved_at_m: from_m, moved_s: said_s, heard_s: None }
+    }
+
+    /// Where the leg ends (world x, z).
+    pub fn end_m(&self) -> Vec2 {
+        self.end_m
     }
 
     /// The body at `body_m` facing `facing` at `t_s`; `heard`: the last utterance has been heard
@@ -87,6 +107,17 @@ impl ExploreLeg {
         if off_deg.abs() < self.best_off_deg - TURN_PROGRESS_DEG {
             self.best_off_deg = off_deg.abs();
             self.improved_s = t_s;
+        }
+        // Judged from the latest of: the leg heard out, the turn ended, the user last moved.
+        // Standing while listening, or while still turning toward the leg, is not being blocked.
+        if heard && self.heard_s.is_none() {
+            self.heard_s = Some(t_s);
+        }
+        let still_since_s = self.moved_s.max(self.improved_s).max(self.heard_s.unwrap_or(f64::INFINITY));
+        if heard && self.best_off_deg <= BLOCKED_FACING_DEG && walked_m < BLOCKED_WALKED_M && t_s - still_since_s >= BLOCKED_STILL_S {
+            if let Some(toward) = to_end.try_normalize() {
+                return LegStep::Blocked { toward };
+            }
         }
         let moved = body_m - self.from_m;
         let walking_off = moved.length() >= OFF_COURSE_M && signed_angle_deg(moved, to_end).abs() > OFF_COURSE_DEG;
@@ -176,6 +207,38 @@ mod tests {
         let mut leg = east_leg();
         assert_eq!(leg.on_pose(4.0, Vec2::new(0.5, 0.0), facing(90.0), true), LegStep::OnCourse);
         assert_eq!(leg.on_pose(8.0, Vec2::new(0.5, 0.0), facing(90.0), true), LegStep::OnCourse);
+    }
+
+    #[test]
+    fn standing_facing_the_leg_after_hearing_it_is_being_blocked() {
+        // Turned to face east by 2 s, heard out at 3 s, then stopped by something 0.2 m on.
+        let mut leg = east_leg();
+        let mut t = 0.0;
+        let mut blocked = None;
+        while t < 8.0 && blocked.is_none() {
+            let deg = (45.0 * t as f32).clamp(0.0, 90.0);
+            let x = ((t as f32 - 3.0) * 0.4).clamp(0.0, 0.2);
+            match leg.on_pose(t, Vec2::new(x, 0.0), facing(deg), t >= 3.0) {
+                LegStep::Blocked { toward } => blocked = Some((t, toward)),
+                step => assert_eq!(step, LegStep::OnCourse, "at {t:.2}"),
+            }
+            t += 1.0 / 30.0;
+        }
+        let (at, toward) = blocked.expect("blocked");
+        // Counted from the last movement (the 0.2 m, done by 3.5 s), not from hearing it.
+        assert!((3.4 + BLOCKED_STILL_S..3.5 + BLOCKED_STILL_S + 0.1).contains(&at), "{at}");
+        assert!(toward.distance(Vec2::X) < 1e-3, "{toward}");
+        // Standing as long while facing away (not yet turned) is not being blocked.
+        let mut leg = east_leg();
+        for k in 0..200 {
+            let step = leg.on_pose(k as f64 * 0.05, Vec2::ZERO, facing(-90.0), true);
+            assert!(!matches!(step, LegStep::Blocked { .. }), "{step:?}");
+        }
+        // Nor is a pause after walking most of the way (that is a stop short: scan there).
+        let mut leg = east_leg();
+        assert_eq!(leg.on_pose(1.0, Vec2::ZERO, facing(90.0), true), LegStep::OnCourse);
+        assert_eq!(leg.on_pose(2.0, Vec2::new(2.0, 0.0), facing(90.0), true), LegStep::OnCourse);
+        assert_eq!(leg.on_pose(5.0, Vec2::new(2.0, 0.0), facing(90.0), true), LegStep::Done);
     }
 
     #[test]

@@ -109,6 +109,11 @@ impl WalkStage {
         self.guide.steps.on_position(Vec2::new(p[0], p[2]));
     }
 
+    /// Something the user was stopped by at `centre_m` (world x, z): routes keep out of it.
+    pub fn add_felt_obstacle(&mut self, centre_m: glam::Vec2, radius_m: f32) {
+        self.planner.add_felt_obstacle(centre_m, radius_m);
+    }
+
     pub fn arrived(&self) -> bool {
         self.guide.arrived()
     }

@@ -87,10 +87,18 @@ pub fn reach_m(user_height_m: f32) -> f32 {
 pub struct RoutePlanner {
     astar: AStar,
     grid: Option<Grid>,
-    grid_key: Option<(u64, [u32; 6])>,
+    grid_key: Option<(u64, [u32; 6], u64)>,
     origin_m: Vec2,
     route: Option<Route>,
+    /// Obstacles the user ran into that the map does not show (world x, z centre, radius m),
+    /// oldest first, and a count of every one ever added (part of the grid's key).
+    felt_m: Vec<(Vec2, f32)>,
+    felt_added: u64,
 }
+
+/// At most this many felt obstacles are kept (the oldest is dropped): the map catches up with
+/// most of them, and a wrong one must not wall the user in for the rest of the session.
+pub const MAX_FELT_OBSTACLES: usize = 8;
 
 impl RoutePlanner {
     pub fn route(&self) -> Option<&Route> {
@@ -101,15 +109,27 @@ impl RoutePlanner {
         self.route = None;
     }
 
+    /// Something the user cannot walk through at `centre_m` (world x, z), `radius_m` across,
+    /// that the map may not show (the cane found it, the user stopped at it): routes keep out of
+    /// it from now on. Non-finite or non-positive input is ignored.
+    pub fn add_felt_obstacle(&mut self, centre_m: Vec2, radius_m: f32) {
+        if !centre_m.is_finite() || !(radius_m > 0.0 && radius_m.is_finite()) {
+            return;
+        }
+        if self.felt_m.len() >= MAX_FELT_OBSTACLES {
+            self.felt_m.remove(0);
+        }
+        self.felt_m.push((centre_m, radius_m.min(1.0)));
+        self.felt_added += 1;
+    }
+
+    pub fn felt_obstacles_m(&self) -> &[(Vec2, f32)] {
+        &self.felt_m
+    }
+
     /// Plan from `from_m` to the target on the current map. Keeps the previous route (from the
     /// user's current position on it) when it is still clear and not much longer than the new best.
-    pub fn plan(
-        &mut self,
-        map: &TraversabilityGrid,
-        from_m: Vec2,
-        target: &TargetBox,
-        user_height_m: f32,
-    ) -> Result<&Route, PlanFailure> {
+    pub fn plan(&mut self, map: &TraversabilityGrid, from_m: Vec2, target: &TargetBox, user_height_m: f32) -> Result<&Route, PlanFailure> {
         if map.width() == 0 {
             return Err(PlanFailure::NoMap);
         }
@@ -144,9 +164,11 @@ impl RoutePlanner {
         }
         let end_to_target_m = waypoints.last().map_or(f32::INFINITY, |e| distance_to_box_m(Vec2::from_array(*e), target));
         let fresh = Route { length_m: polyline_length_m(&waypoints), waypoints_m: waypoints, reaches_target: reaches, end_to_target_m };
-        let keep = self.route.as_ref().and_then(|old| remaining_if_clear(old, from_m, start, grid, origin)).filter(|old| {
-            old.reaches_target == fresh.reaches_target && old.length_m <= fresh.length_m * (1.0 + KEEP_RATIO) + KEEP_MARGIN_M
-        });
+        let keep = self
+            .route
+            .as_ref()
+            .and_then(|old| remaining_if_clear(old, from_m, start, grid, origin))
+            .filter(|old| old.reaches_target == fresh.reaches_target && old.length_m <= fresh.length_m * (1.0 + KEEP_RATIO) + KEEP_MARGIN_M);
         self.route = Some(keep.unwrap_or(fresh));
         self.route.as_ref().ok_or(PlanFailure::NoMap)
     }
@@ -162,7 +184,7 @@ impl RoutePlanner {
     /// grid reaches beyond the mapped area to the target's surroundings (unknown there), so a
     /// target seen from afar can be planned to before the floor around it is mapped.
     fn refresh_grid(&mut self, map: &TraversabilityGrid, target: &TargetBox, user_height_m: f32) {
-        let key = (map.revision(), target_key(target));
+        let key = (map.revision(), target_key(target), self.felt_added);
         if self.grid_key == Some(key) && self.grid.is_some() {
             return;
         }
@@ -191,7 +213,11 @@ impl RoutePlanner {
                     continue;
                 }
                 let (class, clearance_m) = (map.class_at(mi as u32, mj as u32), map.clearance_at_m(mi as u32, mj as u32));
-                let walkable = matches!(class, CellClass::Free | CellClass::Unknown) && clearance_m >= radius_m;
+                let felt = !self.felt_m.is_empty() && {
+                    let centre_m = Vec2::new((i0 + x as i64) as f32 + 0.5, (j0 + y as i64) as f32 + 0.5) * CELL_M;
+                    self.felt_m.iter().any(|(c, r)| c.distance(centre_m) <= *r)
+                };
+                let walkable = matches!(class, CellClass::Free | CellClass::Unknown) && clearance_m >= radius_m && !felt;
                 passable[k] = walkable;
                 if !walkable {
                     continue;
@@ -331,14 +357,10 @@ fn remaining_if_clear(old: &Route, from_m: Vec2, start: Cell, grid: &Grid, origi
 
 /// Index of the polyline segment nearest `p`, and the distance to it.
 pub fn nearest_segment(points: &[Vec2], p: Vec2) -> Option<(usize, f32)> {
-    points
-        .windows(2)
-        .enumerate()
-        .map(|(i, w)| (i, distance_to_segment_m(p, w[0], w[1])))
-        .fold(None, |best: Option<(usize, f32)>, (i, d)| match best {
-            Some((_, bd)) if bd <= d => best,
-            _ => Some((i, d)),
-        })
+    points.windows(2).enumerate().map(|(i, w)| (i, distance_to_segment_m(p, w[0], w[1]))).fold(None, |best: Option<(usize, f32)>, (i, d)| match best {
+        Some((_, bd)) if bd <= d => best,
+        _ => Some((i, d)),
+    })
 }
 
 pub fn distance_to_segment_m(p: Vec2, a: Vec2, b: Vec2) -> f32 {
@@ -435,6 +457,59 @@ mod tests {
             let r = planner.plan(&grid, Vec2::new(0.6, z), &target, 1.7).cloned().unwrap();
             assert_eq!(side(&r), side(&first), "flipped at {k}");
         }
+    }
+
+    /// Points every 5 cm along a route.
+    fn along(route: &Route) -> Vec<Vec2> {
+        let pts: Vec<Vec2> = route.waypoints_m.iter().map(|p| Vec2::from_array(*p)).collect();
+        pts.windows(2).flat_map(|w| (0..=20).map(move |k| w[0].lerp(w[1], k as f32 / 20.0))).collect()
+    }
+
+    #[test]
+    fn the_route_ends_inside_reach_not_on_its_edge() {
+        let grid = room(false);
+        let mut planner = RoutePlanner::default();
+        let target = cup_on_table();
+        let route = planner.plan(&grid, Vec2::new(5.2, 3.0), &target, 1.7).cloned().unwrap();
+        let end = route.end_m().unwrap();
+        let to_target = distance_to_box_m(end, &target);
+        // Carried in from the edge of reach (0.75 m) to where the table stops the body.
+        assert!(to_target <= reach_m(1.7) - 0.2, "end {end} is {to_target} m from the cup: {route:?}");
+        assert!(to_target >= APPROACH_MIN_TO_TARGET_M);
+        let (i, j) = grid.cell_of(end.x, end.y).unwrap_or((0, 0));
+        assert!(grid.clearance_at_m(i, j) >= body_radius_m(1.7) - 0.05, "the end stands clear of the table: {end}");
+        assert!(route.waypoints_m.len() <= 3, "carried on straight, no extra turn: {route:?}");
+        // Already within reach: at most a shuffle.
+        let here = Vec2::new(3.85, 3.0);
+        let route = planner.plan(&grid, here, &target, 1.7).cloned().unwrap();
+        assert!(route.length_m <= 0.1, "{route:?}");
+    }
+
+    #[test]
+    fn a_felt_obstacle_is_routed_around_and_bad_ones_are_ignored() {
+        let grid = room(false);
+        let mut planner = RoutePlanner::default();
+        // Along the west side of the table, x = 1: a straight walk north to south.
+        let target = TargetBox { label: "cup".into(), min_m: [0.95, 0.0, 5.0], max_m: [1.05, 0.1, 5.1] };
+        let from = Vec2::new(1.0, 0.8);
+        let straight = planner.plan(&grid, from, &target, 1.7).cloned().unwrap();
+        assert_eq!(straight.waypoints_m.len(), 2, "{straight:?}");
+        let bag = Vec2::new(1.0, 2.5);
+        planner.add_felt_obstacle(Vec2::new(f32::NAN, 1.0), 0.3);
+        planner.add_felt_obstacle(bag, -1.0);
+        planner.add_felt_obstacle(bag, f32::INFINITY);
+        assert!(planner.felt_obstacles_m().is_empty());
+        planner.add_felt_obstacle(bag, 0.3);
+        planner.clear();
+        let around = planner.plan(&grid, from, &target, 1.7).cloned().unwrap();
+        assert!(around.reaches_target && around.waypoints_m.len() >= 3, "{around:?}");
+        assert!(along(&around).iter().all(|p| p.distance(bag) > 0.3 - CELL_M), "keeps out of it: {around:?}");
+        // Only the newest few are kept.
+        for k in 0..MAX_FELT_OBSTACLES {
+            planner.add_felt_obstacle(Vec2::new(0.3 + 0.01 * k as f32, 5.5), 0.1);
+        }
+        assert_eq!(planner.felt_obstacles_m().len(), MAX_FELT_OBSTACLES);
+        assert!(planner.felt_obstacles_m().iter().all(|(c, _)| c.distance(bag) > 1.0), "the oldest went first");
     }
 
     #[test]

@@ -19,8 +19,7 @@ pub enum SpeechClass {
 
 impl SpeechClass {
     /// Every class, the most important first: the order in which pending items are considered.
-    pub const HIGHEST_FIRST: [SpeechClass; 4] =
-        [SpeechClass::Safety, SpeechClass::Correction, SpeechClass::Progress, SpeechClass::Description];
+    pub const HIGHEST_FIRST: [SpeechClass; 4] = [SpeechClass::Safety, SpeechClass::Correction, SpeechClass::Progress, SpeechClass::Description];
 
     pub fn priority(self) -> Priority {
         match self {
@@ -91,6 +90,7 @@ impl SpeechClass {
             | Phrase::DepthResumed
             | Phrase::StillLooking
             | Phrase::Explore { .. }
+            | Phrase::Detour { .. }
             | Phrase::ScanAgain
             | Phrase::Checking { .. }
             | Phrase::CheckingUnavailable
