@@ -27,161 +27,84 @@ pub enum Phrase {
     /// Depth had been coming and stopped: new obstacles are not seen.
     DepthLost,
     DepthResumed,
-    LookingFor {
-        object: String,
-    },
+    LookingFor { object: String },
     Stopped,
     Paused,
     Resumed,
     NothingToRepeat,
-    NotUnderstood {
-        heard: String,
-    },
+    NotUnderstood { heard: String },
     InputRejected,
     // Walking guidance (foot envelope). `clock` is an hour 1..=12 (0 and values above 12 wrap);
     // `steps` below 1 are said as 1, because the step formula is `max(1, round(d / s_hat))`.
     /// Face a new direction (12 = "straight ahead").
-    TurnTo {
-        clock: u8,
-    },
+    TurnTo { clock: u8 },
     /// The current segment: its direction and length.
-    TurnAndWalk {
-        clock: u8,
-        steps: u32,
-    },
+    TurnAndWalk { clock: u8, steps: u32 },
     /// The current segment when the user already faces it.
-    WalkAhead {
-        steps: u32,
-    },
+    WalkAhead { steps: u32 },
     /// Progress along the current segment.
-    StepsLeft {
-        steps: u32,
-    },
+    StepsLeft { steps: u32 },
     /// The turn at the end of the current segment.
-    ThenTurn {
-        clock: u8,
-    },
+    ThenTurn { clock: u8 },
     /// An obstacle on or near the path; `label` is the detector's name when it has one.
-    ObstacleAhead {
-        label: Option<String>,
-        keep: Side,
-    },
+    ObstacleAhead { label: Option<String>, keep: Side },
     /// Safety: something right in front of the user.
-    StopObstacle {
-        label: Option<String>,
-    },
+    StopObstacle { label: Option<String> },
     /// Correction: the user walks away from the segment.
-    WrongWay {
-        clock: u8,
-    },
+    WrongWay { clock: u8 },
     /// Correction: the user walked past the end of the segment.
-    PassedTurn {
-        clock: u8,
-    },
+    PassedTurn { clock: u8 },
     /// Correction: the user left the planned path; `clock`/`steps` lead back onto it.
-    OffRoute {
-        clock: u8,
-        steps: u32,
-    },
+    OffRoute { clock: u8, steps: u32 },
     /// The target is within reach (the hand stage takes over).
-    Arrived {
-        object: String,
-        clock: u8,
-    },
+    Arrived { object: String, clock: u8 },
     /// No free standing spot next to the target; this is the nearest reachable point.
-    Unreachable {
-        object: String,
-        clock: u8,
-        steps: u32,
-    },
+    Unreachable { object: String, clock: u8, steps: u32 },
     /// The planner has no path yet (the map is still growing).
     NoRouteYet,
     /// The path runs into space the map has not seen.
     UnmappedAhead,
     /// The answer to "how far?": the only phrase that says metres.
-    DistanceMetres {
-        metres: f32,
-        steps: u32,
-    },
+    DistanceMetres { metres: f32, steps: u32 },
     // Grounding (torso envelope).
     /// Still searching: a reminder to keep scanning.
     StillLooking,
     /// Nothing found from here after a full turn: walk this way to look further; `then_scan`:
     /// scan at the end (otherwise another leg of the way follows).
-    Explore {
-        clock: u8,
-        steps: u32,
-        then_scan: bool,
-    },
+    Explore { clock: u8, steps: u32, then_scan: bool },
     /// The user stopped on a leg, facing its way, as at something in the way: a new leg around it.
-    Detour {
-        clock: u8,
-        steps: u32,
-        then_scan: bool,
-    },
+    Detour { clock: u8, steps: u32, then_scan: bool },
     /// At the end of an exploration leg: scan again.
     ScanAgain,
     /// A candidate is being checked with the LLM.
-    Checking {
-        object: String,
-    },
+    Checking { object: String },
     /// A checked candidate is something else. `walking_on`: the user is on an exploration leg,
     /// so they are not told to stop and scan (they keep walking the leg).
-    NotIt {
-        object: String,
-        label: String,
-        walking_on: bool,
-    },
+    NotIt { object: String, label: String, walking_on: bool },
     /// The target is confirmed and locked. `certain` is false when no LLM double-checked it.
-    Found {
-        object: String,
-        support: Support,
-        clock: u8,
-        steps: u32,
-        certain: bool,
-    },
+    Found { object: String, support: Support, clock: u8, steps: u32, certain: bool },
     /// The LLM does not answer: identification goes on without it.
     CheckingUnavailable,
     /// The locked object is no longer where it was.
-    TargetGone {
-        object: String,
-    },
+    TargetGone { object: String },
     /// The user said the locked object is not the one: searching again.
-    UserRejected {
-        object: String,
-    },
+    UserRejected { object: String },
     /// "That's not it" with nothing found yet.
     NothingFoundYet,
     /// "What is around me": labels with their clock direction and steps, nearest first.
-    Surroundings {
-        items: Vec<(String, u8, u32)>,
-    },
+    Surroundings { items: Vec<(String, u8, u32)> },
     NothingAround,
     // Reaching (hand envelope).
     /// Small body turn so the torso faces the target.
-    ReachTurn {
-        side: Side,
-    },
+    ReachTurn { side: Side },
     /// Facing it, on entering the hand stage: its height zone, the posture that brings the hand
     /// there, and the touch route.
     /// there, the touch route and the tactile description (one utterance: said before any hand cue).
-    ReachContext {
-        zone: Option<HeightZone>,
-        posture: Option<Posture>,
-        anchors: Vec<String>,
-        relation: String,
-        tactile: Option<(String, bool)>,
-    },
+    ReachContext { zone: Option<HeightZone>, posture: Option<Posture>, anchors: Vec<String>, relation: String, tactile: Option<(String, bool)> },
     /// Large to small tactile anchors, and where the object is relative to the last large one.
-    TouchRoute {
-        anchors: Vec<String>,
-        relation: String,
-    },
+    TouchRoute { anchors: Vec<String>, relation: String },
     /// How the object feels; `generic` when from the built-in knowledge base.
-    Tactile {
-        description: String,
-        generic: bool,
-    },
+    Tactile { description: String, generic: bool },
     /// Move the hand: left/right, up/down, forward, in palms and forearms.
     HandCue(crate::reach::guide::HandCue),
     ShowHand,
@@ -189,49 +112,27 @@ pub enum Phrase {
     /// (a floor or low-shelf target): the hand cannot be seen there, so the user keeps
     /// reaching where they were sent and feels for it, rather than bringing the hand back up.
     HandOutOfView,
-    ReachRetry {
-        object: String,
-    },
+    ReachRetry { object: String },
     /// The palm touches the target.
-    Reached {
-        object: String,
-    },
-    MovedAway {
-        object: String,
-    },
+    Reached { object: String },
+    MovedAway { object: String },
     // The clock-direction tutorial (guide/tutorial.rs).
     /// What clock directions are, and the first one to face.
-    TutorialIntro {
-        clock: u8,
-    },
+    TutorialIntro { clock: u8 },
     /// Face this clock direction (relative to where the user faces now).
-    TutorialTurn {
-        clock: u8,
-    },
+    TutorialTurn { clock: u8 },
     /// Not facing it yet: keep turning toward `side`.
-    TutorialMore {
-        side: Side,
-    },
+    TutorialMore { side: Side },
     /// A direction not found in time; on to the next.
     TutorialSkip,
     /// Walk this many steps straight ahead; the count goes down.
-    TutorialWalk {
-        steps: u32,
-    },
+    TutorialWalk { steps: u32 },
     /// Steps still to walk.
-    TutorialCount {
-        steps: u32,
-    },
+    TutorialCount { steps: u32 },
     /// The end: how many of the asked directions were faced.
-    TutorialDone {
-        faced: usize,
-        asked: usize,
-    },
+    TutorialDone { faced: usize, asked: usize },
     /// The end, without the walk: the floor ahead is too short.
-    TutorialNoRoom {
-        faced: usize,
-        asked: usize,
-    },
+    TutorialNoRoom { faced: usize, asked: usize },
 }
 
 /// A posture that brings the hand to the object's height.
@@ -537,9 +438,12 @@ impl Phrase {
             Phrase::PassedTurn { clock } => format!("走过转弯处了，请转到{}点钟方向。", hour(*clock)),
             Phrase::OffRoute { clock, steps } => format!("偏离路线了。{}。", zh_turn_and_walk(*clock, *steps)),
             Phrase::Arrived { object, clock } => format!("停。{}就在手边，{}。", zh_object(object), zh_at_clock(*clock)),
-            Phrase::Unreachable { object, clock, steps } => {
-                format!("{}旁边没有能站的空位。最近的位置在{}，{}。", zh_object(object), zh_at_clock(*clock), zh_steps(*steps))
-            }
+            Phrase::Unreachable { object, clock, steps } => format!(
+                "{}旁边没有能站的空位。最近的位置在{}，{}。",
+                zh_object(object),
+                zh_at_clock(*clock),
+                zh_steps(*steps)
+            ),
             Phrase::NoRouteYet => "正在寻找路线。请慢慢转身。".into(),
             Phrase::UnmappedAhead => "前方还没有扫描到，请慢慢走。".into(),
             Phrase::DistanceMetres { metres, steps } => match metres_text(*metres) {
@@ -939,8 +843,7 @@ mod tests {
             })
         );
         assert_eq!(Phrase::TrackingRestored.cue(), None, "status asks for nothing");
-        let json = serde_json::to_string(&Phrase::Found { object: "cup".into(), support: Support::Floor, clock: 2, steps: 9, certain: true }.cue())
-            .unwrap_or_default();
+        let json = serde_json::to_string(&Phrase::Found { object: "cup".into(), support: Support::Floor, clock: 2, steps: 9, certain: true }.cue()).unwrap_or_default();
         assert_eq!(json, r#"{"kind":"found","clock":2,"steps":9}"#);
     }
 
@@ -1056,7 +959,10 @@ mod tests {
         assert_eq!(zh(Phrase::Arrived { object: "保温杯".into(), clock: 12 }), "停。保温杯就在手边，正前方。");
         assert_eq!(en(Phrase::Arrived { object: " ".into(), clock: 12 }), "Stop. The object is within reach, straight ahead.");
         let unreachable = Phrase::Unreachable { object: "bottle".into(), clock: 2, steps: 3 };
-        assert_eq!(en(unreachable.clone()), "The bottle can't be reached directly. The closest spot is at 2 o'clock, 3 steps away.");
+        assert_eq!(
+            en(unreachable.clone()),
+            "The bottle can't be reached directly. The closest spot is at 2 o'clock, 3 steps away."
+        );
         assert_eq!(zh(unreachable), "瓶子旁边没有能站的空位。最近的位置在2点钟方向，3步。");
     }
 

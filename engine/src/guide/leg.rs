@@ -69,14 +69,9 @@ pub enum LegStep {
     /// At (or near) the end, or out of time: scan here.
     Done,
     /// Turn back toward the end: this clock hour from the present facing, this far to go.
-    Correct {
-        clock: u8,
-        to_end_m: f32,
-    },
+    Correct { clock: u8, to_end_m: f32 },
     /// Stopped facing the leg's way, as at an obstacle: this way (unit world x, z) is blocked.
-    Blocked {
-        toward: Vec2,
-    },
+    Blocked { toward: Vec2 },
 }
 
 impl ExploreLeg {

@@ -129,7 +129,13 @@ impl RoutePlanner {
 
     /// Plan from `from_m` to the target on the current map. Keeps the previous route (from the
     /// user's current position on it) when it is still clear and not much longer than the new best.
-    pub fn plan(&mut self, map: &TraversabilityGrid, from_m: Vec2, target: &TargetBox, user_height_m: f32) -> Result<&Route, PlanFailure> {
+    pub fn plan(
+        &mut self,
+        map: &TraversabilityGrid,
+        from_m: Vec2,
+        target: &TargetBox,
+        user_height_m: f32,
+    ) -> Result<&Route, PlanFailure> {
         if map.width() == 0 {
             return Err(PlanFailure::NoMap);
         }
@@ -164,11 +170,9 @@ impl RoutePlanner {
         }
         let end_to_target_m = waypoints.last().map_or(f32::INFINITY, |e| distance_to_box_m(Vec2::from_array(*e), target));
         let fresh = Route { length_m: polyline_length_m(&waypoints), waypoints_m: waypoints, reaches_target: reaches, end_to_target_m };
-        let keep = self
-            .route
-            .as_ref()
-            .and_then(|old| remaining_if_clear(old, from_m, start, grid, origin))
-            .filter(|old| old.reaches_target == fresh.reaches_target && old.length_m <= fresh.length_m * (1.0 + KEEP_RATIO) + KEEP_MARGIN_M);
+        let keep = self.route.as_ref().and_then(|old| remaining_if_clear(old, from_m, start, grid, origin)).filter(|old| {
+            old.reaches_target == fresh.reaches_target && old.length_m <= fresh.length_m * (1.0 + KEEP_RATIO) + KEEP_MARGIN_M
+        });
         self.route = Some(keep.unwrap_or(fresh));
         self.route.as_ref().ok_or(PlanFailure::NoMap)
     }
@@ -357,10 +361,14 @@ fn remaining_if_clear(old: &Route, from_m: Vec2, start: Cell, grid: &Grid, origi
 
 /// Index of the polyline segment nearest `p`, and the distance to it.
 pub fn nearest_segment(points: &[Vec2], p: Vec2) -> Option<(usize, f32)> {
-    points.windows(2).enumerate().map(|(i, w)| (i, distance_to_segment_m(p, w[0], w[1]))).fold(None, |best: Option<(usize, f32)>, (i, d)| match best {
-        Some((_, bd)) if bd <= d => best,
-        _ => Some((i, d)),
-    })
+    points
+        .windows(2)
+        .enumerate()
+        .map(|(i, w)| (i, distance_to_segment_m(p, w[0], w[1])))
+        .fold(None, |best: Option<(usize, f32)>, (i, d)| match best {
+            Some((_, bd)) if bd <= d => best,
+            _ => Some((i, d)),
+        })
 }
 
 pub fn distance_to_segment_m(p: Vec2, a: Vec2, b: Vec2) -> f32 {

@@ -19,7 +19,8 @@ pub enum SpeechClass {
 
 impl SpeechClass {
     /// Every class, the most important first: the order in which pending items are considered.
-    pub const HIGHEST_FIRST: [SpeechClass; 4] = [SpeechClass::Safety, SpeechClass::Correction, SpeechClass::Progress, SpeechClass::Description];
+    pub const HIGHEST_FIRST: [SpeechClass; 4] =
+        [SpeechClass::Safety, SpeechClass::Correction, SpeechClass::Progress, SpeechClass::Description];
 
     pub fn priority(self) -> Priority {
         match self {
