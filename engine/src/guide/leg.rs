@@ -88,7 +88,9 @@ impl ExploreLeg {
     /// out. A correction restarts the leg from here.
     pub fn on_pose(&mut self, t_s: f64, body_m: Vec2, facing: Vec2, heard: bool) -> LegStep {
         let to_end = self.end_m - body_m;
-        let arrived = to_end.length() <= (ARRIVED_FRACTION * self.length_m).max(ARRIVED_MIN_M);
+        // Never more than half the leg: a short leg around a chair would be over the moment it
+        // is said, and the next one planned to the same turn again, frame after frame.
+        let arrived = to_end.length() <= (ARRIVED_FRACTION * self.length_m).max(ARRIVED_MIN_M).min(0.5 * self.length_m);
         if body_m.distance(self.moved_at_m) >= STILL_M {
             self.moved_at_m = body_m;
             self.moved_s = t_s;
@@ -234,6 +236,14 @@ mod tests {
         assert_eq!(leg.on_pose(1.0, Vec2::ZERO, facing(90.0), true), LegStep::OnCourse);
         assert_eq!(leg.on_pose(2.0, Vec2::new(2.0, 0.0), facing(90.0), true), LegStep::OnCourse);
         assert_eq!(leg.on_pose(5.0, Vec2::new(2.0, 0.0), facing(90.0), true), LegStep::Done);
+    }
+
+    #[test]
+    fn a_short_leg_is_not_over_before_it_is_walked() {
+        // A 0.4 m step around a chair: within the usual 0.6 m tolerance from its start.
+        let mut leg = ExploreLeg::new(Vec2::new(0.4, 0.0), 0.4, Vec2::ZERO, 0.0);
+        assert_eq!(leg.on_pose(0.1, Vec2::ZERO, facing(90.0), false), LegStep::OnCourse);
+        assert_eq!(leg.on_pose(3.0, Vec2::new(0.25, 0.0), facing(90.0), true), LegStep::Done);
     }
 
     #[test]

@@ -185,9 +185,16 @@ impl Mover {
             }
             lean
         };
-        let mut lean = lean_for(self, COMFORT_LEAN_RAD);
+        // A hand sent down toward the floor goes down first, squatting and then leaning all the
+        // way: stepping forward brings the shoulder no nearer a point below it, and puts the feet
+        // where the hand is going.
+        let deepest_m = DEEP_SQUAT_OF_STATURE * self.body.height_m;
+        let low = goal.y < self.body.right_shoulder(&self.state_with_lean(COMFORT_LEAN_RAD)).y - 0.7 * reach;
+        let mut lean = lean_for(self, if low { MAX_LEAN_RAD } else { COMFORT_LEAN_RAD });
         let short_m = self.body.right_shoulder(&self.state_with_lean(lean)).distance(goal) - reach;
-        if short_m > 0.01 {
+        if short_m > 0.01 && low && self.crouch_m < deepest_m {
+            self.crouch_m = (self.crouch_m + KNEEL_RATE_M_S * dt_s).min(deepest_m);
+        } else if short_m > 0.01 {
             let (_, forward) = self.axes();
             let ahead = Vec2::new(forward.x, forward.z);
             let done_m = self.shuffled.filter(|(g, _)| g.distance(goal) < 0.01).map_or(0.0, |(_, d)| d);
@@ -202,7 +209,7 @@ impl Mover {
                 lean = lean_for(self, MAX_LEAN_RAD);
                 let low = goal.y < self.body.right_shoulder(&self.state_with_lean(lean)).y - 0.7 * reach;
                 if low && self.body.right_shoulder(&self.state_with_lean(lean)).distance(goal) > reach {
-                    self.crouch_m = (self.crouch_m + KNEEL_RATE_M_S * dt_s).min(DEEP_SQUAT_OF_STATURE * self.body.height_m);
+                    self.crouch_m = (self.crouch_m + KNEEL_RATE_M_S * dt_s).min(deepest_m);
                 }
             }
         }
@@ -276,5 +283,35 @@ impl Mover {
         let (right, forward) = self.axes();
         let chest = Vec3::new(self.pos_m.x, self.body.chest_height_m - self.crouch_m - 0.15, self.pos_m.y);
         chest + forward * 0.45 + right * 0.06
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::options::SimOptions;
+
+    #[test]
+    fn a_hand_sent_to_the_floor_goes_down_before_the_feet_step_forward() {
+        let room = Room::from_json(include_str!("../../../../fixtures/rooms/L1.json")).expect("L1 parses");
+        let opts = SimOptions::default();
+        let body = BodyModel::new(1.70, &opts.camera, &mut Rng::new(1));
+        let mut m = Mover::new(&room, body);
+        // The start is in open floor; the middle of a thermos on the floor 0.45 m ahead, a little to the right:
+        // within reach of a squat and a lean, so no step is needed.
+        let (right, forward) = m.axes();
+        let start = m.pos_m;
+        let goal = Vec3::new(start.x, 0.12, start.y) + forward * 0.45 + right * 0.05;
+        m.palm_goal_m = Some(goal);
+        let mut reached = false;
+        for _ in 0..600 {
+            reached = m.move_hand(1.0 / 60.0, None);
+            if reached {
+                break;
+            }
+        }
+        assert!(m.crouch_m > 0.3, "squatted: {}", m.crouch_m);
+        assert!(m.pos_m.distance(start) < 0.05, "did not step onto it: moved {}", m.pos_m.distance(start));
+        assert!(reached && m.palm_m.is_some_and(|p| p.distance(goal) < 0.05), "the palm is there: {:?} for {goal}", m.palm_m);
     }
 }
