@@ -49,6 +49,9 @@ const SCANNING_PROGRESS_RAD: f32 = 0.35;
 /// tip ahead, plus the body's half-width), so the way around it starts at once.
 pub const FELT_AHEAD_M: f32 = 0.45;
 pub const FELT_RADIUS_M: f32 = 0.3;
+/// A felt obstacle is forgotten this long after it was felt: a person who stood in a doorway
+/// or a bag since picked up must not close the way for good (the map keeps what it sees).
+pub const FELT_FOR_S: f64 = 120.0;
 
 /// "What is around me" names at most this many things.
 pub const SURROUNDINGS_ITEMS: usize = 4;
@@ -395,6 +398,8 @@ impl Engine {
         if matches!(self.stage, Stage::Searching | Stage::Walking) {
             self.walk.on_camera(&frame);
         }
+        self.tour_planner.forget_felt_before(t_s - FELT_FOR_S);
+        self.walk.forget_felt_before(t_s - FELT_FOR_S);
         self.guide_walk(t_s, &frame);
         self.guide_reach(t_s, &frame);
         self.guide_tutorial(t_s, &frame);
@@ -479,8 +484,8 @@ impl Engine {
                     let leg_end = leg.end_m();
                     self.explore_leg = None;
                     let felt_m = body + toward * FELT_AHEAD_M;
-                    self.tour_planner.add_felt_obstacle(felt_m, FELT_RADIUS_M);
-                    self.walk.add_felt_obstacle(felt_m, FELT_RADIUS_M);
+                    self.tour_planner.add_felt_obstacle(felt_m, FELT_RADIUS_M, t_s);
+                    self.walk.add_felt_obstacle(felt_m, FELT_RADIUS_M, t_s);
                     let height_m = self.config.user_height_m;
                     match self.explorer.detour(self.mapper.grid(), &mut self.tour_planner, body, leg_end, height_m) {
                         Some(next) => self.start_leg(t_s, body, fw, next, true),

@@ -509,7 +509,7 @@ pub(crate) mod tests {
         let mut e = Explorer::default();
         let (at, end) = (Vec2::new(4.0, 6.0), Vec2::new(1.0, 6.0));
         let bag = Vec2::new(3.55, 6.0);
-        planner.add_felt_obstacle(bag, 0.3);
+        planner.add_felt_obstacle(bag, 0.3, 0.0);
         let first = e.detour(&grid, &mut planner, at, end, 1.70).expect("a way around");
         assert!(first.direction.dot(Vec2::NEG_X) < 0.95, "not straight on into it: {first:?}");
         let (legs, stop) = walk_tour(&mut e, &grid, &mut planner, at, first);
@@ -526,7 +526,7 @@ pub(crate) mod tests {
         let mut boxed = RoutePlanner::default();
         for k in 0..8 {
             let a = k as f32 * std::f32::consts::TAU / 8.0;
-            boxed.add_felt_obstacle(at + Vec2::new(a.cos(), a.sin()) * 0.6, 0.35);
+            boxed.add_felt_obstacle(at + Vec2::new(a.cos(), a.sin()) * 0.6, 0.35, 0.0);
         }
         assert!(Explorer::default().detour(&grid, &mut boxed, at, end, 1.70).is_none());
     }

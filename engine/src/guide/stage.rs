@@ -109,9 +109,14 @@ impl WalkStage {
         self.guide.steps.on_position(Vec2::new(p[0], p[2]));
     }
 
-    /// Something the user was stopped by at `centre_m` (world x, z): routes keep out of it.
-    pub fn add_felt_obstacle(&mut self, centre_m: glam::Vec2, radius_m: f32) {
-        self.planner.add_felt_obstacle(centre_m, radius_m);
+    /// Something the user was stopped by at `centre_m` (world x, z), at `t_s`: routes keep out
+    /// of it until it is forgotten.
+    pub fn add_felt_obstacle(&mut self, centre_m: glam::Vec2, radius_m: f32, t_s: f64) {
+        self.planner.add_felt_obstacle(centre_m, radius_m, t_s);
+    }
+
+    pub fn forget_felt_before(&mut self, t_s: f64) {
+        self.planner.forget_felt_before(t_s);
     }
 
     pub fn arrived(&self) -> bool {

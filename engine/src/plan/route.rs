@@ -90,10 +90,20 @@ pub struct RoutePlanner {
     grid_key: Option<(u64, [u32; 6], u64)>,
     origin_m: Vec2,
     route: Option<Route>,
-    /// Obstacles the user ran into that the map does not show (world x, z centre, radius m),
-    /// oldest first, and a count of every one ever added (part of the grid's key).
-    felt_m: Vec<(Vec2, f32)>,
-    felt_added: u64,
+    /// Obstacles the user ran into that the map does not show, oldest first, and a count of
+    /// every change to them (part of the grid's key).
+    felt: Vec<FeltObstacle>,
+    felt_revision: u64,
+}
+
+/// Something the user was stopped by that the map may not show.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FeltObstacle {
+    /// World (x, z) and how far around it the body's centre keeps out.
+    pub centre_m: Vec2,
+    pub radius_m: f32,
+    /// When it was felt (session time).
+    pub felt_s: f64,
 }
 
 /// At most this many felt obstacles are kept (the oldest is dropped): the map catches up with
@@ -109,22 +119,33 @@ impl RoutePlanner {
         self.route = None;
     }
 
-    /// Something the user cannot walk through at `centre_m` (world x, z), `radius_m` across,
-    /// that the map may not show (the cane found it, the user stopped at it): routes keep out of
-    /// it from now on. Non-finite or non-positive input is ignored.
-    pub fn add_felt_obstacle(&mut self, centre_m: Vec2, radius_m: f32) {
-        if !centre_m.is_finite() || !(radius_m > 0.0 && radius_m.is_finite()) {
+    /// Something the user cannot walk through at `centre_m` (world x, z), `radius_m` around,
+    /// that the map may not show (the cane found it, the user stopped at it), felt at `t_s`:
+    /// routes keep out of it until `forget_felt_before` drops it. Non-finite or non-positive
+    /// input is ignored.
+    pub fn add_felt_obstacle(&mut self, centre_m: Vec2, radius_m: f32, t_s: f64) {
+        if !centre_m.is_finite() || !(radius_m > 0.0 && radius_m.is_finite()) || !t_s.is_finite() {
             return;
         }
-        if self.felt_m.len() >= MAX_FELT_OBSTACLES {
-            self.felt_m.remove(0);
+        if self.felt.len() >= MAX_FELT_OBSTACLES {
+            self.felt.remove(0);
         }
-        self.felt_m.push((centre_m, radius_m.min(1.0)));
-        self.felt_added += 1;
+        self.felt.push(FeltObstacle { centre_m, radius_m: radius_m.min(1.0), felt_s: t_s });
+        self.felt_revision += 1;
     }
 
-    pub fn felt_obstacles_m(&self) -> &[(Vec2, f32)] {
-        &self.felt_m
+    /// Drop what was felt before `t_s`: a person who stood in a doorway, or a bag picked up,
+    /// must not close the way for the rest of the session.
+    pub fn forget_felt_before(&mut self, t_s: f64) {
+        let before = self.felt.len();
+        self.felt.retain(|f| f.felt_s >= t_s);
+        if self.felt.len() != before {
+            self.felt_revision += 1;
+        }
+    }
+
+    pub fn felt_obstacles(&self) -> &[FeltObstacle] {
+        &self.felt
     }
 
     /// Plan from `from_m` to the target on the current map. Keeps the previous route (from the
@@ -188,7 +209,7 @@ impl RoutePlanner {
     /// grid reaches beyond the mapped area to the target's surroundings (unknown there), so a
     /// target seen from afar can be planned to before the floor around it is mapped.
     fn refresh_grid(&mut self, map: &TraversabilityGrid, target: &TargetBox, user_height_m: f32) {
-        let key = (map.revision(), target_key(target), self.felt_added);
+        let key = (map.revision(), target_key(target), self.felt_revision);
         if self.grid_key == Some(key) && self.grid.is_some() {
             return;
         }
@@ -217,9 +238,9 @@ impl RoutePlanner {
                     continue;
                 }
                 let (class, clearance_m) = (map.class_at(mi as u32, mj as u32), map.clearance_at_m(mi as u32, mj as u32));
-                let felt = !self.felt_m.is_empty() && {
+                let felt = !self.felt.is_empty() && {
                     let centre_m = Vec2::new((i0 + x as i64) as f32 + 0.5, (j0 + y as i64) as f32 + 0.5) * CELL_M;
-                    self.felt_m.iter().any(|(c, r)| c.distance(centre_m) <= *r)
+                    self.felt.iter().any(|f| f.centre_m.distance(centre_m) <= f.radius_m)
                 };
                 let walkable = matches!(class, CellClass::Free | CellClass::Unknown) && clearance_m >= radius_m && !felt;
                 passable[k] = walkable;
@@ -503,21 +524,30 @@ mod tests {
         let straight = planner.plan(&grid, from, &target, 1.7).cloned().unwrap();
         assert_eq!(straight.waypoints_m.len(), 2, "{straight:?}");
         let bag = Vec2::new(1.0, 2.5);
-        planner.add_felt_obstacle(Vec2::new(f32::NAN, 1.0), 0.3);
-        planner.add_felt_obstacle(bag, -1.0);
-        planner.add_felt_obstacle(bag, f32::INFINITY);
-        assert!(planner.felt_obstacles_m().is_empty());
-        planner.add_felt_obstacle(bag, 0.3);
+        planner.add_felt_obstacle(Vec2::new(f32::NAN, 1.0), 0.3, 1.0);
+        planner.add_felt_obstacle(bag, -1.0, 1.0);
+        planner.add_felt_obstacle(bag, f32::INFINITY, 1.0);
+        planner.add_felt_obstacle(bag, 0.3, f64::NAN);
+        assert!(planner.felt_obstacles().is_empty());
+        planner.add_felt_obstacle(bag, 0.3, 10.0);
         planner.clear();
         let around = planner.plan(&grid, from, &target, 1.7).cloned().unwrap();
         assert!(around.reaches_target && around.waypoints_m.len() >= 3, "{around:?}");
         assert!(along(&around).iter().all(|p| p.distance(bag) > 0.3 - CELL_M), "keeps out of it: {around:?}");
+        // Forgotten in time, the way is straight again.
+        planner.forget_felt_before(5.0);
+        assert_eq!(planner.felt_obstacles().len(), 1, "felt at 10 s, kept");
+        planner.forget_felt_before(10.5);
+        assert!(planner.felt_obstacles().is_empty());
+        planner.clear();
+        assert_eq!(planner.plan(&grid, from, &target, 1.7).cloned().unwrap().waypoints_m.len(), 2);
         // Only the newest few are kept.
+        planner.add_felt_obstacle(bag, 0.3, 20.0);
         for k in 0..MAX_FELT_OBSTACLES {
-            planner.add_felt_obstacle(Vec2::new(0.3 + 0.01 * k as f32, 5.5), 0.1);
+            planner.add_felt_obstacle(Vec2::new(0.3 + 0.01 * k as f32, 5.5), 0.1, 21.0);
         }
-        assert_eq!(planner.felt_obstacles_m().len(), MAX_FELT_OBSTACLES);
-        assert!(planner.felt_obstacles_m().iter().all(|(c, _)| c.distance(bag) > 1.0), "the oldest went first");
+        assert_eq!(planner.felt_obstacles().len(), MAX_FELT_OBSTACLES);
+        assert!(planner.felt_obstacles().iter().all(|f| f.centre_m.distance(bag) > 1.0), "the oldest went first");
     }
 
     #[test]
