@@ -200,8 +200,7 @@ impl RoutePlanner {
 
     fn cell_of(&self, p_m: Vec2) -> Option<Cell> {
         let grid = self.grid.as_ref()?;
-        let q = (p_m - self.origin_m) / CELL_M;
-        (q.x >= 0.0 && q.y >= 0.0 && (q.x as u32) < grid.width() && (q.y as u32) < grid.height()).then(|| Cell::new(q.x as u32, q.y as u32))
+        world_cell(self.origin_m, p_m).filter(|c| grid.contains(*c))
     }
 
     /// Rebuild the planning grid when the map or the target changed: passable = free or unknown
@@ -238,11 +237,7 @@ impl RoutePlanner {
                     continue;
                 }
                 let (class, clearance_m) = (map.class_at(mi as u32, mj as u32), map.clearance_at_m(mi as u32, mj as u32));
-                let felt = !self.felt.is_empty() && {
-                    let centre_m = Vec2::new((i0 + x as i64) as f32 + 0.5, (j0 + y as i64) as f32 + 0.5) * CELL_M;
-                    self.felt.iter().any(|f| f.centre_m.distance(centre_m) <= f.radius_m)
-                };
-                let walkable = matches!(class, CellClass::Free | CellClass::Unknown) && clearance_m >= radius_m && !felt;
+                let walkable = matches!(class, CellClass::Free | CellClass::Unknown) && clearance_m >= radius_m;
                 passable[k] = walkable;
                 if !walkable {
                     continue;
@@ -253,6 +248,22 @@ impl RoutePlanner {
                     cost += UNKNOWN_COST_CELLS;
                 }
                 extra[k] = (cost * COST_ORTHOGONAL as f32) as u64;
+            }
+        }
+        // Felt obstacles close the cells whose centres they cover (only the few cells each one
+        // spans are visited).
+        for f in &self.felt {
+            let span = |c: f32, lo: i64, n: u32| ((cell(c - f.radius_m) - lo).max(0), (cell(c + f.radius_m) - lo).min(n as i64 - 1));
+            let ((x0, x1), (y0, y1)) = (span(f.centre_m.x, i0, w), span(f.centre_m.y, j0, h));
+            for y in y0..=y1 {
+                for x in x0..=x1 {
+                    let centre_m = Vec2::new((i0 + x) as f32 + 0.5, (j0 + y) as f32 + 0.5) * CELL_M;
+                    if f.centre_m.distance(centre_m) <= f.radius_m {
+                        let k = y as usize * w as usize + x as usize;
+                        passable[k] = false;
+                        extra[k] = 0;
+                    }
+                }
             }
         }
         let Some(mut grid) = Grid::from_passable(w, h, passable) else { return };
@@ -280,10 +291,7 @@ fn deepen_end(grid: &Grid, origin_m: Vec2, waypoints: &mut Vec<[f32; 2]>, target
     let (Some(along), Some(toward)) = ((end - prev).try_normalize(), (nearest - end).try_normalize()) else { return };
     let straight = along.dot(toward) >= APPROACH_STRAIGHT_COS;
     let dir = if straight { along } else { toward };
-    let passable = |p: Vec2| {
-        let q = (p - origin_m) / CELL_M;
-        q.x >= 0.0 && q.y >= 0.0 && grid.is_passable_at(q.x as i64, q.y as i64)
-    };
+    let passable = |p: Vec2| world_cell(origin_m, p).is_some_and(|c| grid.is_passable(c));
     let probes = (APPROACH_DEPTH_M / APPROACH_PROBE_M).round() as u32;
     let mut best = end;
     for k in 1..=probes {
@@ -302,6 +310,13 @@ fn deepen_end(grid: &Grid, origin_m: Vec2, waypoints: &mut Vec<[f32; 2]>, target
     } else {
         waypoints.push(best.to_array());
     }
+}
+
+/// The planning grid's cell holding world point `p_m` (x, z), for a grid whose corner is at
+/// `origin_m`; `None` below or left of it (callers check the far sides against their grid).
+fn world_cell(origin_m: Vec2, p_m: Vec2) -> Option<Cell> {
+    let q = (p_m - origin_m) / CELL_M;
+    (q.x >= 0.0 && q.y >= 0.0).then(|| Cell::new(q.x as u32, q.y as u32))
 }
 
 /// The planning grid reaches this far beyond the reach around the target.
@@ -366,10 +381,7 @@ fn remaining_if_clear(old: &Route, from_m: Vec2, start: Cell, grid: &Grid, origi
     let (seg, _) = nearest_segment(&pts, from_m)?;
     let mut waypoints = vec![from_m.to_array()];
     waypoints.extend(pts.iter().skip(seg + 1).map(|p| p.to_array()));
-    let cell = |p: [f32; 2]| {
-        let q = (Vec2::from_array(p) - origin_m) / CELL_M;
-        (q.x >= 0.0 && q.y >= 0.0).then(|| Cell::new(q.x as u32, q.y as u32))
-    };
+    let cell = |p: [f32; 2]| world_cell(origin_m, Vec2::from_array(p));
     for (k, pair) in waypoints.windows(2).enumerate() {
         let a = if k == 0 { start } else { cell(pair[0])? };
         let b = cell(pair[1])?;
