@@ -77,6 +77,8 @@ pub struct Entity {
     pub status: EntityStatus,
     /// Distance from the camera at the last observation.
     pub range_m: f32,
+    /// The nearest it was ever measured from: how well its size is known.
+    pub closest_m: f32,
     /// Some box of it was cut by the image border (close up, or at the edge of the picture):
     /// its measured height may be only the part that was in view.
     pub seen_cut: bool,
@@ -100,6 +102,7 @@ impl Entity {
             llm_failures: 0,
             status: EntityStatus::Tracking,
             range_m: m.range_m,
+            closest_m: m.range_m,
             seen_cut: m.truncated,
         }
     }
@@ -132,6 +135,7 @@ impl Entity {
         self.centre_m = Vec3::new(axis(&|m| m.0.x), axis(&|m| m.0.y), axis(&|m| m.0.z));
         self.half_m = Vec3::new(axis(&|m| m.1.x), axis(&|m| m.1.y), axis(&|m| m.1.z));
         self.range_m = m.range_m;
+        self.closest_m = self.closest_m.min(m.range_m);
     }
 
     /// A detector box matched to this entity, with its view for the vote.

@@ -79,6 +79,8 @@ const PROMPT_NEIGHBOURS: usize = 5;
 const NEIGHBOUR_RADIUS_M: f32 = 1.5;
 /// A far sighting is dropped once the camera is this close to it: the depth places it there.
 const FAR_LEAD_REACHED_M: f32 = 2.0;
+/// Measured from this near, an entity's size is known well enough to rule it out as a lead.
+const SIZE_KNOWN_WITHIN_M: f32 = 2.5;
 /// A locked box is this much larger than the entity's box (its measurement error).
 const LOCK_MARGIN_M: f32 = 0.01;
 
@@ -485,11 +487,9 @@ impl GroundStage {
             if matches!(e.status, EntityStatus::Rejected | EntityStatus::Target) || e.hits < MIN_CANDIDATE_HITS {
                 continue;
             }
-            let level = local.iter().take(2).filter(|f| f.score >= 0.2).map(|f| wanted.matches(&f.key)).max().unwrap_or(Match::None);
+            let level = detector_level(&local, &wanted);
             let (width, height) = e.size_m();
-            // A thing only ever seen cut by the picture's edge may be taller than it measures.
-            let size_ok = wanted.size_fits(width, height, SIZE_SLACK) || e.seen_cut && wanted.size_fits_cut(width, height, SIZE_SLACK);
-            if level == Match::None || !size_ok {
+            if level == Match::None || !size_plausible(e, &wanted) {
                 if e.status == EntityStatus::Candidate && !self.pending.iter().any(|p| p.entity_id == e.id) {
                     self.entities[i].status = EntityStatus::Tracking;
                 }
@@ -767,28 +767,39 @@ impl GroundStage {
         !self.pending.is_empty()
     }
 
-    /// Where the wanted thing may be (world x, z): entities a detector box named as it or as a
-    /// class that stands in for it (and of a plausible width), not ruled out, farther than
-    /// `min_range_m` from `position_m`, most evidence first; then far sightings a few boxes
-    /// agree on (`sighting.rs`), which the depth has not placed yet. Walking closer lets the
-    /// detector, the depth and the LLM look properly at what was only glimpsed from afar.
+    /// Where the wanted thing may be (world x, z), nearest first, farther than `min_range_m`
+    /// from `position_m`: entities whose two best detector labels name it or a class that
+    /// stands in for it, not ruled out, and far sightings a few boxes agree on (`sighting.rs`),
+    /// which the depth has not placed yet. Walking closer lets the detector, the depth and the
+    /// LLM look properly at what was only glimpsed from afar.
+    ///
+    /// Nearest first, not most seen first: every lead is a cup-like thing only the LLM can tell
+    /// apart, and the look-alike seen most is the one nearest the user's past scans (the study
+    /// walked back to a mug for a minute while the thermos was a far sighting). An entity seen
+    /// close enough to know its size, and of a size the wanted thing cannot have, is no lead;
+    /// one the LLM has answered against so far comes after every other.
     pub fn leads(&self, position_m: Vec2, min_range_m: f32) -> Vec<Vec2> {
         let Some(wanted) = self.wanted.as_ref() else {
             return Vec::new();
         };
-        let mut list: Vec<(f32, u32, Vec2)> = self
+        // (answered against, distance, where)
+        let mut list: Vec<(bool, f32, Vec2)> = self
             .entities
             .iter()
             .filter(|e| !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
-            .filter(|e| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
+            .filter(|e| detector_level(&fuse(e, false), wanted) >= Match::Proxy)
             .filter(|e| wanted.size_fits_cut(e.size_m().0, 0.0, SIZE_SLACK))
-            .map(|e| (Vec2::new(e.centre_m.x, e.centre_m.z).distance(position_m), e.hits, Vec2::new(e.centre_m.x, e.centre_m.z)))
-            .filter(|(d, _, _)| *d >= min_range_m)
+            .filter(|e| e.closest_m > SIZE_KNOWN_WITHIN_M || size_plausible(e, wanted))
+            .map(|e| {
+                let agree = e.opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
+                let at = Vec2::new(e.centre_m.x, e.centre_m.z);
+                (e.opinions.len() > 2 * agree, at.distance(position_m), at)
+            })
             .collect();
-        list.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.total_cmp(&b.0)));
-        let placed = list.into_iter().map(|(_, _, c)| c);
-        let far = self.far_leads().into_iter().filter(|p| p.distance(position_m) >= min_range_m);
-        placed.chain(far).collect()
+        list.extend(self.far_leads().into_iter().map(|p| (false, p.distance(position_m), p)));
+        list.retain(|(_, d, _)| *d >= min_range_m);
+        list.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        list.into_iter().map(|(_, _, at)| at).collect()
     }
 
     /// Far sightings a few boxes agree on (world x, z), most boxes first.
@@ -834,6 +845,19 @@ impl GroundStage {
             counts: self.counts,
         }
     }
+}
+
+/// How well what the detector and the views call an entity (its two best local labels, of any
+/// weight) matches the wanted thing: a chair once boxed as a "cup" is no cup.
+fn detector_level(local: &[super::vote::Fused], wanted: &Wanted) -> Match {
+    local.iter().take(2).filter(|f| f.score >= 0.2).map(|f| wanted.matches(&f.key)).max().unwrap_or(Match::None)
+}
+
+/// Whether the entity's measured size fits the wanted thing (within [`SIZE_SLACK`]): a thing
+/// only ever seen cut by the picture's edge may be taller than it measures.
+fn size_plausible(e: &Entity, wanted: &Wanted) -> bool {
+    let (width, height) = e.size_m();
+    wanted.size_fits(width, height, SIZE_SLACK) || e.seen_cut && wanted.size_fits_cut(width, height, SIZE_SLACK)
 }
 
 /// The name to say for an entity: the LLM's label when it answered, else the best local label.

@@ -385,3 +385,38 @@ fn a_box_the_depth_places_is_an_entity_and_no_far_lead() {
     assert_eq!(rig.engine.ground().entities().len(), 1);
     assert!(rig.engine.ground().far_leads().is_empty());
 }
+
+#[test]
+fn leads_come_nearest_first_and_what_the_llm_or_a_close_look_ruled_out_comes_last_or_not_at_all() {
+    // A paper cup 3 m ahead (too far to know it is too short), a steel bottle 3.5 m ahead
+    // (right), a thermos glimpsed 9 m away (left), and a mug 2 m ahead (left) too short for a
+    // thermos, seen close enough to know.
+    let paper_cup: (Vec3, Vec3) = (PAPER_CUP.0 - Vec3::Z * 0.5, PAPER_CUP.1);
+    let bottle: (Vec3, Vec3) = (Vec3::new(0.6, -0.3, -3.5), Vec3::new(0.035, 0.11, 0.035));
+    let far: (Vec3, Vec3) = (Vec3::new(-1.0, -0.3, -9.0), Vec3::new(0.037, 0.10, 0.037));
+    let mug: (Vec3, Vec3) = (Vec3::new(-0.5, -0.4, -2.0), Vec3::new(0.045, 0.04, 0.045));
+    let scene = [paper_cup, bottle, far, mug];
+    let boxes = [("cup", 0.6, paper_cup), ("bottle", 0.6, bottle), ("bottle", 0.5, far), ("cup", 0.6, mug)];
+    let mut rig = Rig::new(true);
+    rig.say("find my thermos");
+    for _ in 0..8 {
+        rig.frame_in(12.0, &scene, &boxes);
+    }
+    let ground = rig.engine.ground();
+    let placed_at = |z: f32| ground.entities().iter().find(|e| (e.centre_m.z - z).abs() < 0.2).map(|e| glam::Vec2::new(e.centre_m.x, e.centre_m.z));
+    let (Some(cup), Some(steel)) = (placed_at(-3.0), placed_at(-3.5)) else {
+        panic!("the cup and the bottle are placed: {:?}", ground.entities());
+    };
+    assert!(placed_at(-2.0).is_some(), "the mug is placed too");
+    let [glimpse] = ground.far_leads()[..] else {
+        panic!("one far lead: {:?}", ground.far_leads());
+    };
+    assert_eq!(ground.leads(glam::Vec2::ZERO, 0.0), vec![cup, steel, glimpse], "nearest first; no mug");
+    // The LLM calls the bottle a water bottle: it is still a lead (one answer may be wrong),
+    // but the last one.
+    let bottle_request = rig.requests().into_iter().find(|r| (r.entity_min_m[2] + r.entity_max_m[2]) / 2.0 < -3.2).expect("the bottle is checked");
+    rig.answer(bottle_request.id, "steel water bottle", 0.9);
+    assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0), vec![cup, glimpse, steel]);
+    // Leads nearer than asked for are left out.
+    assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 3.2), vec![glimpse, steel]);
+}

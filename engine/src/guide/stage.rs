@@ -190,21 +190,25 @@ impl WalkStage {
             }
         }
         say.append(&mut more);
-        if let Some(phrase) = self.reprompt(t_s, position_m, facing, !say.is_empty()) {
+        if let Some(phrase) = self.reprompt(t_s, position_m, facing, !say.is_empty(), act_from_s) {
             say.push(Say { phrase, class: SpeechClass::Progress });
         }
         (say, req)
     }
 
-    /// The way again, for a user who has stood still this long with nothing said.
-    fn reprompt(&mut self, t_s: f64, position_m: Vec2, facing: Vec2, said: bool) -> Option<Phrase> {
+    /// The way again, for a user who has stood still this long with nothing said, counted from
+    /// when they could act on what was last said (`act_from_s`: the end of its speech and a
+    /// reaction). An instruction queued behind a long "found" sentence is heard seconds after it
+    /// was decided; counted from then, the study's participants were told the turn again just
+    /// as they began it, and turned twice.
+    fn reprompt(&mut self, t_s: f64, position_m: Vec2, facing: Vec2, said: bool, act_from_s: f64) -> Option<Phrase> {
         let moved = self.still_since.is_none_or(|(_, p, f)| p.distance(position_m) > STILL_MOVE_M || f.angle_to(facing).abs().to_degrees() > STILL_TURN_DEG);
         if said || moved {
             self.still_since = Some((t_s, position_m, facing));
             return None;
         }
         let (since_s, ..) = self.still_since?;
-        if t_s - since_s < REPROMPT_S {
+        if t_s - since_s.max(act_from_s) < REPROMPT_S {
             return None;
         }
         self.still_since = Some((t_s, position_m, facing));

@@ -29,6 +29,7 @@ use super::oracle::{LlmOracle, OracleOptions};
 use super::room::Room;
 use super::run::Simulator;
 use super::{BodyModel, SimError, Walker};
+use crate::ground::{EntityStatus, Match};
 use crate::input::{Input, SettingsPatch};
 use crate::output::{Cue, Output};
 use crate::rng::Rng;
@@ -282,6 +283,9 @@ fn run_engine(
     let mut traced_turns: Vec<[i32; 2]> = Vec::new();
     // And the far sightings the search may walk toward, whenever they move (50 cm).
     let mut traced_leads: Vec<[i32; 2]> = Vec::new();
+    // And the placed look-alikes still in question (where, hits, LLM answers), whenever one
+    // is added, moves or is answered about.
+    let mut traced_placed: Vec<(u32, [i32; 2], usize)> = Vec::new();
     while let Some((t_s, input)) = sim.next() {
         if let Some(t) = trace.as_deref_mut() {
             let leads = engine.ground().far_leads();
@@ -290,6 +294,26 @@ fn run_engine(
                 let shown: Vec<String> = leads.iter().map(|p| format!("({:.1}, {:.1})", p.x, p.y)).collect();
                 t.push(format!("  {t_s:7.3}   engine far sightings: [{}]", shown.join(" ")));
                 traced_leads = cells;
+            }
+            let ground = engine.ground();
+            let in_question: Vec<&crate::ground::Entity> = match ground.wanted() {
+                Some(wanted) => ground
+                    .entities()
+                    .iter()
+                    .filter(|e| e.hits >= crate::ground::stage::MIN_CANDIDATE_HITS && !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
+                    .filter(|e| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
+                    .collect(),
+                None => Vec::new(),
+            };
+            let placed: Vec<(u32, [i32; 2], usize)> =
+                in_question.iter().map(|e| (e.id, [(e.centre_m.x * 2.0).round() as i32, (e.centre_m.z * 2.0).round() as i32], e.opinions.len())).collect();
+            if placed != traced_placed {
+                let shown: Vec<String> = in_question
+                    .iter()
+                    .map(|e| format!("#{} {} ({:.1}, {:.1}) {} hits {} answers", e.id, crate::ground::stage::display_label(e), e.centre_m.x, e.centre_m.z, e.hits, e.opinions.len()))
+                    .collect();
+                t.push(format!("  {t_s:7.3}   engine placed leads: [{}]", shown.join("; ")));
+                traced_placed = placed;
             }
             if let Some(route) = engine.walk().snapshot().route {
                 let turns: Vec<[i32; 2]> = route.waypoints_m.iter().skip(1).map(|p| [(p[0] * 10.0).round() as i32, (p[1] * 10.0).round() as i32]).collect();
