@@ -318,6 +318,11 @@ mod tests {
 
     /// Everything said from `t0_s` for `seconds` at 60 frames a second, the user at `pose(t)`.
     fn said(stage: &mut WalkStage, mapper: &Mapper, t0_s: f64, seconds: f64, pose: impl Fn(f64) -> (f32, f32, f32)) -> Vec<(f64, Phrase)> {
+        said_heard(stage, mapper, t0_s, seconds, 0.0, pose)
+    }
+
+    /// As `said`, the user able to act on what was last said only from `act_from_s`.
+    fn said_heard(stage: &mut WalkStage, mapper: &Mapper, t0_s: f64, seconds: f64, act_from_s: f64, pose: impl Fn(f64) -> (f32, f32, f32)) -> Vec<(f64, Phrase)> {
         let mut out = Vec::new();
         let mut k = 0;
         loop {
@@ -326,7 +331,7 @@ mod tests {
                 return out;
             }
             let (x, z, yaw) = pose(t);
-            let (say, _) = stage.on_frame(t, &frame(t, x, z, yaw), mapper, &cup(), "cup", None, 0.0);
+            let (say, _) = stage.on_frame(t, &frame(t, x, z, yaw), mapper, &cup(), "cup", None, act_from_s);
             for s in say {
                 stage.on_spoken(&s.phrase);
                 out.push((t, s.phrase));
@@ -376,6 +381,19 @@ mod tests {
         for w in turns.windows(2) {
             assert!((w[1] - w[0] - REPROMPT_S).abs() < 0.05, "{out:?}");
         }
+    }
+
+    #[test]
+    fn the_way_is_said_again_only_after_the_user_could_act_on_it() {
+        let (mut stage, mapper) = (WalkStage::new(1.7), mapper());
+        // The instruction is decided at once but heard late (queued behind a long sentence):
+        // the user can act on it from 5 s. Standing still, they hear it again 6 s after that,
+        // not 6 s after it was decided, just as they would have started to turn.
+        let act_from_s = 5.0;
+        let out = said_heard(&mut stage, &mapper, 0.0, 12.0, act_from_s, |_| (3.0, 4.6, 90.0));
+        let turns: Vec<f64> = out.iter().filter(|(_, p)| matches!(p, Phrase::TurnAndWalk { clock: 9, .. })).map(|(t, _)| *t).collect();
+        assert_eq!(turns.len(), 2, "{out:?}");
+        assert!((turns[1] - (act_from_s + REPROMPT_S)).abs() < 0.05, "{out:?}");
     }
 
     #[test]
