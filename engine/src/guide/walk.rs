@@ -84,6 +84,11 @@ pub const REACTION_S: f64 = 1.0;
 const TURNED_IN_AHEAD_DEG: f32 = 30.0;
 /// Body positions kept for the speed estimate: this much time (12 frames at 60 Hz).
 const MOTION_WINDOW_S: f64 = 11.0 / 60.0;
+/// A body turning faster than this is still carrying out a turn (people turn at 60-90 degrees
+/// a second): a new clock hour said now would count from a facing that is gone by the time it
+/// is heard. In the closed loop, "Turn to 11 o'clock" said while the user swung on past the
+/// way by 40 degrees was carried out from where the swing ended, another 40 degrees off.
+const TURNING_DEG_S: f32 = 30.0;
 /// Frame times are compared with this slack (they are sums of float frame periods).
 const TIME_EPS_S: f64 = 1e-6;
 /// A new route that leaves the leg being walked by more than this is said as a new direction.
@@ -206,6 +211,8 @@ pub struct WalkGuide {
     stopped_for: Vec<Vec2>,
     /// Recent body positions with their times, for speeds.
     body_history_m: VecDeque<(f64, Vec2)>,
+    /// The facing over the same window (unit x, z), for the turn rate.
+    facing_history: VecDeque<(f64, Vec2)>,
     /// The latest frame's time.
     now_s: f64,
     arrived: bool,
@@ -241,6 +248,7 @@ impl WalkGuide {
             described_obstacles: Vec::new(),
             told_unmapped_for: None,
             body_history_m: VecDeque::new(),
+            facing_history: VecDeque::new(),
             arrived: false,
         }
     }
@@ -344,6 +352,10 @@ impl WalkGuide {
         while self.body_history_m.front().is_some_and(|(t, _)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S) {
             self.body_history_m.pop_front();
         }
+        self.facing_history.push_back((v.t_s, v.facing));
+        while self.facing_history.front().is_some_and(|(t, _)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S) {
+            self.facing_history.pop_front();
+        }
         if self.arrived {
             return (say, req);
         }
@@ -404,6 +416,9 @@ impl WalkGuide {
         let rest_m: f32 = pts.windows(2).skip(self.target_waypoint).map(|w| w[0].distance(w[1])).sum();
         self.latest = Some(Latest { body_m: body, waypoint_m: to, angle_deg: angle, remaining_m: to_go.length() + rest_m });
         match self.reference.as_mut() {
+            // Until the user can act on what was said, they go on with what they were doing
+            // (finishing a turn past the way, say): that is no turning away from it.
+            Some(r) if r.waypoint_m.distance(to) < 0.3 && v.t_s < v.act_from_s => r.best_abs_angle_deg = angle.abs(),
             Some(r) if r.waypoint_m.distance(to) < 0.3 => r.best_abs_angle_deg = r.best_abs_angle_deg.min(angle.abs()),
             // A different waypoint (a new route): judge from here.
             Some(_) => self.rebase(),
@@ -488,7 +503,9 @@ impl WalkGuide {
                 }
                 _ => false,
             };
-            if self.offered_clock != Some(clock) && !turning_as_asked {
+            // Mid-turn, the hour is said once the turn has settled.
+            let swinging = self.turn_rate_deg_s() > TURNING_DEG_S;
+            if self.offered_clock != Some(clock) && !turning_as_asked && !swinging {
                 say.push(Say { phrase: Phrase::TurnAndWalk { clock, steps }, class: SpeechClass::Progress });
                 self.offered_clock = Some(clock);
                 self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
@@ -568,6 +585,14 @@ impl WalkGuide {
         match (self.body_history_m.front(), self.body_history_m.back()) {
             (Some((ta, a)), Some((tb, b))) if tb - ta > TIME_EPS_S => (*b - *a) / (tb - ta) as f32,
             _ => Vec2::ZERO,
+        }
+    }
+
+    /// How fast the facing turns over the motion window (degrees a second, either way).
+    fn turn_rate_deg_s(&self) -> f32 {
+        match (self.facing_history.front(), self.facing_history.back()) {
+            (Some((ta, a)), Some((tb, b))) if tb - ta > TIME_EPS_S => signed_angle_deg(*a, *b).abs() / (tb - ta) as f32,
+            _ => 0.0,
         }
     }
 
@@ -838,6 +863,18 @@ mod tests {
         let mut guide = WalkGuide::new(1.7);
         let said = standing_heard(&mut guide, 8.0, 0.0, yaw);
         assert!(said.iter().filter(|p| matches!(p, Phrase::TurnAndWalk { .. })).count() >= 2, "{said:?}");
+    }
+
+    #[test]
+    fn a_turn_swinging_far_past_the_way_is_corrected_once_it_has_settled() {
+        // Facing east: "Turn to 9 o'clock". Heard out after 2 s, the user turns left at 60
+        // degrees a second and swings on to 60 degrees past north, where they stop (at 4.5 s).
+        let mut guide = WalkGuide::new(1.7);
+        let said = standing(&mut guide, 8.0, |t| (90.0 - 60.0 * (t - 2.0).max(0.0)).max(-60.0));
+        let turns: Vec<&Phrase> = said.iter().filter(|p| matches!(p, Phrase::TurnAndWalk { .. })).collect();
+        // The correction counts from where the swing ended (the way is 60 degrees right), not
+        // from where it was when the way was passed (an hour said then is an hour short).
+        assert!(matches!(turns.as_slice(), [Phrase::TurnAndWalk { clock: 9, .. }, Phrase::TurnAndWalk { clock: 2, .. }]), "{said:?}");
     }
 
     #[test]
