@@ -13,6 +13,8 @@ use super::vote::{View, ViewBins};
 
 /// Box estimates kept per entity; the entity's box is their per-axis median.
 const MAX_MEASUREMENTS: usize = 15;
+/// A measurement from this fraction of the nearest range so far, or nearer, starts the box over.
+const CLOSER_LOOK_FRACTION: f32 = 0.6;
 /// Observations kept for inspection (the evidence sums cover all of them).
 const MAX_HISTORY: usize = 32;
 /// Different detector labels kept per entity (the rest are lumped as noise).
@@ -123,6 +125,13 @@ impl Entity {
     /// A new box estimate; the entity's box becomes the per-axis median of the recent ones,
     /// so one box that caught the table top or the wall does not move it.
     pub fn add_measurement(&mut self, m: &BoxMeasurement) {
+        // Measured from much nearer than ever before, the box is far better than the ones from
+        // afar (a box 4 m away takes in whatever stands behind the object), which go. Two
+        // look-alikes side by side, placed as one from across the room, stayed one for the
+        // study's whole trial however close the user came.
+        if m.range_m < CLOSER_LOOK_FRACTION * self.closest_m {
+            self.measurements.clear();
+        }
         if self.measurements.len() >= MAX_MEASUREMENTS {
             self.measurements.pop_front();
         }
@@ -189,5 +198,29 @@ impl Entity {
     pub fn contains(&self, p: Vec3, margin_m: f32) -> bool {
         let d = (p - self.centre_m).abs();
         d.cmple(self.half_m + Vec3::splat(margin_m)).all()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn measured(x_m: f32, range_m: f32) -> BoxMeasurement {
+        BoxMeasurement { centre_m: Vec3::new(x_m, 0.8, -range_m), half_m: Vec3::new(0.04, 0.1, 0.04), range_m, depth_reliability: 1.0, pixels: 100, truncated: false }
+    }
+
+    #[test]
+    fn a_much_closer_look_replaces_the_box_measured_from_afar() {
+        // Placed 10 cm off from across the room (its box took in a neighbour), then seen close.
+        let mut e = Entity::new(7, 0.0, &measured(0.10, 4.0));
+        for _ in 0..14 {
+            e.add_measurement(&measured(0.10, 4.0));
+        }
+        // A little nearer: one more box among fifteen moves nothing.
+        e.add_measurement(&measured(0.0, 3.0));
+        assert!((e.centre_m.x - 0.10).abs() < 1e-6, "{:?}", e.centre_m);
+        // From less than 60 % of the nearest range so far: the far boxes go.
+        e.add_measurement(&measured(0.0, 1.5));
+        assert!(e.centre_m.x.abs() < 1e-6 && (e.closest_m - 1.5).abs() < 1e-6, "{:?} {}", e.centre_m, e.closest_m);
     }
 }

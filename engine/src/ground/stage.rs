@@ -777,13 +777,17 @@ impl GroundStage {
     /// apart, and the look-alike seen most is the one nearest the user's past scans (the study
     /// walked back to a mug for a minute while the thermos was a far sighting). An entity seen
     /// close enough to know its size, and of a size the wanted thing cannot have, is no lead;
-    /// one the LLM has answered against so far comes after every other.
+    /// one the LLM has answered against so far comes after every other, and one it has named
+    /// the wanted thing but that is not locked (another entity in its place was named something
+    /// else, see `contradicted_in_place`) before every other: a look from closer tells the two
+    /// apart.
     pub fn leads(&self, position_m: Vec2, min_range_m: f32) -> Vec<Vec2> {
         let Some(wanted) = self.wanted.as_ref() else {
             return Vec::new();
         };
-        // (answered against, distance, where)
-        let mut list: Vec<(bool, f32, Vec2)> = self
+        // (rank: 0 named the wanted thing, 1 unanswered or undecided, 2 answered against;
+        // distance; where)
+        let mut list: Vec<(u8, f32, Vec2)> = self
             .entities
             .iter()
             .filter(|e| !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
@@ -792,11 +796,13 @@ impl GroundStage {
             .filter(|e| e.closest_m > SIZE_KNOWN_WITHIN_M || size_plausible(e, wanted))
             .map(|e| {
                 let agree = e.opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
+                let dissent = e.opinions.len() - agree;
+                let rank = if agree > dissent { 0 } else if dissent > agree { 2 } else { 1 };
                 let at = Vec2::new(e.centre_m.x, e.centre_m.z);
-                (e.opinions.len() > 2 * agree, at.distance(position_m), at)
+                (rank, at.distance(position_m), at)
             })
             .collect();
-        list.extend(self.far_leads().into_iter().map(|p| (false, p.distance(position_m), p)));
+        list.extend(self.far_leads().into_iter().map(|p| (1, p.distance(position_m), p)));
         list.retain(|(_, d, _)| *d >= min_range_m);
         list.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
         list.into_iter().map(|(_, _, at)| at).collect()

@@ -419,4 +419,18 @@ fn leads_come_nearest_first_and_what_the_llm_or_a_close_look_ruled_out_comes_las
     assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0), vec![cup, glimpse, steel]);
     // Leads nearer than asked for are left out.
     assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 3.2), vec![glimpse, steel]);
+    // Two more answers call the bottle the thermos: named the wanted thing by most answers but
+    // not locked (three answers, not enough agreement), it is the first lead, nearest or not.
+    for _ in 0..8 {
+        rig.frame_in(12.0, &scene, &boxes);
+    }
+    let answered = bottle_request.id;
+    let more: Vec<u64> = rig.requests().iter().filter(|r| r.id != answered && (r.entity_min_m[2] + r.entity_max_m[2]) / 2.0 < -3.2).map(|r| r.id).collect();
+    assert!(more.len() >= 2, "the bottle's other requests: {more:?}");
+    for id in more.iter().take(2) {
+        rig.answer(*id, "thermos cup", 0.9);
+    }
+    assert!(rig.locks().is_empty(), "two against one is not a lock");
+    let glimpse = rig.engine.ground().far_leads()[0];
+    assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0), vec![steel, cup, glimpse]);
 }
