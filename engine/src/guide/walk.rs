@@ -416,9 +416,6 @@ impl WalkGuide {
         let rest_m: f32 = pts.windows(2).skip(self.target_waypoint).map(|w| w[0].distance(w[1])).sum();
         self.latest = Some(Latest { body_m: body, waypoint_m: to, angle_deg: angle, remaining_m: to_go.length() + rest_m });
         match self.reference.as_mut() {
-            // Until the user can act on what was said, they go on with what they were doing
-            // (finishing a turn past the way, say): that is no turning away from it.
-            Some(r) if r.waypoint_m.distance(to) < 0.3 && v.t_s < v.act_from_s => r.best_abs_angle_deg = angle.abs(),
             Some(r) if r.waypoint_m.distance(to) < 0.3 => r.best_abs_angle_deg = r.best_abs_angle_deg.min(angle.abs()),
             // A different waypoint (a new route): judge from here.
             Some(_) => self.rebase(),
