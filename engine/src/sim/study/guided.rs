@@ -31,6 +31,9 @@ const SWEEP_ROW_M: f32 = 0.05;
 const SWEEP_LOWER_M: f32 = 0.4;
 /// Blocked this long on a walk, the person sidesteps.
 const BLOCKED_SIDESTEP_S: f64 = 3.0;
+/// "Keep left": this far at this angle to that side (about a quarter metre aside), then on.
+const KEEP_SIDE_SHIFT_M: f32 = 0.6;
+const KEEP_SIDE_VEER_RAD: f32 = 0.4;
 
 /// Cues the harness has passed on, with the time each can be acted on (spoken, then reacted to).
 #[derive(Debug, Default)]
@@ -67,7 +70,8 @@ enum Task {
     Idle,
     Scan { turned_rad: f32 },
     Turn { to_yaw: f32, then: Box<Task> },
-    Walk { heading_rad: f32, left_m: f32, blocked_since_s: Option<f64> },
+    /// `resume`: the heading and distance walked after this one (a side shift, then on).
+    Walk { heading_rad: f32, left_m: f32, blocked_since_s: Option<f64>, resume: Option<(f32, f32)> },
     Hand,
     Sweep { centre: Vec3, t0_s: f64 },
 }
@@ -121,7 +125,7 @@ impl GuidedWalker {
     /// A walk of `steps` of the person's own steps.
     fn walk_task(&mut self, steps: u32, heading_rad: f32) -> Task {
         let (heading_rad, left_m) = self.person.set_off(heading_rad, steps as f32 * self.person.step_m, &mut self.rng);
-        Task::Walk { heading_rad, left_m, blocked_since_s: None }
+        Task::Walk { heading_rad, left_m, blocked_since_s: None, resume: None }
     }
 
     fn measure_m(&mut self, m: Option<BodyMeasure>) -> f32 {
@@ -157,7 +161,7 @@ impl GuidedWalker {
                 if let (12, Task::Walk { heading_rad, .. }) = (clock, &self.task) {
                     let heading = *heading_rad;
                     let left_m = super::person::walked_distance(steps as f32 * self.person.step_m, &mut self.rng);
-                    self.task = Task::Walk { heading_rad: heading, left_m, blocked_since_s: None };
+                    self.task = Task::Walk { heading_rad: heading, left_m, blocked_since_s: None, resume: None };
                     return;
                 }
                 let asked = clock_to_rad(clock);
@@ -168,9 +172,13 @@ impl GuidedWalker {
             }
             Cue::Stop => self.task = Task::Idle,
             Cue::Keep { side } => {
+                // A shift to that side for a stride or so, then on the way they were going
+                // (not the rest of the walk at an angle: that walked them off the route).
                 if let Task::Walk { heading_rad, left_m, .. } = self.task.clone() {
-                    let veer = if side == Side::Left { 0.4 } else { -0.4 };
-                    self.task = Task::Walk { heading_rad: heading_rad + veer, left_m: left_m.max(0.6), blocked_since_s: None };
+                    let veer = if side == Side::Left { KEEP_SIDE_VEER_RAD } else { -KEEP_SIDE_VEER_RAD };
+                    let rest_m = left_m - KEEP_SIDE_SHIFT_M;
+                    let resume = (rest_m > 0.0).then_some((heading_rad, rest_m));
+                    self.task = Task::Walk { heading_rad: heading_rad + veer, left_m: KEEP_SIDE_SHIFT_M, blocked_since_s: None, resume };
                 }
             }
             Cue::Arrived { clock } => {
@@ -264,15 +272,18 @@ impl GuidedWalker {
                     self.task = *then;
                 }
             }
-            Task::Walk { heading_rad, left_m, blocked_since_s } => {
+            Task::Walk { heading_rad, left_m, blocked_since_s, resume } => {
                 let speed = self.person.speed_m_s;
                 let before = self.mover.pos_m;
                 let (stride, moved) = self.mover.walk(heading_rad, speed, self.person.step_m, dt, &self.person, &mut self.rng);
                 let heading = self.person.veer(heading_rad, moved, &mut self.rng);
                 let left = left_m - before.distance(self.mover.pos_m);
                 self.task = match stride {
-                    Stride::Moved if left <= 0.0 => Task::Idle,
-                    Stride::Moved => Task::Walk { heading_rad: heading, left_m: left, blocked_since_s: None },
+                    Stride::Moved if left <= 0.0 => match resume {
+                        Some((heading_rad, left_m)) => Task::Walk { heading_rad, left_m, blocked_since_s: None, resume: None },
+                        None => Task::Idle,
+                    },
+                    Stride::Moved => Task::Walk { heading_rad: heading, left_m: left, blocked_since_s: None, resume },
                     Stride::Blocked | Stride::Collided => {
                         if blocked_since_s.is_none() {
                             let (p, c) = (self.mover.pos_m, self.mover.clearance_m(self.mover.pos_m));
@@ -284,10 +295,10 @@ impl GuidedWalker {
                         if t_s - since > BLOCKED_SIDESTEP_S {
                             // Feel along the obstacle: half a metre to the clearer side.
                             let side = self.open_heading();
-                            let walk = Task::Walk { heading_rad: side, left_m: 0.5, blocked_since_s: Some(t_s) };
+                            let walk = Task::Walk { heading_rad: side, left_m: 0.5, blocked_since_s: Some(t_s), resume: None };
                             Task::Turn { to_yaw: side, then: Box::new(walk) }
                         } else {
-                            Task::Walk { heading_rad: heading, left_m: left, blocked_since_s: Some(since) }
+                            Task::Walk { heading_rad: heading, left_m: left, blocked_since_s: Some(since), resume }
                         }
                     }
                 };
@@ -419,6 +430,40 @@ impl Walker for GuidedWalker {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn keep_left_shifts_the_walk_aside_and_carries_on_the_way_it_was_going() {
+        let room = crate::sim::room::Room::from_json(include_str!("../../../../fixtures/rooms/L1.json")).expect("L1 parses");
+        let target = room.targets[0].clone();
+        let opts = crate::sim::options::SimOptions::default();
+        let swept = super::super::person::Swept { veer_scale: 0.0, ..Default::default() };
+        let person = Person::draw(swept, &mut Rng::new(3));
+        let body = crate::sim::BodyModel::new(person.height_m, &opts.camera, &mut Rng::new(1));
+        let mover = Mover::new(&room, body);
+        let mut w = GuidedWalker::new(person, mover, Touchables::new(&room, &target), Vec::new(), Rng::new(5));
+        // At the door, facing north (-z): 6 steps ahead, then "keep left" after a stride.
+        let (start, yaw0) = (w.mover.pos_m, w.mover.yaw_rad);
+        let forward = glam::Vec2::new(-yaw0.sin(), -yaw0.cos());
+        let left = glam::Vec2::new(forward.y, -forward.x);
+        w.act_on(0.0, Cue::Walk { clock: 12, steps: 6 });
+        let dt = 1.0 / 60.0;
+        let mut t = 0.0;
+        while t < 1.0 {
+            w.step(t, dt as f32);
+            t += dt;
+        }
+        w.act_on(t, Cue::Keep { side: Side::Left });
+        while t < 15.0 && !matches!(w.task, Task::Idle) {
+            w.step(t, dt as f32);
+            t += dt;
+        }
+        let moved = w.mover.pos_m - start;
+        let aside_m = moved.dot(left);
+        assert!(matches!(w.task, Task::Idle), "the walk ended: {:?}", w.task);
+        assert!((0.15..0.35).contains(&aside_m), "a quarter metre to the left: {aside_m} (moved {moved})");
+        assert!(moved.dot(forward) > 1.5, "and on ahead: {moved}");
+        assert!(wrap_angle(w.mover.yaw_rad - yaw0).abs() < 0.05, "facing the way it was going: {}", w.mover.yaw_rad - yaw0);
+    }
 
     #[test]
     fn clock_hours_turn_the_right_way() {
