@@ -204,7 +204,12 @@ impl ReachStage {
         // A chest camera leaning over the object (a low one, reached for) may be level with it
         // or past it: its bearing from there says nothing about how the body faces it.
         let over_it = to_target.length() < ORIENT_OVER_M;
-        let angle = if over_it { 0.0 } else { signed_angle_deg(fw, to_target) };
+        // The bearing a turn changes is the one from the body's axis, not from the camera on
+        // the chest in front of it: at arm's length the camera's exaggerates it by a third (a
+        // thermos 40 degrees off read as 50, said as 10 o'clock, turned past, and so on back
+        // and forth in the study's closed loop).
+        let from_axis = Vec2::new(c.x, c.z) - crate::guide::walk::WalkGuide::body_m(body, fw);
+        let angle = if over_it { 0.0 } else { signed_angle_deg(fw, from_axis) };
         if self.facing_changed.is_none_or(|(_, f)| f.angle_to(fw).abs().to_degrees() >= ORIENT_TURNING_DEG) {
             self.facing_changed = Some((t_s, fw));
         }
@@ -508,6 +513,24 @@ mod tests {
         let p = said(&s.on_frame(1.0, &f, &target(), 1.7, f64::NEG_INFINITY));
         assert_eq!(p, vec![Phrase::ReachTurn { side: Side::Right }]);
         assert_eq!(s.phase, Some(Phase::Orienting));
+    }
+
+    #[test]
+    fn the_turn_asked_for_is_the_bodys_not_the_chest_cameras() {
+        // The camera (on the chest, 12 cm in front of the body's axis) turned 50 degrees left of
+        // the cup 0.6 m ahead of it: from the axis the cup is 42 degrees off, a small turn to the
+        // right, not "Turn to 2 o'clock" (which, with the usual over-rotation, turns past it).
+        let mut s = ReachStage::default();
+        s.enter(
+            0.0,
+            "cup",
+            &target(),
+            None,
+            1.7,
+            TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true },
+        );
+        assert!(said(&s.on_frame(0.1, &at(0.1, 50.0), &target(), 1.7, f64::NEG_INFINITY)).is_empty());
+        assert_eq!(said(&s.on_frame(1.0, &at(1.0, 50.0), &target(), 1.7, f64::NEG_INFINITY)), vec![Phrase::ReachTurn { side: Side::Right }]);
     }
 
     #[test]
