@@ -91,10 +91,6 @@ const MOTION_WINDOW_S: f64 = 11.0 / 60.0;
 const TURNING_DEG_S: f32 = 30.0;
 /// Frame times are compared with this slack (they are sums of float frame periods).
 const TIME_EPS_S: f64 = 1e-6;
-/// On the route's last segment, a user facing up to this far off it who would walk into reach
-/// straight on, within the segment's length and this much more, is sent straight on.
-const FACED_INTO_REACH_DEG: f32 = 40.0;
-const FACED_INTO_REACH_EXTRA_M: f32 = 0.3;
 /// A new route that leaves the leg being walked by more than this is said as a new direction.
 const REROUTE_DEG: f32 = 30.0;
 /// When the route changed because something moved into the leg being walked, this far ahead or
@@ -493,8 +489,7 @@ impl WalkGuide {
         // 5. A turn is needed. While the user turns toward it as asked (same side, the angle
         // shrinking), the clock hour passes 2, 1, ... on its own: a new instruction then would
         // only stop them mid-turn, so the one given stands until they overshoot or stop turning.
-        let last_segment = self.target_waypoint + 1 == pts.len();
-        if !self.ahead(angle, to) && !(last_segment && walks_into_reach(v, body, angle, to_go.length())) {
+        if !self.ahead(angle, to) {
             let turning_as_asked = match self.turn_progress.as_mut() {
                 Some((side, best, since_s)) if angle.signum() == *side => {
                     if angle.abs() < *best - TURN_PROGRESS_DEG {
@@ -735,28 +730,6 @@ fn label_towards(v: &View, bearing: Vec2) -> Option<String> {
         .map(|(l, _)| l.label.clone())
 }
 
-/// Whether walking straight on as the user faces, at most `FACED_INTO_REACH_DEG` off the last
-/// segment, comes within reach of the target within the segment's length and a little more,
-/// with no obstacle cell in the body's corridor: then a turn is not worth an instruction.
-/// Clock turns are good to about 20 degrees, and the closed loop showed the last metre and a half
-/// said as "Turn to 2 o'clock. Walk 1 step.", "Turn to 11 o'clock. Walk 1 step." for 30 s, every
-/// turn carried past the way.
-fn walks_into_reach(v: &View, body: Vec2, angle_deg: f32, to_go_m: f32) -> bool {
-    if angle_deg.abs() > FACED_INTO_REACH_DEG {
-        return false;
-    }
-    let (reach, dir) = (reach_m(v.user_height_m), v.facing);
-    let mut along_m = 0.0;
-    while along_m <= to_go_m + FACED_INTO_REACH_EXTRA_M {
-        if distance_to_box_m(body + dir * along_m, v.target) <= reach {
-            let normal = Vec2::new(-dir.y, dir.x);
-            return first_obstacle_beside(v.grid, body, dir, normal, along_m, body_radius_m(v.user_height_m)).is_none();
-        }
-        along_m += CELL_M;
-    }
-    false
-}
-
 /// The nearest obstacle cell in a corridor ahead: (its position, its signed lateral offset).
 fn first_obstacle_beside(grid: &TraversabilityGrid, from: Vec2, dir: Vec2, normal: Vec2, len_m: f32, half_width_m: f32) -> Option<(Vec2, f32)> {
     let mut along = 0.3;
@@ -887,40 +860,6 @@ mod tests {
         let mut guide = WalkGuide::new(1.7);
         let said = standing_heard(&mut guide, 8.0, 0.0, yaw);
         assert!(said.iter().filter(|p| matches!(p, Phrase::TurnAndWalk { .. })).count() >= 2, "{said:?}");
-    }
-
-    #[test]
-    fn on_the_last_metre_a_user_who_walks_into_reach_as_they_face_is_sent_straight_on() {
-        // 1.4 m south of the cup, the route's last 0.8 m straight north. Facing 30 degrees right
-        // of it, walking on passes within reach: "Straight ahead", no turn. Facing 50 degrees
-        // off, or with a chair in the way, they are turned.
-        let route = Route { waypoints_m: vec![[3.0, 2.0], [3.0, 1.2]], length_m: 0.8, reaches_target: true, end_to_target_m: 0.6 };
-        let first_said = |yaw_deg: f32, g: &TraversabilityGrid| {
-            let mut guide = WalkGuide::new(1.7);
-            let t = target();
-            let r = yaw_deg.to_radians();
-            let facing = Vec2::new(r.sin(), -r.cos());
-            let v = View {
-                t_s: 0.0,
-                position_m: Vec2::new(3.0, 2.0) + facing * CHEST_FORWARD_M,
-                facing,
-                route: &route,
-                route_serial: 1,
-                target: &t,
-                object: "cup",
-                grid: g,
-                user_height_m: 1.7,
-                labelled_bearings: &[],
-                act_from_s: 0.0,
-            };
-            guide.update(&v).0.into_iter().map(|s| s.phrase).next()
-        };
-        let free = grid(false, &[]);
-        assert!(matches!(first_said(30.0, &free), Some(Phrase::WalkAhead { .. })), "{:?}", first_said(30.0, &free));
-        assert!(matches!(first_said(-30.0, &free), Some(Phrase::WalkAhead { .. })));
-        assert!(matches!(first_said(50.0, &free), Some(Phrase::TurnAndWalk { clock: 10 | 11, .. })), "{:?}", first_said(50.0, &free));
-        let chair = grid(false, &[(3.25, 1.55, 3.45, 1.75)]);
-        assert!(matches!(first_said(30.0, &chair), Some(Phrase::TurnAndWalk { clock: 11, .. })), "{:?}", first_said(30.0, &chair));
     }
 
     #[test]
