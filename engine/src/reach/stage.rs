@@ -458,6 +458,20 @@ mod tests {
         events.iter().filter_map(|e| if let ReachEvent::Say(_, p) = e { Some(p.clone()) } else { None }).collect()
     }
 
+    /// The stage entered at 0 s for the cup, with no touch route or description yet.
+    fn entered_bare() -> ReachStage {
+        let mut s = ReachStage::default();
+        s.enter(
+            0.0,
+            "cup",
+            &target(),
+            None,
+            1.7,
+            TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true },
+        );
+        s
+    }
+
     fn entered() -> (ReachStage, Vec<ReachEvent>) {
         let mut s = ReachStage::default();
         let route = TouchRoute {
@@ -496,15 +510,7 @@ mod tests {
 
     #[test]
     fn a_turned_body_is_turned_toward_the_target_first() {
-        let mut s = ReachStage::default();
-        s.enter(
-            0.0,
-            "cup",
-            &target(),
-            None,
-            1.7,
-            TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true },
-        );
+        let mut s = entered_bare();
         let (mut f, _) = scene(0.1, None);
         // Camera turned 35 degrees left: the cup is a little to the right. Nothing is said
         // before the user has stood still a moment (they may still be turning as asked).
@@ -520,30 +526,14 @@ mod tests {
         // The camera (on the chest, 12 cm in front of the body's axis) turned 50 degrees left of
         // the cup 0.6 m ahead of it: from the axis the cup is 42 degrees off, a small turn to the
         // right, not "Turn to 2 o'clock" (which, with the usual over-rotation, turns past it).
-        let mut s = ReachStage::default();
-        s.enter(
-            0.0,
-            "cup",
-            &target(),
-            None,
-            1.7,
-            TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true },
-        );
+        let mut s = entered_bare();
         assert!(said(&s.on_frame(0.1, &at(0.1, 50.0), &target(), 1.7, f64::NEG_INFINITY)).is_empty());
         assert_eq!(said(&s.on_frame(1.0, &at(1.0, 50.0), &target(), 1.7, f64::NEG_INFINITY)), vec![Phrase::ReachTurn { side: Side::Right }]);
     }
 
     #[test]
     fn a_large_turn_is_a_clock_hour_not_repeated_while_it_is_made() {
-        let mut s = ReachStage::default();
-        s.enter(
-            0.0,
-            "cup",
-            &target(),
-            None,
-            1.7,
-            TouchRoute { anchors: vec![], relation: String::new(), nearby: vec![], description: String::new(), generic: true },
-        );
+        let mut s = entered_bare();
         // Turned 90 degrees left: "Turn to 3 o'clock", in one go.
         assert!(said(&s.on_frame(0.1, &at(0.1, 90.0), &target(), 1.7, f64::NEG_INFINITY)).is_empty());
         assert_eq!(said(&s.on_frame(1.0, &at(1.0, 90.0), &target(), 1.7, f64::NEG_INFINITY)), vec![Phrase::TurnTo { clock: 3 }]);
