@@ -788,12 +788,8 @@ impl GroundStage {
         // (rank: 0 named the wanted thing, 1 unanswered or undecided, 2 answered against;
         // distance; where)
         let mut list: Vec<(u8, f32, Vec2)> = self
-            .entities
-            .iter()
-            .filter(|e| !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
-            .filter(|e| detector_level(&fuse(e, false), wanted) >= Match::Proxy)
-            .filter(|e| wanted.size_fits_cut(e.size_m().0, 0.0, SIZE_SLACK))
-            .filter(|e| e.closest_m > SIZE_KNOWN_WITHIN_M || size_plausible(e, wanted))
+            .placed_leads()
+            .into_iter()
             .map(|e| {
                 let agree = e.opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
                 let dissent = e.opinions.len() - agree;
@@ -806,6 +802,20 @@ impl GroundStage {
         list.retain(|(_, d, _)| *d >= min_range_m);
         list.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
         list.into_iter().map(|(_, _, at)| at).collect()
+    }
+
+    /// The entities among [`Self::leads`]: what may be the wanted thing and is not ruled out.
+    pub fn placed_leads(&self) -> Vec<&Entity> {
+        let Some(wanted) = self.wanted.as_ref() else {
+            return Vec::new();
+        };
+        self.entities
+            .iter()
+            .filter(|e| !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
+            .filter(|e| detector_level(&fuse(e, false), wanted) >= Match::Proxy)
+            .filter(|e| wanted.size_fits_cut(e.size_m().0, 0.0, SIZE_SLACK))
+            .filter(|e| e.closest_m > SIZE_KNOWN_WITHIN_M || size_plausible(e, wanted))
+            .collect()
     }
 
     /// Far sightings a few boxes agree on (world x, z), most boxes first.

@@ -209,10 +209,8 @@ pub struct WalkGuide {
     told_unmapped_for: Option<usize>,
     /// Obstacles the user was stopped for (they are walked around on the new route).
     stopped_for: Vec<Vec2>,
-    /// Recent body positions with their times, for speeds.
-    body_history_m: VecDeque<(f64, Vec2)>,
-    /// The facing over the same window (unit x, z), for the turn rate.
-    facing_history: VecDeque<(f64, Vec2)>,
+    /// Recent body positions and facings (unit x, z) with their times, for speeds and the turn rate.
+    body_history_m: VecDeque<(f64, Vec2, Vec2)>,
     /// The latest frame's time.
     now_s: f64,
     arrived: bool,
@@ -248,7 +246,6 @@ impl WalkGuide {
             described_obstacles: Vec::new(),
             told_unmapped_for: None,
             body_history_m: VecDeque::new(),
-            facing_history: VecDeque::new(),
             arrived: false,
         }
     }
@@ -348,13 +345,9 @@ impl WalkGuide {
         let mut req = Requests::default();
         let body = WalkGuide::body_m(v.position_m, v.facing);
         self.now_s = v.t_s;
-        self.body_history_m.push_back((v.t_s, body));
-        while self.body_history_m.front().is_some_and(|(t, _)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S) {
+        self.body_history_m.push_back((v.t_s, body, v.facing));
+        while self.body_history_m.front().is_some_and(|(t, ..)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S) {
             self.body_history_m.pop_front();
-        }
-        self.facing_history.push_back((v.t_s, v.facing));
-        while self.facing_history.front().is_some_and(|(t, _)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S) {
-            self.facing_history.pop_front();
         }
         if self.arrived {
             return (say, req);
@@ -580,15 +573,15 @@ impl WalkGuide {
     /// Body velocity over the motion window (zero until two frames apart in time).
     fn body_velocity_m_s(&self) -> Vec2 {
         match (self.body_history_m.front(), self.body_history_m.back()) {
-            (Some((ta, a)), Some((tb, b))) if tb - ta > TIME_EPS_S => (*b - *a) / (tb - ta) as f32,
+            (Some((ta, a, _)), Some((tb, b, _))) if tb - ta > TIME_EPS_S => (*b - *a) / (tb - ta) as f32,
             _ => Vec2::ZERO,
         }
     }
 
     /// How fast the facing turns over the motion window (degrees a second, either way).
     fn turn_rate_deg_s(&self) -> f32 {
-        match (self.facing_history.front(), self.facing_history.back()) {
-            (Some((ta, a)), Some((tb, b))) if tb - ta > TIME_EPS_S => signed_angle_deg(*a, *b).abs() / (tb - ta) as f32,
+        match (self.body_history_m.front(), self.body_history_m.back()) {
+            (Some((ta, _, a)), Some((tb, _, b))) if tb - ta > TIME_EPS_S => signed_angle_deg(*a, *b).abs() / (tb - ta) as f32,
             _ => 0.0,
         }
     }

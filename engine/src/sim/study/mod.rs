@@ -29,7 +29,6 @@ use super::oracle::{LlmOracle, OracleOptions};
 use super::room::Room;
 use super::run::Simulator;
 use super::{BodyModel, SimError, Walker};
-use crate::ground::{EntityStatus, Match};
 use crate::input::{Input, SettingsPatch};
 use crate::output::{Cue, Output};
 use crate::rng::Rng;
@@ -295,16 +294,7 @@ fn run_engine(
                 t.push(format!("  {t_s:7.3}   engine far sightings: [{}]", shown.join(" ")));
                 traced_leads = cells;
             }
-            let ground = engine.ground();
-            let in_question: Vec<&crate::ground::Entity> = match ground.wanted() {
-                Some(wanted) => ground
-                    .entities()
-                    .iter()
-                    .filter(|e| e.hits >= crate::ground::stage::MIN_CANDIDATE_HITS && !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
-                    .filter(|e| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
-                    .collect(),
-                None => Vec::new(),
-            };
+            let in_question = engine.ground().placed_leads();
             let placed: Vec<(u32, [i32; 2], usize)> =
                 in_question.iter().map(|e| (e.id, [(e.centre_m.x * 2.0).round() as i32, (e.centre_m.z * 2.0).round() as i32], e.opinions.len())).collect();
             if placed != traced_placed {
