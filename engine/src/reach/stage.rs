@@ -188,9 +188,9 @@ impl ReachStage {
             return out;
         }
         let p = frame.world_from_camera.translation();
-        let body = Vec2::new(p.x, p.z);
+        let camera_m = Vec2::new(p.x, p.z);
         let dwelt = t_s - self.entered_s >= MIN_DWELL_S;
-        if dwelt && distance_to_box_m(body, target) > reach_m(user_height_m) + EXIT_EXTRA_M {
+        if dwelt && distance_to_box_m(camera_m, target) > reach_m(user_height_m) + EXIT_EXTRA_M {
             self.phase = None;
             out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::MovedAway { object: self.object.clone() }));
             out.push(ReachEvent::BackToWalking);
@@ -208,7 +208,7 @@ impl ReachStage {
         // the chest in front of it: at arm's length the camera's exaggerates it by a third (a
         // thermos 40 degrees off read as 50, said as 10 o'clock, turned past, and so on back
         // and forth in the study's closed loop).
-        let from_axis = Vec2::new(c.x, c.z) - crate::guide::walk::WalkGuide::body_m(body, fw);
+        let from_axis = Vec2::new(c.x, c.z) - crate::guide::walk::WalkGuide::body_m(camera_m, fw);
         let angle = if over_it { 0.0 } else { signed_angle_deg(fw, from_axis) };
         if self.facing_changed.is_none_or(|(_, f)| f.angle_to(fw).abs().to_degrees() >= ORIENT_TURNING_DEG) {
             self.facing_changed = Some((t_s, fw));
