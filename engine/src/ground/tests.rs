@@ -1,5 +1,8 @@
 //! The grounding stage through the engine: synthetic frames from a camera at the origin looking
 //! down -z, depth from upright boxes, detector boxes from their projections.
+// Compiled only for tests (declared `#[cfg(test)] mod tests;` in the parent module, and
+// gated here too): its unwrap()/expect() calls are test assertions, never in the engine.
+#![cfg(test)]
 
 use glam::Vec3;
 

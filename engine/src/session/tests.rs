@@ -1,3 +1,7 @@
+// Compiled only for tests (declared `#[cfg(test)] mod tests;` in the parent module, and
+// gated here too): its unwrap()/expect() calls are test assertions, never in the engine.
+#![cfg(test)]
+
 use std::io::Cursor;
 
 use super::*;

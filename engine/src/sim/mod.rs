@@ -18,12 +18,15 @@
 //!
 //! ```
 //! use touvigation::sim::{simulate, Room, SimOptions};
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/rooms/L1.json");
-//! let room = Room::from_json(&std::fs::read_to_string(path).unwrap()).unwrap();
+//! let room = Room::from_json(&std::fs::read_to_string(path)?)?;
 //! let opts = SimOptions { depth_hz: 0.0, detector_hz: 1.0, max_duration_s: 3.0, ..SimOptions::with_seed(7) };
-//! let sim = simulate(&room, 3, &opts).unwrap();
+//! let sim = simulate(&room, 3, &opts)?;
 //! assert!(sim.inputs.len() > 150);
 //! assert_eq!(sim.meta.source, "simulator");
+//! # Ok(())
+//! # }
 //! ```
 
 pub mod body;

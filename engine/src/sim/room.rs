@@ -5,9 +5,12 @@
 //! z in [0, size_m[1]]. Yaw turns about +y; yaw 0 faces -z. A bad file is a [`RoomError`], never a panic.
 //!
 //! ```
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../fixtures/rooms/L1.json");
-//! let room = touvigation::sim::Room::from_json(&std::fs::read_to_string(path).unwrap()).unwrap();
+//! let room = touvigation::sim::Room::from_json(&std::fs::read_to_string(path)?)?;
 //! assert_eq!(room.targets.len(), 6);
+//! # Ok(())
+//! # }
 //! ```
 
 use std::collections::{BTreeMap, BTreeSet};

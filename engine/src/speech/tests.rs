@@ -1,4 +1,7 @@
 //! Scheduler behaviour, driven in virtual time: offers at the motor loop's 10 Hz, polls every 10 ms.
+// Compiled only for tests (declared `#[cfg(test)] mod tests;` in the parent module, and
+// gated here too): its unwrap()/expect() calls are test assertions, never in the engine.
+#![cfg(test)]
 
 use super::*;
 use crate::output::{Priority, Utterance};
