@@ -474,7 +474,13 @@ impl Engine {
                     self.search_said_s = t_s;
                     // A tour goes on to its scan spot without a scan at each turn of its route.
                     let height_m = self.config.user_height_m;
-                    match self.explorer.continue_tour(self.mapper.grid(), &mut self.tour_planner, body, height_m) {
+                    // Otherwise on to the next glimpse, unless an answer about one is awaited.
+                    let next = self.explorer.continue_tour(self.mapper.grid(), &mut self.tour_planner, body, height_m).or_else(|| {
+                        let leads = if self.ground.checking() { Vec::new() } else { self.ground.leads(body, 2.0) };
+                        let radius_m = crate::map::body_radius_m(height_m);
+                        self.explorer.next_lead_leg_unscanned(self.mapper.grid(), &mut self.tour_planner, body, radius_m, height_m, &leads)
+                    });
+                    match next {
                         Some(next) => self.start_leg(t_s, body, fw, next, false),
                         None => self.say(t_s, Phrase::ScanAgain),
                     }
@@ -934,6 +940,10 @@ impl Engine {
         );
         for s in says {
             self.speech.offer(t_s, SpeechItem::new(s.class, s.phrase));
+        }
+        // What stopped the user stays in the search's map too (the target may be lost again).
+        if let Some(felt_m) = req.felt_obstacle_m {
+            self.tour_planner.add_felt_obstacle(felt_m, FELT_RADIUS_M, t_s);
         }
         if req.arrived {
             self.set_stage(t_s, Stage::Reaching);

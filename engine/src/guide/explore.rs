@@ -38,6 +38,10 @@ const STOP_SHORT_M: f32 = 0.6;
 /// How much new ground counts against leg length, and how far it counts.
 pub(crate) const NOVELTY_WEIGHT: f32 = 3.0;
 pub(crate) const NOVELTY_CAP_M: f32 = 6.0;
+/// A leg may go on from a glimpse to the next without a scan only where the user stands this
+/// close to a spot already scanned: its surroundings were seen from there. A new spot is
+/// always scanned (skipping those too locked 36 of 48 trials instead of 43).
+const UNSCANNED_NEAR_M: f32 = 3.0;
 /// Scan spots remembered (the oldest are forgotten).
 const MAX_VISITED: usize = 32;
 /// A small object (a cup, 7 x 25 cm) is about 50 px across at this range on a 1920 px wide
@@ -62,6 +66,8 @@ pub struct Explorer {
     visited_m: Vec<Vec2>,
     /// The scan spot a tour is walking to (`tour.rs`).
     goal_m: Option<Vec2>,
+    /// The leg being walked went on from a lead without a scan (`next_lead_leg_unscanned`).
+    skipped_scan: bool,
 }
 
 /// One leg: a direction (world, unit) and a distance; `then_scan`: the user scans at its end
@@ -179,11 +185,35 @@ impl Explorer {
         self.goal_m
     }
 
+    /// A leg ended with no tour to go on with: toward the next of `leads` at once, without the
+    /// scan, if the user stands within `UNSCANNED_NEAR_M` of a spot already scanned and the last
+    /// leg did not already skip one. A scan costs about 11 s (said, a half turn at 25 degrees a
+    /// second, a reaction), and the study's searches went from look-alike to look-alike with one
+    /// at each; the way to the next lead is seen while it is walked. `None`: scan here.
+    pub fn next_lead_leg_unscanned(
+        &mut self,
+        grid: &TraversabilityGrid,
+        planner: &mut RoutePlanner,
+        position_m: Vec2,
+        body_radius_m: f32,
+        user_height_m: f32,
+        leads: &[Vec2],
+    ) -> Option<Leg> {
+        if std::mem::take(&mut self.skipped_scan) || !self.visited_m.iter().any(|v| v.distance(position_m) < UNSCANNED_NEAR_M) {
+            return None;
+        }
+        self.goal_m = None;
+        let leg = self.lead_route_leg(grid, planner, position_m, user_height_m, leads).or_else(|| self.lead_leg(grid, position_m, body_radius_m, leads))?;
+        self.skipped_scan = true;
+        Some(leg)
+    }
+
     /// Whether a scan is done; if so, remember where and start the turn count over.
     fn finish_scan(&mut self, position_m: Vec2) -> bool {
         if !self.scan_done() {
             return false;
         }
+        self.skipped_scan = false;
         self.scanned_rad = 0.0;
         if self.visited_m.len() >= MAX_VISITED {
             self.visited_m.remove(0);
@@ -366,6 +396,37 @@ pub(crate) mod tests {
             e.on_pose(there, Vec2::new(a.cos(), a.sin()));
         }
         assert!(e.scan_done(), "half a turn");
+    }
+
+    #[test]
+    fn from_one_glimpse_to_the_next_without_a_scan_near_a_scanned_spot_but_not_twice_in_a_row() {
+        let grid = room_grid(|_, _| false);
+        let (mut e, mut planner) = (Explorer::default(), RoutePlanner::default());
+        let start = Vec2::new(1.0, 1.0);
+        scan(&mut e, start);
+        let (first, second, third) = (Vec2::new(4.0, 1.0), Vec2::new(4.0, 5.0), Vec2::new(1.0, 5.0));
+        let leg = e.next_tour_leg(&grid, &mut planner, start, 0.3, 1.7, &[first, second]).expect("a leg");
+        assert!(leg.direction.x > 0.9, "toward the first glimpse: {leg:?}");
+        // Walked to it (it was a look-alike, gone from the leads): on to the next one at once.
+        let there = start + leg.direction * leg.distance_m;
+        e.on_pose(there, Vec2::X);
+        assert!(!e.scan_done());
+        let next = e.next_lead_leg_unscanned(&grid, &mut planner, there, 0.3, 1.7, &[second, third]).expect("a leg");
+        assert!(next.direction.y > 0.7, "toward the second glimpse: {next:?}");
+        // At its end, a scan first, however many glimpses are left.
+        let after = there + next.direction * next.distance_m;
+        e.on_pose(after, Vec2::Y);
+        assert!(e.next_lead_leg_unscanned(&grid, &mut planner, after, 0.3, 1.7, &[third]).is_none(), "scan here");
+        // Nothing left to walk to: a scan as before.
+        assert!(e.next_lead_leg_unscanned(&grid, &mut planner, after, 0.3, 1.7, &[]).is_none());
+        scan(&mut e, after);
+        assert!(e.next_tour_leg(&grid, &mut planner, after, 0.3, 1.7, &[third]).is_some());
+        // Far from every spot scanned (3 m and more), a spot gets its scan first.
+        let mut elsewhere = e.clone();
+        assert!(elsewhere.next_lead_leg_unscanned(&grid, &mut planner, Vec2::new(7.8, 7.8), 0.3, 1.7, &[second]).is_none(), "a new spot is scanned");
+        // After a scan, a glimpse may be walked on from unscanned again.
+        let last = e.next_lead_leg_unscanned(&grid, &mut planner, third + Vec2::new(0.0, -2.9), 0.3, 1.7, &[second]);
+        assert!(last.is_some());
     }
 
     #[test]

@@ -176,6 +176,14 @@ impl WalkStage {
         };
         let (mut more, req) = self.guide.update(&view);
         self.current = self.guide.current();
+        if let Some(felt_m) = req.felt_obstacle_m {
+            self.planner.add_felt_obstacle(felt_m, crate::engine::FELT_RADIUS_M, t_s);
+            let before = self.route_serial;
+            self.replan(t_s, mapper, position_m, target);
+            if self.route_serial == before {
+                self.guide.cancel_detour();
+            }
+        }
         if req.replan {
             // Plan from here at once, so the next frame already guides along the new route.
             self.replan(t_s, mapper, position_m, target);
@@ -338,6 +346,42 @@ mod tests {
             }
             k += 1;
         }
+    }
+
+    #[test]
+    fn a_user_stopped_facing_the_way_is_led_around_what_stopped_them() {
+        // Told "Straight ahead" toward the cup 4.4 m north over open floor (as the map shows
+        // it), the user stands facing that way: their cane is on something the map lacks.
+        let (mut stage, mapper) = (WalkStage::new(1.7), mapper());
+        let out = said(&mut stage, &mapper, 0.0, 4.0, |_| (3.0, 5.0, 0.0));
+        assert!(matches!(out.first(), Some((t, Phrase::WalkAhead { .. })) if *t < 0.05), "{out:?}");
+        let detours: Vec<&(f64, Phrase)> = out.iter().filter(|(_, p)| matches!(p, Phrase::Detour { .. })).collect();
+        let [(t, Phrase::Detour { clock, steps, then_scan: false })] = detours.as_slice() else {
+            panic!("one detour: {out:?}");
+        };
+        // 2.5 s after the instruction could be acted on; around the felt spot half a metre
+        // ahead, to one side.
+        assert!((2.5..2.6).contains(t) && [1, 2, 10, 11].contains(clock) && *steps >= 1, "{out:?}");
+        let felt = Vec2::new(3.0, 5.0 - crate::guide::walk::CHEST_FORWARD_M - crate::engine::FELT_AHEAD_M);
+        let route = stage.snapshot().route.unwrap_or_else(|| panic!("a route"));
+        let clear_m = route.waypoints_m.windows(2).map(|w| distance_to_segment_m(felt, Vec2::from_array(w[0]), Vec2::from_array(w[1]))).fold(f32::INFINITY, f32::min);
+        assert!(clear_m > crate::engine::FELT_RADIUS_M, "the new way keeps {clear_m:.2} m from it: {route:?}");
+    }
+
+    #[test]
+    fn a_user_who_walked_most_of_the_steps_and_stopped_short_is_not_stopped_by_anything() {
+        // "Straight ahead, 6 steps": they walk 2.4 m of the 3.9 m (their own count ends) and stand.
+        let (mut stage, mapper) = (WalkStage::new(1.7), mapper());
+        let out = said(&mut stage, &mapper, 0.0, 12.0, |t| (3.0, 5.0 - (0.5 * t as f32).min(2.4), 0.0));
+        assert!(!out.iter().any(|(_, p)| matches!(p, Phrase::Detour { .. })), "{out:?}");
+        // The way is said again instead, `REPROMPT_S` after the last count ("2 more steps" at 4.7 s).
+        assert!(out.iter().any(|(t, p)| *t > 4.6 + REPROMPT_S && matches!(p, Phrase::WalkAhead { .. })), "{out:?}");
+    }
+
+    fn distance_to_segment_m(p: Vec2, a: Vec2, b: Vec2) -> f32 {
+        let ab = b - a;
+        let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+        p.distance(a + ab * t)
     }
 
     #[test]

@@ -12,6 +12,8 @@
 //!    the best the user had reached since the direction was given; or walked `WRONG_WALK_M` in a
 //!    direction more than `WRONG_ANGLE_DEG` off it (unless the route from the new spot is no
 //!    longer: then it was a detour and is accepted, see `Requests`).
+//! 4b. Stopped facing the way after hearing a walk, most of it not walked: something the map
+//!    does not show is there -> a felt obstacle, replan, `Detour` (see `BLOCKED_STILL_S`).
 //! 5. Turn needed (not ahead) -> `TurnAndWalk`.
 //! 6. Ahead: the step count to the end of the segment as it goes down, then the next turn.
 //! Obstacles beside the next two metres of the route are described once each; a leg that runs
@@ -104,6 +106,18 @@ pub const STOP_MIN_SPEED_M_S: f32 = 0.25;
 const TARGET_SUPPORT_M: f32 = 1.0;
 const STOP_CORRIDOR_M: f32 = 0.15;
 const MAX_DESCRIBED_OBSTACLES: usize = 64;
+/// A user who heard a direction, faces its way (within `BLOCKED_FACING_DEG`), has walked less
+/// than `BLOCKED_WALKED_FRACTION` of the steps they were told and has stood still for
+/// `BLOCKED_STILL_S` has met something the map does not show (a cane on a table's leg, a bag):
+/// the way is felt blocked and planned around (the same rule as a search leg's, `leg.rs`). In
+/// the closed loop, "Straight ahead, 4 steps" was said into such an obstacle for 50 s. A user
+/// who walked most of their steps and stopped short of the turn walked what they were told.
+const BLOCKED_FACING_DEG: f32 = 35.0;
+const BLOCKED_STILL_S: f64 = 2.5;
+const BLOCKED_WALKED_FRACTION: f32 = 0.5;
+/// Standing: moving less than this and turning less than `STILL_TURN_DEG`.
+const STILL_M: f32 = 0.15;
+const STILL_TURN_DEG: f32 = 10.0;
 
 /// One thing to say, with how it ranks.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,6 +136,10 @@ pub struct Requests {
     pub wrong_way_unless_route_within_m: Option<f32>,
     /// The user is within reach: hand over to the reach stage.
     pub arrived: bool,
+    /// The user stands stopped facing the way (see `BLOCKED_STILL_S`): something the map does
+    /// not show is here (world x, z); the stage plans around it, and the guide says the new way
+    /// as a detour.
+    pub felt_obstacle_m: Option<Vec2>,
 }
 
 /// The reference a deviation is judged against: where the user stood when they heard a
@@ -214,6 +232,15 @@ pub struct WalkGuide {
     /// The latest frame's time.
     now_s: f64,
     arrived: bool,
+    /// Since when the body has stood (moved less than `STILL_M`, turned less than
+    /// `STILL_TURN_DEG`), where, and facing which way.
+    still_since: Option<(f64, Vec2, Vec2)>,
+    /// The way ahead was felt blocked: the next route is said as a detour.
+    detour_pending: bool,
+    /// The last walk the user heard: when it was said, where they stood and how far it asked
+    /// (its steps at the learned step length; the countdown while walking it is the same
+    /// walk). `None` after a turn-only instruction (they wait for the walk).
+    walk_told: Option<(f64, Vec2, f32)>,
 }
 
 impl WalkGuide {
@@ -247,6 +274,9 @@ impl WalkGuide {
             told_unmapped_for: None,
             body_history_m: VecDeque::new(),
             arrived: false,
+            still_since: None,
+            detour_pending: false,
+            walk_told: None,
         }
     }
 
@@ -282,12 +312,24 @@ impl WalkGuide {
                 | Phrase::WrongWay { .. }
                 | Phrase::PassedTurn { .. }
                 | Phrase::OffRoute { .. }
+                | Phrase::Detour { .. }
         );
         if is_direction {
+            let walk_steps = match phrase {
+                Phrase::TurnAndWalk { steps, .. } | Phrase::WalkAhead { steps } | Phrase::OffRoute { steps, .. } | Phrase::Detour { steps, .. } => Some(*steps),
+                _ => None,
+            };
+            // The count going down is the same walk: a user whose own count ends a step short
+            // of the turn stops just after "2 more steps", and was not stopped by anything.
+            if let (Some(steps), Some(l)) = (walk_steps, self.latest) {
+                self.walk_told = Some((self.now_s, l.body_m, steps as f32 * self.steps.s_hat_m()));
+            } else if !matches!(phrase, Phrase::ThenTurn { .. } | Phrase::StepsLeft { .. }) {
+                self.walk_told = None;
+            }
             self.rebase();
             // The leg stays the one first given toward this waypoint: a turn instruction
             // repeated while the user drifts must not move the line they are judged against.
-            let corrective = matches!(phrase, Phrase::WrongWay { .. } | Phrase::PassedTurn { .. } | Phrase::OffRoute { .. });
+            let corrective = matches!(phrase, Phrase::WrongWay { .. } | Phrase::PassedTurn { .. } | Phrase::OffRoute { .. } | Phrase::Detour { .. });
             let same_waypoint = matches!((self.leg, self.latest), (Some((_, to)), Some(l)) if to.distance(l.waypoint_m) < 0.3);
             if corrective || !same_waypoint {
                 self.set_leg();
@@ -349,6 +391,10 @@ impl WalkGuide {
         while self.body_history_m.front().is_some_and(|(t, ..)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S) {
             self.body_history_m.pop_front();
         }
+        let moved = self.still_since.is_none_or(|(_, p, f)| p.distance(body) > STILL_M || signed_angle_deg(f, v.facing).abs() > STILL_TURN_DEG);
+        if moved {
+            self.still_since = Some((v.t_s, body, v.facing));
+        }
         if self.arrived {
             return (say, req);
         }
@@ -408,6 +454,17 @@ impl WalkGuide {
         let steps = self.steps.steps_for(to_go.length());
         let rest_m: f32 = pts.windows(2).skip(self.target_waypoint).map(|w| w[0].distance(w[1])).sum();
         self.latest = Some(Latest { body_m: body, waypoint_m: to, angle_deg: angle, remaining_m: to_go.length() + rest_m });
+        if route_changed && std::mem::take(&mut self.detour_pending) {
+            // The way around what stopped the user, from where they stand: a new direction.
+            self.forget_direction();
+            self.offered_clock = Some(clock);
+            self.last_count = Some(steps);
+            if !self.ahead(angle, to) {
+                self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
+            }
+            say.push(Say { phrase: Phrase::Detour { clock, steps, then_scan: false }, class: SpeechClass::Correction });
+            return (say, req);
+        }
         match self.reference.as_mut() {
             Some(r) if r.waypoint_m.distance(to) < 0.3 => r.best_abs_angle_deg = r.best_abs_angle_deg.min(angle.abs()),
             // A different waypoint (a new route): judge from here.
@@ -476,6 +533,13 @@ impl WalkGuide {
             self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
             self.was_ahead = false;
             self.turned_in = None;
+            return (say, req);
+        }
+
+        // 4b. Stopped by something the map does not show: around it.
+        if let Some(felt_m) = self.felt_blocked(v, body, angle, to) {
+            self.detour_pending = true;
+            req.felt_obstacle_m = Some(felt_m);
             return (say, req);
         }
 
@@ -603,15 +667,7 @@ impl WalkGuide {
         if leg == Vec2::ZERO || now == Vec2::ZERO || signed_angle_deg(leg, now).abs() < REROUTE_DEG {
             return None;
         }
-        self.leg = None;
-        self.reference = None;
-        self.rebase_at_corner = None;
-        self.offered_clock = None;
-        self.turn_progress = None;
-        self.turned_in = None;
-        self.was_ahead = false;
-        self.last_count = None;
-        self.corrected_at_m = None;
+        self.forget_direction();
         let walking_it = self.speed_along(leg) >= STOP_MIN_SPEED_M_S && distance_to_line_m(body, leg_from, leg_to) < OFF_ROUTE_M;
         if !walking_it {
             return None;
@@ -631,6 +687,43 @@ impl WalkGuide {
         remember(&mut self.described_obstacles, p);
         let label = label_towards(v, (p - v.position_m).normalize_or_zero());
         Some(Say { phrase: Phrase::StopObstacle { label }, class: SpeechClass::Safety })
+    }
+
+    /// A new route replaces the direction the user was given: nothing said so far is theirs to
+    /// be judged against.
+    fn forget_direction(&mut self) {
+        self.leg = None;
+        self.reference = None;
+        self.rebase_at_corner = None;
+        self.offered_clock = None;
+        self.turn_progress = None;
+        self.turned_in = None;
+        self.was_ahead = false;
+        self.last_count = None;
+        self.corrected_at_m = None;
+    }
+
+    /// Stopped facing the way toward `to` after hearing it, having walked less than
+    /// `BLOCKED_WALKED_FRACTION` of the steps told (see `BLOCKED_STILL_S`): where the obstacle
+    /// is felt (world x, z). Judged once per stop.
+    fn felt_blocked(&mut self, v: &View, body: Vec2, angle_deg: f32, to: Vec2) -> Option<Vec2> {
+        let (since_s, ..) = self.still_since?;
+        let (told_s, heard_at_m, told_m) = self.walk_told?;
+        let stood_s = v.t_s - since_s.max(v.act_from_s).max(told_s);
+        if self.detour_pending || stood_s < BLOCKED_STILL_S - TIME_EPS_S || angle_deg.abs() > BLOCKED_FACING_DEG {
+            return None;
+        }
+        let dir = (to - body).try_normalize()?;
+        if (body - heard_at_m).dot(dir) >= BLOCKED_WALKED_FRACTION * told_m {
+            return None;
+        }
+        self.still_since = Some((v.t_s, body, v.facing));
+        Some(body + dir * crate::engine::FELT_AHEAD_M)
+    }
+
+    /// The stage found no other way around what the user felt: the way stands as it was.
+    pub fn cancel_detour(&mut self) {
+        self.detour_pending = false;
     }
 
     /// Carried on past the corner just reached, along the old direction.
