@@ -353,7 +353,7 @@ mod tests {
         // Told "Straight ahead" toward the cup 4.4 m north over open floor (as the map shows
         // it), the user stands facing that way: their cane is on something the map lacks.
         let (mut stage, mapper) = (WalkStage::new(1.7), mapper());
-        let out = said(&mut stage, &mapper, 0.0, 4.0, |_| (3.0, 5.0, 0.0));
+        let out = said(&mut stage, &mapper, 0.0, 12.0, |_| (3.0, 5.0, 0.0));
         assert!(matches!(out.first(), Some((t, Phrase::WalkAhead { .. })) if *t < 0.05), "{out:?}");
         let detours: Vec<&(f64, Phrase)> = out.iter().filter(|(_, p)| matches!(p, Phrase::Detour { .. })).collect();
         let [(t, Phrase::Detour { clock, steps, then_scan: false })] = detours.as_slice() else {
@@ -366,6 +366,10 @@ mod tests {
         let route = stage.snapshot().route.unwrap_or_else(|| panic!("a route"));
         let clear_m = route.waypoints_m.windows(2).map(|w| distance_to_segment_m(felt, Vec2::from_array(w[0]), Vec2::from_array(w[1]))).fold(f32::INFINITY, f32::min);
         assert!(clear_m > crate::engine::FELT_RADIUS_M, "the new way keeps {clear_m:.2} m from it: {route:?}");
+        // Still standing there, facing the same way, they have not tried the way around: it is
+        // said again (after `REPROMPT_S`), and no second disc walls them in.
+        assert!(out.iter().any(|(t, p)| *t > 8.0 && matches!(p, Phrase::TurnAndWalk { .. })), "{out:?}");
+        assert_eq!(stage.planner.felt_obstacles().len(), 1, "{out:?}");
     }
 
     #[test]

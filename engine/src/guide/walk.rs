@@ -241,6 +241,9 @@ pub struct WalkGuide {
     /// (its steps at the learned step length; the countdown while walking it is the same
     /// walk). `None` after a turn-only instruction (they wait for the walk).
     walk_told: Option<(f64, Vec2, f32)>,
+    /// Where the body stood and faced when it was last felt blocked: blocked again there, facing
+    /// the same way, is not a new obstacle.
+    felt_at: Option<(Vec2, Vec2)>,
 }
 
 impl WalkGuide {
@@ -277,6 +280,7 @@ impl WalkGuide {
             still_since: None,
             detour_pending: false,
             walk_told: None,
+            felt_at: None,
         }
     }
 
@@ -705,7 +709,8 @@ impl WalkGuide {
 
     /// Stopped facing the way toward `to` after hearing it, having walked less than
     /// `BLOCKED_WALKED_FRACTION` of the steps told (see `BLOCKED_STILL_S`): where the obstacle
-    /// is felt (world x, z). Judged once per stop.
+    /// is felt (world x, z). Judged once per stop, and not again where the body stands and
+    /// faces as it did when last felt blocked.
     fn felt_blocked(&mut self, v: &View, body: Vec2, angle_deg: f32, to: Vec2) -> Option<Vec2> {
         let (since_s, ..) = self.still_since?;
         let (told_s, heard_at_m, told_m) = self.walk_told?;
@@ -717,6 +722,12 @@ impl WalkGuide {
         if (body - heard_at_m).dot(dir) >= BLOCKED_WALKED_FRACTION * told_m {
             return None;
         }
+        // A user who has neither moved nor turned since the last detour was said has not tried
+        // it: they hear the way again (`REPROMPT_S`), they are not walled in by felt discs.
+        if self.felt_at.is_some_and(|(p, f)| p.distance(body) <= STILL_M && signed_angle_deg(f, v.facing).abs() <= STILL_TURN_DEG) {
+            return None;
+        }
+        self.felt_at = Some((body, v.facing));
         self.still_since = Some((v.t_s, body, v.facing));
         Some(body + dir * crate::engine::FELT_AHEAD_M)
     }
