@@ -145,9 +145,7 @@ impl Explorer {
             return None;
         }
         self.goal_m = None;
-        if let Some(leg) =
-            self.lead_route_leg(grid, planner, position_m, user_height_m, leads).or_else(|| self.lead_leg(grid, position_m, body_radius_m, leads))
-        {
+        if let Some(leg) = self.toward_lead(grid, planner, position_m, body_radius_m, user_height_m, leads) {
             return Some(leg);
         }
         if let Some(t) = tour::plan(planner, grid, position_m, &self.visited_m, body_radius_m, user_height_m) {
@@ -203,9 +201,15 @@ impl Explorer {
             return None;
         }
         self.goal_m = None;
-        let leg = self.lead_route_leg(grid, planner, position_m, user_height_m, leads).or_else(|| self.lead_leg(grid, position_m, body_radius_m, leads))?;
+        let leg = self.toward_lead(grid, planner, position_m, body_radius_m, user_height_m, leads)?;
         self.skipped_scan = true;
         Some(leg)
+    }
+
+    /// The first leg toward the first of `leads` there is a way to: along a planned route, else
+    /// a straight one where the map is open.
+    fn toward_lead(&mut self, grid: &TraversabilityGrid, planner: &mut RoutePlanner, position_m: Vec2, body_radius_m: f32, user_height_m: f32, leads: &[Vec2]) -> Option<Leg> {
+        self.lead_route_leg(grid, planner, position_m, user_height_m, leads).or_else(|| self.lead_leg(grid, position_m, body_radius_m, leads))
     }
 
     /// Whether a scan is done; if so, remember where and start the turn count over.

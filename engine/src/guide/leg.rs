@@ -35,12 +35,12 @@ const STOPPED_AFTER_FRACTION: f32 = 0.4;
 const STOPPED_AFTER_MIN_M: f32 = 0.8;
 const STOPPED_S: f64 = 1.5;
 /// Less movement than this is standing (chest sway, turning on the spot).
-const STILL_M: f32 = 0.15;
+pub(crate) const STILL_M: f32 = 0.15;
 /// A user who heard the leg, turned to within this of its way, and then stood this long
 /// without getting this far along it has met something in the way (a cane on a table edge, a
 /// bag the map missed). Telling them the same leg again only turns them back into it.
-const BLOCKED_FACING_DEG: f32 = 35.0;
-const BLOCKED_STILL_S: f64 = 2.5;
+pub(crate) const BLOCKED_FACING_DEG: f32 = 35.0;
+pub(crate) const BLOCKED_STILL_S: f64 = 2.5;
 const BLOCKED_WALKED_M: f32 = 0.5;
 
 /// A leg toward `end_m`, said (or last corrected) at `said_s`.

@@ -25,6 +25,7 @@ use std::collections::VecDeque;
 use glam::Vec2;
 
 use super::clock::{clock_hour, is_ahead, signed_angle_deg};
+use super::leg::{BLOCKED_FACING_DEG, BLOCKED_STILL_S, STILL_M};
 use super::steps::StepLength;
 use crate::input::TargetBox;
 use crate::map::{body_radius_m, CellClass, TraversabilityGrid, CELL_M};
@@ -109,14 +110,12 @@ const MAX_DESCRIBED_OBSTACLES: usize = 64;
 /// A user who heard a direction, faces its way (within `BLOCKED_FACING_DEG`), has walked less
 /// than `BLOCKED_WALKED_FRACTION` of the steps they were told and has stood still for
 /// `BLOCKED_STILL_S` has met something the map does not show (a cane on a table's leg, a bag):
-/// the way is felt blocked and planned around (the same rule as a search leg's, `leg.rs`). In
-/// the closed loop, "Straight ahead, 4 steps" was said into such an obstacle for 50 s. A user
-/// who walked most of their steps and stopped short of the turn walked what they were told.
-const BLOCKED_FACING_DEG: f32 = 35.0;
-const BLOCKED_STILL_S: f64 = 2.5;
+/// the way is felt blocked and planned around, by a search leg's rule and thresholds
+/// (`leg.rs`). In the closed loop, "Straight ahead, 4 steps" was said into such an obstacle for
+/// 50 s. A user who walked most of their steps and stopped short of the turn walked what they
+/// were told (a search leg is judged by metres walked instead).
 const BLOCKED_WALKED_FRACTION: f32 = 0.5;
-/// Standing: moving less than this and turning less than `STILL_TURN_DEG`.
-const STILL_M: f32 = 0.15;
+/// Standing: moving less than `STILL_M` and turning less than this.
 const STILL_TURN_DEG: f32 = 10.0;
 
 /// One thing to say, with how it ranks.
