@@ -351,8 +351,12 @@ impl Phrase {
             Phrase::NothingAround => "I have not recognised anything yet. Turn slowly so I can look around.".into(),
             Phrase::ReachTurn { side } => format!("Turn a little to your {}.", en_side(*side)),
             Phrase::ReachContext { zone, posture, anchors, relation, tactile } => {
+                // Said once the user faces it, after "within reach, straight ahead": the height
+                // is what is new. Every word here is heard before the hand may move (the study's
+                // hand stages began with 13 s of this sentence: docs/study.md).
                 let mut s = match zone {
-                    Some(z) => format!("It is in front of you, at {}.", z.english()),
+                    Some(HeightZone::AboveHead) => "Above your head.".to_string(),
+                    Some(z) => format!("At {}.", z.english()),
                     None => "It is in front of you.".to_string(),
                 };
                 match posture {
@@ -368,7 +372,7 @@ impl Phrase {
                 }
                 if let Some((description, generic)) = tactile {
                     s.push(' ');
-                    s.push_str(&Phrase::Tactile { description: description.clone(), generic: *generic }.english());
+                    s.push_str(&capitalised(&Phrase::Tactile { description: description.clone(), generic: *generic }.english()));
                     if !s.ends_with(['.', '!', '?']) {
                         s.push('.');
                     }
@@ -488,7 +492,7 @@ impl Phrase {
             Phrase::ReachTurn { side } => format!("向{}转一点。", zh_side(*side)),
             Phrase::ReachContext { zone, posture, anchors, relation, tactile } => {
                 let mut s = match zone {
-                    Some(z) => format!("它就在您前面，{}。", z.mandarin()),
+                    Some(z) => format!("在{}。", z.mandarin()),
                     None => "它就在您前面。".to_string(),
                 };
                 match posture {
@@ -598,7 +602,7 @@ fn en_label(label: &Option<String>) -> String {
     clean_label(label).map_or_else(|| "Something".into(), capitalised)
 }
 
-/// "Find the table edge first, then the thermos cup, about 2 palms in from the edge."
+/// "Find the table edge, then the thermos cup, about 2 palms in from the edge."
 fn en_touch_route(anchors: &[String], relation: &str) -> String {
     let named: Vec<String> = anchors
         .iter()
@@ -609,7 +613,7 @@ fn en_touch_route(anchors: &[String], relation: &str) -> String {
     let mut s = match named.as_slice() {
         [] => return String::new(),
         [one] => format!("Find {one}"),
-        [first, rest @ ..] => format!("Find {first} first, then {}", rest.join(", then ")),
+        [first, rest @ ..] => format!("Find {first}, then {}", rest.join(", then ")),
     };
     if !relation.trim().is_empty() {
         s.push_str(&format!(", {}", relation.trim()));
@@ -1027,5 +1031,23 @@ mod tests {
             assert!(!z.contains('米'), "{z}");
             assert!(!e.is_empty() && !z.is_empty());
         }
+    }
+
+    #[test]
+    fn the_hand_stage_context_says_the_height_the_route_and_the_feel_in_few_words() {
+        let context = |zone, posture| Phrase::ReachContext {
+            zone,
+            posture,
+            anchors: vec!["table edge".into(), "the thermos cup".into()],
+            relation: "about 2 palms in from the edge".into(),
+            tactile: Some(("cool smooth metal".into(), false)),
+        };
+        assert_eq!(
+            en(context(Some(HeightZone::Waist), None)),
+            "At waist height. Find the table edge, then the thermos cup, about 2 palms in from the edge. Cool smooth metal."
+        );
+        assert!(en(context(Some(HeightZone::AboveHead), Some(Posture::ReachUp))).starts_with("Above your head. Reach up. Find"));
+        assert!(en(context(None, None)).starts_with("It is in front of you. Find"));
+        assert!(zh(context(Some(HeightZone::Waist), None)).starts_with("在腰部高度。"));
     }
 }

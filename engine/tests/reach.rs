@@ -211,7 +211,7 @@ fn with_the_llm_the_touch_route_is_asked_for_on_entry_and_its_answer_is_said() {
     assert!(route_requests[0].prompt.contains("thermos cup"));
     assert!(touvigation::ground::schema_json(&route_requests[0].schema_name).is_some());
     let spoken: Vec<String> = out.iter().filter_map(|e| if let Output::Utterance(u) = &e.output { Some(u.text.clone()) } else { None }).collect();
-    assert!(spoken.iter().any(|s| s.contains("Find the rack's middle shelf first, then the thermos cup, two palms from the left upright")), "{spoken:#?}");
+    assert!(spoken.iter().any(|s| s.contains("Find the rack's middle shelf, then the thermos cup, two palms from the left upright")), "{spoken:#?}");
     // On entry the gist of the LLM's description (not the built-in "Typically: ..."); "describe
     // it" says the whole.
     assert!(spoken.iter().any(|s| s.to_lowercase().contains("stainless steel") && !s.contains("Typically")), "{spoken:#?}");

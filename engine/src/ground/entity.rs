@@ -74,6 +74,9 @@ pub struct Entity {
     pub views: ViewBins,
     pub history: VecDeque<Observation>,
     pub opinions: Vec<Opinion>,
+    /// LLM answers about crops too small to tell look-alikes apart (`stage.rs`
+    /// `GLIMPSE_CROP_SIDE`): they order the search's leads, and never lock or rule out.
+    pub glimpses: Vec<Opinion>,
     /// LLM requests that failed (timeout, error, invalid reply).
     pub llm_failures: u32,
     pub status: EntityStatus,
@@ -101,6 +104,7 @@ impl Entity {
             views: ViewBins::default(),
             history: VecDeque::new(),
             opinions: Vec::new(),
+            glimpses: Vec::new(),
             llm_failures: 0,
             status: EntityStatus::Tracking,
             range_m: m.range_m,

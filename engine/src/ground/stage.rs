@@ -13,6 +13,9 @@
 //!   answers are needed because with two, a look-alike named as the target by two wrong answers
 //!   (error rate e: e^2 per look-alike, several look-alikes per room) is locked in about 2 % of
 //!   searches: the first 504-session evaluation measured 94.4 % correct that way.
+//! - A request whose views show the object too small to tell look-alikes apart
+//!   ([`GLIMPSE_CROP_SIDE`]), or about a far entity whose size cannot be judged yet, is a
+//!   glimpse: asked quietly, at most twice, its answers only order the search's leads.
 //! - Without it (disabled, failing, or this entity's requests failed): the renormalised local
 //!   score must reach [`OFFLINE_GATE`] over [`OFFLINE_MIN_HITS`] boxes and a second, with a
 //!   plausible size; the user is told the identification is less certain.
@@ -81,6 +84,16 @@ const NEIGHBOUR_RADIUS_M: f32 = 1.5;
 const FAR_LEAD_REACHED_M: f32 = 2.0;
 /// Measured from this near, an entity's size is known well enough to rule it out as a lead.
 const SIZE_KNOWN_WITHIN_M: f32 = 2.5;
+/// A request whose largest view box is smaller than this (of the image side: a 20 cm thermos
+/// about 4 m away) shows a vision model too few pixels to tell a thermos from a steel bottle.
+/// Its answer is a glimpse: it orders the search's leads (a far cup named a paper cup is
+/// walked to last) but neither locks nor rules out, and it is asked quietly, without holding
+/// the user. Three glimpses of a look-alike, each wrong half the time, would otherwise lock it
+/// one search in eight.
+const GLIMPSE_CROP_SIDE: f32 = 0.025;
+/// Glimpse requests per entity, one at a time: enough to rank a far lead; the look from closer
+/// decides.
+const MAX_GLIMPSES: usize = 2;
 /// A locked box is this much larger than the entity's box (its measurement error).
 const LOCK_MARGIN_M: f32 = 0.01;
 
@@ -139,6 +152,8 @@ struct Pending {
     id: u64,
     entity_id: u32,
     deadline_s: f64,
+    /// Asked from crops too small to decide (`GLIMPSE_CROP_SIDE`).
+    glimpse: bool,
 }
 
 /// Counters for the snapshot and the evaluation.
@@ -231,6 +246,7 @@ impl GroundStage {
         for e in &mut self.entities {
             e.status = EntityStatus::Tracking;
             e.opinions.clear();
+            e.glimpses.clear();
             e.llm_failures = 0;
             e.views.mark_all_unsent();
         }
@@ -489,7 +505,11 @@ impl GroundStage {
             }
             let level = detector_level(&local, &wanted);
             let (width, height) = e.size_m();
-            if level == Match::None || !size_plausible(e, &wanted) {
+            let size_ok = size_plausible(e, &wanted);
+            // Measured from afar, a thermos may look half its height: still a lead (`placed_leads`),
+            // so the LLM is asked about it too, though only for a glimpse.
+            let size_unknown = llm && e.closest_m > SIZE_KNOWN_WITHIN_M;
+            if level == Match::None || !size_ok && !size_unknown {
                 if e.status == EntityStatus::Candidate && !self.pending.iter().any(|p| p.entity_id == e.id) {
                     self.entities[i].status = EntityStatus::Tracking;
                 }
@@ -507,6 +527,12 @@ impl GroundStage {
                     events.push(self.confirm(i, &wanted, false, floor_y_m));
                     return events;
                 }
+                continue;
+            }
+            let clear_next = e.views.unsent_box_side(VIEWS_PER_REQUEST).is_none_or(|side| side >= GLIMPSE_CROP_SIDE);
+            if !size_ok || !clear_next && e.opinions.is_empty() {
+                // Only glimpsed so far: nothing is decided from here, and the user hears nothing of it.
+                events.extend(self.maybe_glimpse(i, t_s, &wanted, floor_y_m));
                 continue;
             }
             if e.status != EntityStatus::Candidate {
@@ -537,7 +563,9 @@ impl GroundStage {
                 // Undecided with every request used: this entity stays unconfirmed (the search
                 // goes on; a new request starts over).
             }
-            events.extend(self.maybe_request(i, t_s, &wanted, floor_y_m));
+            if clear_next {
+                events.extend(self.maybe_request(i, t_s, &wanted, floor_y_m));
+            }
         }
         events
     }
@@ -562,7 +590,7 @@ impl GroundStage {
         let id = self.entities[i].id;
         loop {
             let e = &self.entities[i];
-            let in_flight = self.pending.iter().filter(|p| p.entity_id == id).count();
+            let in_flight = self.pending.iter().filter(|p| p.entity_id == id && !p.glimpse).count();
             let sent = self.requests_sent.iter().find(|(eid, _)| *eid == id).map_or(0, |(_, n)| *n);
             let wanted_total = OPINIONS_NEEDED.max(e.opinions.len() + 1);
             let enough = e.opinions.len() + in_flight >= wanted_total;
@@ -575,31 +603,52 @@ impl GroundStage {
             if !ready {
                 return events;
             }
-            let neighbours = self.neighbours(i);
-            let e = &mut self.entities[i];
-            let views = e.views.take_unsent(VIEWS_PER_REQUEST);
-            let (system, prompt) = identify_prompt(e, Some(wanted), floor_y_m, &neighbours, &views);
-            let request_id = self.next_request_id;
-            self.next_request_id += 1;
-            self.pending.push(Pending { id: request_id, entity_id: id, deadline_s: t_s + LLM_DEADLINE_S });
             match self.requests_sent.iter_mut().find(|(eid, _)| *eid == id) {
                 Some((_, n)) => *n += 1,
                 None => self.requests_sent.push((id, 1)),
             }
-            self.counts.llm_requests += 1;
-            events.push(GroundEvent::LlmRequest(LlmRequest {
-                id: request_id,
-                entity_id: id,
-                entity_min_m: e.min_m().to_array(),
-                entity_max_m: e.max_m().to_array(),
-                purpose: LlmPurpose::Identify,
-                schema_name: OBJECT_SCHEMA_NAME.to_string(),
-                system,
-                prompt,
-                views: views.iter().map(ViewRef::from).collect(),
-                timeout_s: LLM_ATTEMPT_TIMEOUT_S,
-            }));
+            events.push(self.send_request(i, t_s, wanted, floor_y_m, false));
         }
+    }
+
+    /// Ask about an entity seen only small, if it has views and no glimpse is in flight for it:
+    /// the answer orders the leads (`leads`).
+    fn maybe_glimpse(&mut self, i: usize, t_s: f64, wanted: &Wanted, floor_y_m: Option<f32>) -> Option<GroundEvent> {
+        let e = &self.entities[i];
+        let in_flight = self.pending.iter().any(|p| p.entity_id == e.id && p.glimpse);
+        if in_flight || e.glimpses.len() >= MAX_GLIMPSES || self.pending.len() >= MAX_IN_FLIGHT {
+            return None;
+        }
+        let unsent = e.views.unsent();
+        let waited = t_s - e.first_seen_s >= FIRST_REQUEST_WAIT_S;
+        if !(unsent >= FIRST_REQUEST_VIEWS || waited && unsent >= 1) {
+            return None;
+        }
+        Some(self.send_request(i, t_s, wanted, floor_y_m, true))
+    }
+
+    /// An identification request about entity `i` from its best unsent views.
+    fn send_request(&mut self, i: usize, t_s: f64, wanted: &Wanted, floor_y_m: Option<f32>, glimpse: bool) -> GroundEvent {
+        let neighbours = self.neighbours(i);
+        let e = &mut self.entities[i];
+        let views = e.views.take_unsent(VIEWS_PER_REQUEST);
+        let (system, prompt) = identify_prompt(e, Some(wanted), floor_y_m, &neighbours, &views);
+        let request_id = self.next_request_id;
+        self.next_request_id += 1;
+        self.pending.push(Pending { id: request_id, entity_id: e.id, deadline_s: t_s + LLM_DEADLINE_S, glimpse });
+        self.counts.llm_requests += 1;
+        GroundEvent::LlmRequest(LlmRequest {
+            id: request_id,
+            entity_id: e.id,
+            entity_min_m: e.min_m().to_array(),
+            entity_max_m: e.max_m().to_array(),
+            purpose: LlmPurpose::Identify,
+            schema_name: OBJECT_SCHEMA_NAME.to_string(),
+            system,
+            prompt,
+            views: views.iter().map(ViewRef::from).collect(),
+            timeout_s: LLM_ATTEMPT_TIMEOUT_S,
+        })
     }
 
     fn neighbours(&self, i: usize) -> Vec<Neighbour> {
@@ -678,7 +727,8 @@ impl GroundStage {
                 self.consecutive_failures = 0;
                 self.llm_unavailable_until_s = None;
                 if let Some(e) = self.entities.iter_mut().find(|e| e.id == p.entity_id) {
-                    e.opinions.push(Opinion { key: label_key(&report.label), confidence: report.confidence, report });
+                    let opinion = Opinion { key: label_key(&report.label), confidence: report.confidence, report };
+                    if p.glimpse { e.glimpses.push(opinion) } else { e.opinions.push(opinion) }
                 }
             }
             Err(err) => {
@@ -764,7 +814,7 @@ impl GroundStage {
     /// and keep looking, not walk off. A candidate waiting for views it may never get from here
     /// does not hold the user (walking on gives it new ones).
     pub fn checking(&self) -> bool {
-        !self.pending.is_empty()
+        self.pending.iter().any(|p| !p.glimpse)
     }
 
     /// Where the wanted thing may be (world x, z), nearest first, farther than `min_range_m`
@@ -791,8 +841,10 @@ impl GroundStage {
             .placed_leads()
             .into_iter()
             .map(|e| {
-                let agree = e.opinions.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
-                let dissent = e.opinions.len() - agree;
+                // A look from close enough outranks glimpses from afar.
+                let said = if e.opinions.is_empty() { &e.glimpses } else { &e.opinions };
+                let agree = said.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
+                let dissent = said.len() - agree;
                 let rank = if agree > dissent { 0 } else if dissent > agree { 2 } else { 1 };
                 let at = Vec2::new(e.centre_m.x, e.centre_m.z);
                 (rank, at.distance(position_m), at)

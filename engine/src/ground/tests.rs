@@ -437,3 +437,68 @@ fn leads_come_nearest_first_and_what_the_llm_or_a_close_look_ruled_out_comes_las
     let glimpse = rig.engine.ground().far_leads()[0];
     assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0), vec![steel, cup, glimpse]);
 }
+
+#[test]
+fn a_far_cup_of_the_wrong_height_is_asked_about_quietly_and_its_answers_only_order_the_leads() {
+    // A mug 3 m ahead: too short for a thermos, but measured from too far to be sure.
+    // A steel bottle 3.5 m ahead (right), of a thermos's size.
+    let paper_cup: (Vec3, Vec3) = (Vec3::new(0.05, -0.4, -3.0), Vec3::new(0.045, 0.04, 0.045));
+    let bottle: (Vec3, Vec3) = (Vec3::new(0.6, -0.3, -3.5), Vec3::new(0.035, 0.11, 0.035));
+    let scene = [paper_cup, bottle];
+    let boxes = [("cup", 0.6, paper_cup), ("bottle", 0.6, bottle)];
+    let mut rig = Rig::new(true);
+    rig.say("find my thermos");
+    let said_before = rig.spoken().len();
+    let cup_requests = |rig: &Rig| -> Vec<u64> { rig.requests().iter().filter(|r| ((r.entity_min_m[2] + r.entity_max_m[2]) / 2.0 + 3.0).abs() < 0.2).map(|r| r.id).collect() };
+    for _ in 0..10 {
+        rig.frame(&scene, &boxes);
+    }
+    let ground = rig.engine.ground();
+    let placed_at = |z: f32| ground.entities().iter().find(|e| (e.centre_m.z - z).abs() < 0.2).map(|e| glam::Vec2::new(e.centre_m.x, e.centre_m.z));
+    let (Some(cup), Some(steel)) = (placed_at(-3.0), placed_at(-3.5)) else {
+        panic!("the cup and the bottle are placed: {:?}", ground.entities());
+    };
+    let first = cup_requests(&rig);
+    assert_eq!(first.len(), 1, "one glimpse at a time: {:?}", rig.requests());
+    rig.answer(first[0], "paper cup", 0.9);
+    let ground = rig.engine.ground();
+    assert!(ground.entities().iter().all(|e| e.status != super::entity::EntityStatus::Rejected), "a glimpse rules nothing out");
+    assert_eq!(ground.leads(glam::Vec2::ZERO, 0.0), vec![steel, cup], "but the cup is walked to last");
+    // A second glimpse with new views, never a third; and glimpses naming the thermos lock nothing.
+    for _ in 0..12 {
+        rig.frame(&scene, &boxes);
+    }
+    let all = cup_requests(&rig);
+    assert_eq!(all.len(), 2, "{all:?}");
+    rig.answer(all[1], "thermos cup", 0.9);
+    for _ in 0..12 {
+        rig.frame(&scene, &boxes);
+    }
+    assert_eq!(cup_requests(&rig).len(), 2);
+    assert!(rig.locks().is_empty());
+    // Without clear answers, the glimpses are even: the cup ranks with the unanswered bottle.
+    assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0), vec![cup, steel]);
+    // The bottle is a candidate the user hears about; of the cup, nothing is said.
+    for _ in 0..30 {
+        rig.frame(&scene, &boxes);
+    }
+    let spoken = rig.spoken();
+    assert_eq!(spoken[said_before..].iter().filter(|s| s.contains("Checking")).count(), 1, "{spoken:?}");
+    assert!(!spoken.iter().any(|s| s.contains("paper cup") || s.contains("mug")), "{spoken:?}");
+}
+
+#[test]
+fn glimpses_do_not_hold_the_user_as_a_check_does() {
+    let paper_cup: (Vec3, Vec3) = (Vec3::new(0.05, -0.4, -3.0), Vec3::new(0.045, 0.04, 0.045));
+    let mut rig = Rig::new(true);
+    rig.say("find my thermos");
+    for _ in 0..4 {
+        rig.frame(&[paper_cup], &[("cup", 0.6, paper_cup)]);
+    }
+    assert_eq!(rig.requests().len(), 1, "{:?}", rig.requests());
+    assert!(!rig.engine.ground().checking(), "a glimpse in flight does not keep the user standing");
+    let (mut checked, _) = candidate("find the thermos", "bottle");
+    assert!(checked.engine.ground().checking());
+    checked.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
+    assert!(checked.engine.ground().checking());
+}

@@ -132,6 +132,24 @@ impl ViewBins {
     /// Top-K views not yet sent to the LLM: the best of each bin first (different sides of the
     /// object), then the next best. Marks them sent.
     pub fn take_unsent(&mut self, k: usize) -> Vec<View> {
+        self.unsent_order(k)
+            .into_iter()
+            .map(|(b, r)| {
+                let v = &mut self.bins[b][r];
+                v.sent = true;
+                v.clone()
+            })
+            .collect()
+    }
+
+    /// The largest box side (fraction of the image side) among the views [`Self::take_unsent`]
+    /// would take: how much of the object a request would show.
+    pub fn unsent_box_side(&self, k: usize) -> Option<f32> {
+        self.unsent_order(k).into_iter().map(|(b, r)| box_side(&self.bins[b][r].box_norm)).reduce(f32::max)
+    }
+
+    /// (bin, rank) of the top-K unsent views, in the order [`Self::take_unsent`] sends them.
+    fn unsent_order(&self, k: usize) -> Vec<(usize, usize)> {
         let mut order: Vec<(usize, usize)> = Vec::new();
         for rank in 0..VIEWS_PER_BIN {
             let mut tier: Vec<(usize, usize)> =
@@ -141,13 +159,6 @@ impl ViewBins {
         }
         order.truncate(k);
         order
-            .into_iter()
-            .map(|(b, r)| {
-                let v = &mut self.bins[b][r];
-                v.sent = true;
-                v.clone()
-            })
-            .collect()
     }
 
     /// A new question: every view may be sent again.
@@ -168,6 +179,12 @@ impl ViewBins {
         }
         self.all().filter(|v| v.label == key).map(|v| v.quality * v.score).sum::<f32>() / total
     }
+}
+
+/// The longer side of a normalised box (0 for a degenerate one).
+pub fn box_side(box_norm: &[f32; 4]) -> f32 {
+    let side = (box_norm[2] - box_norm[0]).max(box_norm[3] - box_norm[1]);
+    if side.is_finite() { side.max(0.0) } else { 0.0 }
 }
 
 /// Layer 3 for one label: `S(L)`, and whether the LLM term was available.

@@ -114,6 +114,10 @@ pub struct ReachStage {
     cues: CueMaker,
     last_cue: Option<(f64, HandCue)>,
     said_show_hand_s: Option<f64>,
+    /// Until when this stage's last utterance is heard: a hand not shown while the user listens
+    /// is not lost (asked to show it then, the user heard it after the height and the touch
+    /// route, just as they raised it).
+    listening_until_s: f64,
     best_m: f32,
     best_at_s: f64,
     offset_body: Option<Vec3>,
@@ -168,6 +172,7 @@ impl ReachStage {
     pub fn spoken_until(&mut self, until_s: f64) {
         if self.active() {
             self.best_at_s = self.best_at_s.max(until_s);
+            self.listening_until_s = self.listening_until_s.max(until_s);
             // The next cue is judged from the end of this one: a cue computed while the user is
             // still listening to the last one describes a hand that has not moved yet.
             if let Some((at, _)) = self.last_cue.as_mut() {
@@ -253,7 +258,7 @@ impl ReachStage {
             }
             return out;
         }
-        let since_hand = t_s - self.last_hand_s.unwrap_or(self.entered_s);
+        let since_hand = t_s - self.last_hand_s.unwrap_or(self.entered_s).max(self.listening_until_s);
         if since_hand >= HAND_LOST_S && self.said_show_hand_s.is_none_or(|s| t_s - s >= SHOW_HAND_REPEAT_S) {
             self.said_show_hand_s = Some(t_s);
             // Near an object the camera cannot see, the hand cannot be seen either: asking to
@@ -644,6 +649,25 @@ mod tests {
         // (entered at -1 s)
         assert!(back && t >= NO_PROGRESS_S - 1.0, "gave up at {t}");
         assert!(!s.active());
+    }
+
+    #[test]
+    fn a_hand_not_shown_while_the_height_and_the_route_are_said_is_asked_for_only_after_them() {
+        let (mut s, _) = entered();
+        let tb = target();
+        // The context is heard until 9 s.
+        s.spoken_until(9.0);
+        let mut asked_at = None;
+        let mut t = 0.1;
+        while t < 20.0 && asked_at.is_none() {
+            t += 0.1;
+            let (f, _) = scene(t, None);
+            if said(&s.on_frame(t, &f, &tb, 1.7, f64::NEG_INFINITY)).contains(&Phrase::ShowHand) {
+                asked_at = Some(t);
+            }
+        }
+        let asked_at = asked_at.expect("asked for the hand in the end");
+        assert!((9.0 + HAND_LOST_S..9.0 + HAND_LOST_S + 0.2).contains(&asked_at), "asked at {asked_at}");
     }
 
     #[test]

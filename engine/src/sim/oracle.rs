@@ -7,6 +7,12 @@
 //! target, it names a distractor. Each request errs independently (the engine asks twice with
 //! different views for exactly this reason); a persistent per-object bias would be harsher and is
 //! not modelled.
+//!
+//! A model sees only the pixels it is sent: below a crop size it cannot tell a thermos from a
+//! steel bottle and guesses. The answer errs more, up to a coin toss, as the largest box of the
+//! request's views shrinks from `clear_crop_side` to `blind_crop_side` (fractions of the image
+//! side), and says so with a lower confidence. No source measures a vision LLM's accuracy
+//! against crop size for cup-like objects; the study sweeps both sizes (`llm_crop_scale`).
 
 use glam::Vec3;
 use serde::{Deserialize, Serialize};
@@ -31,6 +37,11 @@ pub struct OracleOptions {
     pub timeout_after_s: f64,
     /// Chance the answer is not valid JSON.
     pub malformed_rate: f64,
+    /// Largest view box side (fraction of the image side) from which answers are as good as
+    /// `error_rate` says ...
+    pub clear_crop_side: f32,
+    /// ... and at or below which they are a guess (half of them wrong).
+    pub blind_crop_side: f32,
 }
 
 impl Default for OracleOptions {
@@ -43,6 +54,8 @@ impl Default for OracleOptions {
             timeout_rate: 0.0,
             timeout_after_s: 16.0,
             malformed_rate: 0.0,
+            clear_crop_side: 0.03,
+            blind_crop_side: 0.01,
         }
     }
 }
@@ -134,7 +147,10 @@ impl LlmOracle {
             self.answers.push(OracleAnswer { request_id: req.id, truth: truth.map(|k| k.label.clone()), said: None, erred: true });
             return (t_s + latency, Input::LlmReply(LlmReply { id: req.id, text: "I think this is a thermos cup.".into() }));
         }
-        let erred = self.opts.error_rate > 0.0 && self.rng.chance(self.opts.error_rate);
+        let blur = self.blur(req);
+        // A guess errs half the time; a model set to err more (fault injection) still does.
+        let error_rate = self.opts.error_rate.max(self.opts.error_rate + (0.5 - self.opts.error_rate) * blur);
+        let erred = error_rate > 0.0 && self.rng.chance(error_rate);
         let (label, material, tactile, support) = match truth {
             Some(k) if !erred => (k.label.clone(), k.material.clone(), k.tactile.clone(), k.support.clone()),
             Some(k) => {
@@ -145,7 +161,7 @@ impl LlmOracle {
             None => ("no distinct object".to_string(), String::new(), String::new(), String::new()),
         };
         let truth_label = truth.map(|k| k.label.clone());
-        let confidence = if erred { self.rng.range(0.6, 0.9) } else { self.rng.range(0.75, 0.97) };
+        let confidence = if erred { self.rng.range(0.6, 0.9) } else { self.rng.range(0.75, 0.97) } * (1.0 - 0.4 * blur);
         self.answers.push(OracleAnswer { request_id: req.id, truth: truth_label, said: Some(label.clone()), erred });
         let text = serde_json::json!({
             "label": label,
@@ -187,6 +203,16 @@ impl LlmOracle {
             "tactile_features": if tactile.is_empty() { vec![] } else { vec![tactile] },
         })
         .to_string()
+    }
+
+    /// How far the request's best view is below a clear crop: 0 clear, 1 too small to tell.
+    fn blur(&self, req: &LlmRequest) -> f64 {
+        let side = req.views.iter().map(|v| (v.box_norm[2] - v.box_norm[0]).max(v.box_norm[3] - v.box_norm[1])).fold(None, |m: Option<f32>, s| Some(m.map_or(s, |m| m.max(s))));
+        let (clear, blind) = (self.opts.clear_crop_side, self.opts.blind_crop_side);
+        match side {
+            Some(side) if side.is_finite() && clear > blind => f64::from(((clear - side) / (clear - blind)).clamp(0.0, 1.0)),
+            _ => 0.0,
+        }
     }
 
     fn latency(&mut self) -> f64 {
@@ -251,5 +277,52 @@ fn similar_class(class: Option<&str>, target_class: &str) -> bool {
     match class {
         Some(c) => c == target_class || matches!((c, target_class), ("bottle", "cup") | ("cup", "bottle") | ("vase", "cup") | ("vase", "bottle")),
         None => false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ground::llm::{LlmPurpose, ViewRef};
+
+    fn request(id: u64, box_side: f32) -> LlmRequest {
+        let view = ViewRef { frame_timestamp_s: 1.0, box_norm: [0.5, 0.5, 0.5 + box_side * 0.4, 0.5 + box_side], azimuth_deg: 0.0, quality: 0.5 };
+        LlmRequest {
+            id,
+            entity_id: 1,
+            entity_min_m: [0.0; 3],
+            entity_max_m: [0.0; 3],
+            purpose: LlmPurpose::Identify,
+            schema_name: String::new(),
+            system: String::new(),
+            prompt: String::new(),
+            views: vec![view],
+            timeout_s: 16.0,
+        }
+    }
+
+    #[test]
+    fn answers_about_small_crops_are_guesses_and_say_so() {
+        let room = Room::from_json(include_str!("../../../fixtures/rooms/L1.json")).expect("L1 parses");
+        let target = room.target(1).expect("target 1").clone();
+        let mut oracle = LlmOracle::new(&room, &target, OracleOptions::default(), 7);
+        let mut rate = |side: f32, first_id: u64| {
+            let mut confidence = 0.0;
+            for id in first_id..first_id + 2000 {
+                let (_, input) = oracle.answer(0.0, &request(id, side), &[Some(Owner::Target)], |p| p);
+                let Input::LlmReply(reply) = input else { panic!("{input:?}") };
+                let v: serde_json::Value = serde_json::from_str(&reply.text).expect("JSON");
+                confidence += v["confidence"].as_f64().expect("a confidence") / 2000.0;
+            }
+            let answers = &oracle.answers[oracle.answers.len() - 2000..];
+            (answers.iter().filter(|a| a.erred).count() as f64 / 2000.0, confidence)
+        };
+        let (clear, clear_confidence) = rate(0.06, 0);
+        let (between, _) = rate(0.02, 10_000);
+        let (blind, blind_confidence) = rate(0.005, 20_000);
+        assert!((clear - 0.05).abs() < 0.02, "{clear}");
+        assert!((between - 0.275).abs() < 0.04, "halfway down: {between}");
+        assert!((blind - 0.5).abs() < 0.04, "{blind}");
+        assert!(blind_confidence < clear_confidence * 0.7, "{blind_confidence} vs {clear_confidence}");
     }
 }

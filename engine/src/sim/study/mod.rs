@@ -168,7 +168,10 @@ pub fn run_trial(room: &Room, target_number: usize, seed: u64, condition: Condit
                 inbox.borrow_mut().log = Some(Vec::new());
             }
             let mut sim = Simulator::new(&room, &target, &opts, Box::new(walker), body);
-            let oracle = (condition == Condition::Touvigation).then(|| LlmOracle::new(&room, &target, settings.oracle.clone(), seed));
+            let mut oracle_opts = settings.oracle.clone();
+            oracle_opts.clear_crop_side *= settings.swept.llm_crop_scale;
+            oracle_opts.blind_crop_side *= settings.swept.llm_crop_scale;
+            let oracle = (condition == Condition::Touvigation).then(|| LlmOracle::new(&room, &target, oracle_opts, seed));
             let trace = settings.trace.then_some(&mut outcome.trace);
             let ending = run_engine(&mut sim, oracle, &person, seed, &inbox, trace);
             {
@@ -296,11 +299,14 @@ fn run_engine(
             }
             let in_question = engine.ground().placed_leads();
             let placed: Vec<(u32, [i32; 2], usize)> =
-                in_question.iter().map(|e| (e.id, [(e.centre_m.x * 2.0).round() as i32, (e.centre_m.z * 2.0).round() as i32], e.opinions.len())).collect();
+                in_question.iter().map(|e| (e.id, [(e.centre_m.x * 2.0).round() as i32, (e.centre_m.z * 2.0).round() as i32], e.opinions.len() + e.glimpses.len())).collect();
             if placed != traced_placed {
                 let shown: Vec<String> = in_question
                     .iter()
-                    .map(|e| format!("#{} {} ({:.1}, {:.1}) {} hits {} answers", e.id, crate::ground::stage::display_label(e), e.centre_m.x, e.centre_m.z, e.hits, e.opinions.len()))
+                    .map(|e| {
+                        let glimpsed: Vec<&str> = e.glimpses.iter().map(|o| o.key.as_str()).collect();
+                        format!("#{} {} ({:.1}, {:.1}) {} hits {} answers, glimpsed {glimpsed:?}", e.id, crate::ground::stage::display_label(e), e.centre_m.x, e.centre_m.z, e.hits, e.opinions.len())
+                    })
                     .collect();
                 t.push(format!("  {t_s:7.3}   engine placed leads: [{}]", shown.join("; ")));
                 traced_placed = placed;
@@ -389,8 +395,14 @@ fn drain(
             _ => {}
         }
         if let Some(t) = trace.as_deref_mut() {
-            if !matches!(e.output, Output::LlmRequest(_) | Output::LlmCancel { .. }) {
-                t.push(crate::transcript::line(&e));
+            match &e.output {
+                // The request's prompt is long; who it is about and from how many views is enough.
+                Output::LlmRequest(req) => {
+                    let side = req.views.iter().map(|v| crate::ground::vote::box_side(&v.box_norm)).fold(0.0f32, f32::max);
+                    t.push(format!("  {:7.3}   engine asks the LLM ({:?}) about #{} from {} views (box side up to {:.1} %)", e.t_s, req.purpose, req.entity_id, req.views.len(), side * 100.0));
+                }
+                Output::LlmCancel { .. } => {}
+                _ => t.push(crate::transcript::line(&e)),
             }
         }
         match &e.output {

@@ -27,11 +27,15 @@ pub struct Swept {
     /// source gives a YOLO-class detector's recall on a 7.5 cm bottle 5-12 m away, and it
     /// decides how soon a search ends (Touvigation conditions only).
     pub detector_size_scale: f32,
+    /// Scales the crop sizes below which the simulated LLM errs more and at which it guesses
+    /// (`OracleOptions::clear_crop_side`, `blind_crop_side`): no source gives a vision LLM's
+    /// accuracy on a 20-pixel thermos (Touvigation with the LLM only).
+    pub llm_crop_scale: f32,
 }
 
 impl Default for Swept {
     fn default() -> Self {
-        Swept { clock_turn_sd_deg: 20.0, reaction_s: 1.0, reach_noise_m: 0.04, sweep_speed_m_s: 0.10, scan_rate_deg_s: 25.0, veer_scale: 1.0, detector_size_scale: 1.0 }
+        Swept { clock_turn_sd_deg: 20.0, reaction_s: 1.0, reach_noise_m: 0.04, sweep_speed_m_s: 0.10, scan_rate_deg_s: 25.0, veer_scale: 1.0, detector_size_scale: 1.0, llm_crop_scale: 1.0 }
     }
 }
 
@@ -53,6 +57,7 @@ impl Swept {
             "scan_rate_deg_s" => (&mut self.scan_rate_deg_s, 1.0..=180.0),
             "veer_scale" => (&mut self.veer_scale, 0.0..=10.0),
             "detector_size_scale" => (&mut self.detector_size_scale, 0.05..=10.0),
+            "llm_crop_scale" => (&mut self.llm_crop_scale, 0.0..=10.0),
             _ => return Err(format!("no swept parameter named {name:?}")),
         };
         if !range.contains(&value) {
@@ -80,6 +85,7 @@ impl Swept {
         add("scan_rate_deg_s", [15.0, 40.0], |s, v| s.scan_rate_deg_s = v);
         add("veer_scale", [0.5, 2.0], |s, v| s.veer_scale = v);
         add("detector_size_scale", [0.5, 1.5], |s, v| s.detector_size_scale = v);
+        add("llm_crop_scale", [0.5, 1.5], |s, v| s.llm_crop_scale = v);
         out
     }
 }
@@ -221,10 +227,10 @@ mod tests {
     #[test]
     fn the_sweep_varies_one_parameter_at_a_time() {
         let points = Swept::one_at_a_time();
-        assert_eq!(points.len(), 14);
+        assert_eq!(points.len(), 16);
         let d = Swept::default();
         for (p, s) in points {
-            let changed = [s.clock_turn_sd_deg != d.clock_turn_sd_deg, s.reaction_s != d.reaction_s, s.reach_noise_m != d.reach_noise_m, s.sweep_speed_m_s != d.sweep_speed_m_s, s.scan_rate_deg_s != d.scan_rate_deg_s, s.veer_scale != d.veer_scale, s.detector_size_scale != d.detector_size_scale];
+            let changed = [s.clock_turn_sd_deg != d.clock_turn_sd_deg, s.reaction_s != d.reaction_s, s.reach_noise_m != d.reach_noise_m, s.sweep_speed_m_s != d.sweep_speed_m_s, s.scan_rate_deg_s != d.scan_rate_deg_s, s.veer_scale != d.veer_scale, s.detector_size_scale != d.detector_size_scale, s.llm_crop_scale != d.llm_crop_scale];
             assert_eq!(changed.iter().filter(|c| **c).count(), 1, "{p:?}");
         }
     }
