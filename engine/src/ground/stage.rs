@@ -864,6 +864,9 @@ impl GroundStage {
         self.entities
             .iter()
             .filter(|e| !matches!(e.status, EntityStatus::Rejected | EntityStatus::Target))
+            // As a far sighting needs a few boxes to agree: one box may be the detector's false
+            // positive, and the study walked toward single boxes seen a minute before.
+            .filter(|e| e.hits >= MIN_CANDIDATE_HITS)
             .filter(|e| detector_level(&fuse(e, false), wanted) >= Match::Proxy)
             .filter(|e| wanted.size_fits_cut(e.size_m().0, 0.0, SIZE_SLACK))
             .filter(|e| e.closest_m > SIZE_KNOWN_WITHIN_M || size_plausible(e, wanted))

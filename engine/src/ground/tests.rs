@@ -502,3 +502,17 @@ fn glimpses_do_not_hold_the_user_as_a_check_does() {
     checked.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
     assert!(checked.engine.ground().checking());
 }
+
+#[test]
+fn a_single_box_is_no_lead_until_a_few_agree() {
+    let paper_cup: (Vec3, Vec3) = (Vec3::new(0.05, -0.4, -3.0), Vec3::new(0.045, 0.04, 0.045));
+    let mut rig = Rig::new(true);
+    rig.say("find my thermos");
+    rig.frame(&[paper_cup], &[("cup", 0.6, paper_cup)]);
+    assert_eq!(rig.engine.ground().entities().len(), 1, "placed");
+    assert!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0).is_empty(), "one box may be a false positive");
+    for _ in 1..super::stage::MIN_CANDIDATE_HITS {
+        rig.frame(&[paper_cup], &[("cup", 0.6, paper_cup)]);
+    }
+    assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0).len(), 1);
+}
