@@ -810,8 +810,8 @@ impl GroundStage {
         None
     }
 
-    /// Whether a candidate is being checked (an LLM request in flight): the user should stay
-    /// and keep looking, not walk off. A candidate waiting for views it may never get from here
+    /// Whether a candidate is being checked (an LLM request in flight, glimpses aside: they
+    /// decide nothing): the user should stay and keep looking, not walk off. A candidate waiting for views it may never get from here
     /// does not hold the user (walking on gives it new ones).
     pub fn checking(&self) -> bool {
         self.pending.iter().any(|p| !p.glimpse)

@@ -207,10 +207,10 @@ impl LlmOracle {
 
     /// How far the request's best view is below a clear crop: 0 clear, 1 too small to tell.
     fn blur(&self, req: &LlmRequest) -> f64 {
-        let side = req.views.iter().map(|v| (v.box_norm[2] - v.box_norm[0]).max(v.box_norm[3] - v.box_norm[1])).fold(None, |m: Option<f32>, s| Some(m.map_or(s, |m| m.max(s))));
+        let side = req.views.iter().map(|v| crate::ground::vote::box_side(&v.box_norm)).reduce(f32::max);
         let (clear, blind) = (self.opts.clear_crop_side, self.opts.blind_crop_side);
         match side {
-            Some(side) if side.is_finite() && clear > blind => f64::from(((clear - side) / (clear - blind)).clamp(0.0, 1.0)),
+            Some(side) if clear > blind => f64::from(((clear - side) / (clear - blind)).clamp(0.0, 1.0)),
             _ => 0.0,
         }
     }
