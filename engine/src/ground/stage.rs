@@ -597,10 +597,7 @@ impl GroundStage {
             if enough || sent >= MAX_REQUESTS_PER_ENTITY || self.pending.len() >= MAX_IN_FLIGHT {
                 return events;
             }
-            let unsent = e.views.unsent();
-            let waited = t_s - e.first_seen_s >= FIRST_REQUEST_WAIT_S;
-            let ready = if sent == 0 { unsent >= FIRST_REQUEST_VIEWS || (waited && unsent >= 1) } else { unsent >= 2 || (waited && unsent >= 1) };
-            if !ready {
+            if !views_ready(e, t_s, sent == 0) {
                 return events;
             }
             match self.requests_sent.iter_mut().find(|(eid, _)| *eid == id) {
@@ -619,9 +616,8 @@ impl GroundStage {
         if in_flight || e.glimpses.len() >= MAX_GLIMPSES || self.pending.len() >= MAX_IN_FLIGHT {
             return None;
         }
-        let unsent = e.views.unsent();
-        let waited = t_s - e.first_seen_s >= FIRST_REQUEST_WAIT_S;
-        if !(unsent >= FIRST_REQUEST_VIEWS || waited && unsent >= 1) {
+        // Each glimpse waits for views as a first request does.
+        if !views_ready(e, t_s, true) {
             return None;
         }
         Some(self.send_request(i, t_s, wanted, floor_y_m, true))
@@ -926,6 +922,14 @@ fn detector_level(local: &[super::vote::Fused], wanted: &Wanted) -> Match {
 
 /// Whether the entity's measured size fits the wanted thing (within [`SIZE_SLACK`]): a thing
 /// only ever seen cut by the picture's edge may be taller than it measures.
+/// Whether the entity has unsent views enough for a request: `FIRST_REQUEST_VIEWS` for the
+/// first, 2 for the next, or whatever there is once it has been seen `FIRST_REQUEST_WAIT_S`.
+fn views_ready(e: &Entity, t_s: f64, first: bool) -> bool {
+    let unsent = e.views.unsent();
+    let waited = t_s - e.first_seen_s >= FIRST_REQUEST_WAIT_S;
+    unsent >= if first { FIRST_REQUEST_VIEWS } else { 2 } || waited && unsent >= 1
+}
+
 fn size_plausible(e: &Entity, wanted: &Wanted) -> bool {
     let (width, height) = e.size_m();
     wanted.size_fits(width, height, SIZE_SLACK) || e.seen_cut && wanted.size_fits_cut(width, height, SIZE_SLACK)

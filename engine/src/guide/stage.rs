@@ -364,7 +364,7 @@ mod tests {
         assert!((2.5..2.6).contains(t) && [1, 2, 10, 11].contains(clock) && *steps >= 1, "{out:?}");
         let felt = Vec2::new(3.0, 5.0 - crate::guide::walk::CHEST_FORWARD_M - crate::engine::FELT_AHEAD_M);
         let route = stage.snapshot().route.unwrap_or_else(|| panic!("a route"));
-        let clear_m = route.waypoints_m.windows(2).map(|w| distance_to_segment_m(felt, Vec2::from_array(w[0]), Vec2::from_array(w[1]))).fold(f32::INFINITY, f32::min);
+        let clear_m = route.waypoints_m.windows(2).map(|w| crate::plan::route::distance_to_segment_m(felt, Vec2::from_array(w[0]), Vec2::from_array(w[1]))).fold(f32::INFINITY, f32::min);
         assert!(clear_m > crate::engine::FELT_RADIUS_M, "the new way keeps {clear_m:.2} m from it: {route:?}");
         // Still standing there, facing the same way, they have not tried the way around: it is
         // said again (after `REPROMPT_S`), and no second disc walls them in.
@@ -380,12 +380,6 @@ mod tests {
         assert!(!out.iter().any(|(_, p)| matches!(p, Phrase::Detour { .. })), "{out:?}");
         // The way is said again instead, `REPROMPT_S` after the last count ("2 more steps" at 4.7 s).
         assert!(out.iter().any(|(t, p)| *t > 4.6 + REPROMPT_S && matches!(p, Phrase::WalkAhead { .. })), "{out:?}");
-    }
-
-    fn distance_to_segment_m(p: Vec2, a: Vec2, b: Vec2) -> f32 {
-        let ab = b - a;
-        let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
-        p.distance(a + ab * t)
     }
 
     #[test]

@@ -394,7 +394,7 @@ impl WalkGuide {
         while self.body_history_m.front().is_some_and(|(t, ..)| v.t_s - t > MOTION_WINDOW_S + TIME_EPS_S) {
             self.body_history_m.pop_front();
         }
-        let moved = self.still_since.is_none_or(|(_, p, f)| p.distance(body) > STILL_M || signed_angle_deg(f, v.facing).abs() > STILL_TURN_DEG);
+        let moved = self.still_since.is_none_or(|(_, p, f)| !stands_as((p, f), body, v.facing));
         if moved {
             self.still_since = Some((v.t_s, body, v.facing));
         }
@@ -723,7 +723,7 @@ impl WalkGuide {
         }
         // A user who has neither moved nor turned since the last detour was said has not tried
         // it: they hear the way again (`REPROMPT_S`), they are not walled in by felt discs.
-        if self.felt_at.is_some_and(|(p, f)| p.distance(body) <= STILL_M && signed_angle_deg(f, v.facing).abs() <= STILL_TURN_DEG) {
+        if self.felt_at.is_some_and(|at| stands_as(at, body, v.facing)) {
             return None;
         }
         self.felt_at = Some((body, v.facing));
@@ -804,6 +804,12 @@ fn remember(list: &mut Vec<Vec2>, p: Vec2) {
 
 /// Distance from `p` to the ray from `a` through `b` (beyond `b` the line goes on: walking past
 /// the waypoint is an overshoot, judged elsewhere, not leaving the route).
+/// Whether a body at `body_m` facing `facing` stands as it did at `at` (where, facing): moved
+/// at most `STILL_M`, turned at most `STILL_TURN_DEG`.
+fn stands_as(at: (Vec2, Vec2), body_m: Vec2, facing: Vec2) -> bool {
+    !(at.0.distance(body_m) > STILL_M || signed_angle_deg(at.1, facing).abs() > STILL_TURN_DEG)
+}
+
 fn distance_to_line_m(p: Vec2, a: Vec2, b: Vec2) -> f32 {
     let ab = (b - a).normalize_or_zero();
     if ab == Vec2::ZERO {
