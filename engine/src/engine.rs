@@ -553,16 +553,16 @@ impl Engine {
             match event {
                 GroundEvent::LlmRequest(r) => self.emit(t_s, Output::LlmRequest(r)),
                 GroundEvent::LlmCancel { id } => self.emit(t_s, Output::LlmCancel { id }),
-                GroundEvent::Candidate { .. } => {
-                    if !self.told_checking && self.stage == Stage::Searching {
+                GroundEvent::Candidate { quiet, .. } => {
+                    if !quiet && !self.told_checking && self.stage == Stage::Searching {
                         self.told_checking = true;
                         self.search_said_s = t_s;
                         let object = self.wanted_words();
                         self.say(t_s, Phrase::Checking { object });
                     }
                 }
-                GroundEvent::Rejected { label, .. } => {
-                    if self.stage == Stage::Searching {
+                GroundEvent::Rejected { label, quiet, .. } => {
+                    if !quiet && self.stage == Stage::Searching {
                         self.search_said_s = t_s;
                         let object = self.wanted_words();
                         let walking_on = self.explore_leg.is_some();

@@ -26,6 +26,8 @@ const LEAD_MEMORY_S: f64 = 60.0;
 /// Leads kept at most (the stalest goes first), and rays per lead (the oldest go first).
 const MAX_LEADS: usize = 16;
 const MAX_RAYS: usize = 24;
+/// Entities remembered per lead as seen beside it (the oldest go first).
+const MAX_BESIDE: usize = 16;
 /// A box joins a lead when its ray passes this close to the lead's point, plus a fraction of the
 /// distance (bearing jitter of small boxes, pose drift).
 const JOIN_GATE_M: f32 = 0.4;
@@ -68,11 +70,27 @@ pub struct Lead {
     pub first_s: f64,
     pub last_s: f64,
     rays: Vec<Ray>,
+    /// Entities the depth placed in a frame that also gave this lead a box: another object
+    /// than the lead's, since a detector gives one object one box. One of them on the lead's
+    /// ray does not account for it (the study's thermos on a chair, a paper cup on the next
+    /// chair 0.7 m nearer: the cup, placed and ruled out, hid the thermos for two minutes).
+    beside: Vec<u32>,
 }
 
 impl Lead {
     fn new(ray: Ray) -> Lead {
-        Lead { point_m: ray.guess_m(), hits: 1, first_s: ray.t_s, last_s: ray.t_s, rays: vec![ray] }
+        Lead { point_m: ray.guess_m(), hits: 1, first_s: ray.t_s, last_s: ray.t_s, rays: vec![ray], beside: Vec::new() }
+    }
+
+    fn note_beside(&mut self, entity_ids: &[u32]) {
+        for id in entity_ids {
+            if !self.beside.contains(id) {
+                if self.beside.len() >= MAX_BESIDE {
+                    self.beside.remove(0);
+                }
+                self.beside.push(*id);
+            }
+        }
     }
 
     fn add(&mut self, ray: Ray) {
@@ -163,7 +181,8 @@ impl FarSightings {
     }
 
     /// A box's ray: joins the lead it passes closest to (within the gate), or starts one.
-    pub fn add(&mut self, ray: Ray) {
+    /// `beside`: the entities placed in the same frame (see [`Lead::beside`]).
+    pub fn add(&mut self, ray: Ray, beside: &[u32]) {
         let joined = self
             .leads
             .iter_mut()
@@ -177,14 +196,19 @@ impl FarSightings {
             })
             .min_by(|a, b| a.0.total_cmp(&b.0));
         match joined {
-            Some((_, lead)) => lead.add(ray),
+            Some((_, lead)) => {
+                lead.add(ray);
+                lead.note_beside(beside);
+            }
             None => {
                 if self.leads.len() >= MAX_LEADS {
                     if let Some(stalest) = self.leads.iter().enumerate().min_by(|a, b| a.1.last_s.total_cmp(&b.1.last_s)).map(|(i, _)| i) {
                         self.leads.remove(stalest);
                     }
                 }
-                self.leads.push(Lead::new(ray));
+                let mut lead = Lead::new(ray);
+                lead.note_beside(beside);
+                self.leads.push(lead);
             }
         }
     }
@@ -197,13 +221,14 @@ impl FarSightings {
     }
 
     /// Forget leads an entity now accounts for: an object placed (and judged by the usual
-    /// checks) within `near_m` of the lead's point, or on the latest ray's gate near it.
-    pub fn covered_by(&mut self, placed_m: &[Vec2]) {
+    /// checks) on the latest ray's gate near the lead's point, unless it was seen beside the
+    /// lead. `placed`: entity ids and where they are.
+    pub fn covered_by(&mut self, placed: &[(u32, Vec2)]) {
         self.leads.retain(|l| {
             let Some(last) = l.rays.last() else {
                 return false;
             };
-            !placed_m.iter().any(|p| {
+            !placed.iter().filter(|(id, _)| !l.beside.contains(id)).any(|(_, p)| {
                 let to = *p - last.origin_m;
                 let distance = to.length();
                 let on_ray = to.dot(last.direction) > 0.0 && last.direction.perp_dot(to).abs() <= JOIN_GATE_M + JOIN_GATE_FRAC * distance;
@@ -247,9 +272,9 @@ mod tests {
         let mut far = FarSightings::default();
         for k in 0..4 {
             // Walking toward it while it stays in view.
-            far.add(ray((0.2 * k as f32, 0.0), (4.0, -6.0), 7.0 - 0.2 * k as f32, k as f64 * 0.1));
+            far.add(ray((0.2 * k as f32, 0.0), (4.0, -6.0), 7.0 - 0.2 * k as f32, k as f64 * 0.1), &[]);
         }
-        far.add(ray((0.0, 0.0), (-5.0, 2.0), 5.0, 0.5)); // a false positive elsewhere
+        far.add(ray((0.0, 0.0), (-5.0, 2.0), 5.0, 0.5), &[]); // a false positive elsewhere
         assert_eq!(far.leads().len(), 2);
         assert_eq!(far.agreed().len(), 1, "one box is not a lead");
         assert!(far.agreed()[0].distance(Vec2::new(4.0, -6.0)) < 1.0);
@@ -261,12 +286,29 @@ mod tests {
     fn a_lead_an_entity_accounts_for_is_dropped() {
         let mut far = FarSightings::default();
         for k in 0..3 {
-            far.add(ray((0.0, 0.0), (0.0, -8.0), 8.0, k as f64));
+            far.add(ray((0.0, 0.0), (0.0, -8.0), 8.0, k as f64), &[]);
         }
-        far.covered_by(&[Vec2::new(3.0, -5.0)]);
+        far.covered_by(&[(1, Vec2::new(3.0, -5.0))]);
         assert_eq!(far.agreed().len(), 1, "an object off the ray is another one");
         // The range guess was 2 m long: the object placed on the ray at 6 m is it.
-        far.covered_by(&[Vec2::new(0.1, -6.0)]);
+        far.covered_by(&[(2, Vec2::new(0.1, -6.0))]);
+        assert!(far.agreed().is_empty());
+    }
+
+    #[test]
+    fn an_entity_placed_beside_the_lead_does_not_cover_it() {
+        // A paper cup on a chair 0.7 m nearer than the thermos, on nearly the same bearing:
+        // the depth places the cup (entity 7) in the frames whose far box is the thermos.
+        let mut far = FarSightings::default();
+        for k in 0..3 {
+            far.add(ray((0.0, 0.0), (0.0, -6.0), 6.0, k as f64), &[7]);
+        }
+        let cup = Vec2::new(0.1, -5.3);
+        far.covered_by(&[(7, cup)]);
+        assert_eq!(far.agreed().len(), 1, "the cup was seen beside the lead: another object");
+        // An entity never seen in the lead's frames, in the same place, is taken for the lead's
+        // object (its boxes from afar were the depth's to place).
+        far.covered_by(&[(7, cup), (8, cup)]);
         assert!(far.agreed().is_empty());
     }
 
@@ -274,7 +316,7 @@ mod tests {
     fn a_lead_reached_is_dropped() {
         let mut far = FarSightings::default();
         for k in 0..3 {
-            far.add(ray((0.0, 0.0), (0.0, -6.0), 6.0, k as f64));
+            far.add(ray((0.0, 0.0), (0.0, -6.0), 6.0, k as f64), &[]);
         }
         far.prune(3.0, Vec2::new(0.0, -3.0), 2.0);
         assert_eq!(far.agreed().len(), 1);

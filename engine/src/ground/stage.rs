@@ -43,6 +43,15 @@ pub const MAX_ENTITIES: usize = 256;
 const SAME_OBJECT_MARGIN_M: f32 = 0.04;
 /// Two entities are in one place when this much of the smaller box lies inside the other.
 const SAME_PLACE_OVERLAP: f32 = 0.5;
+/// A look-alike already ruled out here: a rejected entity this close, centre to centre
+/// (horizontal), at the same height to within the second, with a footprint of the same size.
+/// The depth places one object 10-27 cm apart from spots and minutes apart (pose drift, the
+/// front surface seen from another side), and the association then starts another entity for
+/// it: in the study one steel bottle on the billiard table was placed five times and ruled out
+/// five times, each time walked toward and announced. Two look-alikes of the study's rooms
+/// stand 35 cm apart or more.
+const RULED_OUT_HERE_M: f32 = 0.3;
+const RULED_OUT_HERE_DY_M: f32 = 0.15;
 /// Misses count only while the entity is this close and unoccluded.
 const MISS_RANGE_M: f32 = 4.0;
 /// An entity is forgotten when its misses exceed this plus twice its hits.
@@ -126,14 +135,19 @@ pub enum GroundEvent {
     LlmCancel {
         id: u64,
     },
-    /// An entity might be the wanted object and is being checked.
+    /// An entity might be the wanted object and is being checked. `quiet`: a look-alike was
+    /// ruled out in its place (`ruled_out_here`), so this is most likely that one placed again,
+    /// and the user is not told of it.
     Candidate {
         entity_id: u32,
+        quiet: bool,
     },
-    /// A checked candidate is something else (`label` as the LLM or detector named it).
+    /// A checked candidate is something else (`label` as the LLM or detector named it);
+    /// `quiet` as for [`GroundEvent::Candidate`]: the user was told already.
     Rejected {
         entity_id: u32,
         label: String,
+        quiet: bool,
     },
     Confirmed(Confirmation),
     /// The LLM keeps failing: identification goes on without it.
@@ -411,14 +425,23 @@ impl GroundStage {
         // Placed objects of the wanted kind (or its stand-ins) are judged as entities; a lead
         // toward one of them adds nothing. (Skipped without leads: this runs every detector frame.)
         if !self.far.leads().is_empty() {
-            let placed: Vec<Vec2> = self
+            let placed: Vec<(u32, Vec2)> = self
                 .entities
                 .iter()
                 .filter(|e| e.hits >= MIN_CANDIDATE_HITS && e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
-                .map(|e| Vec2::new(e.centre_m.x, e.centre_m.z))
+                .map(|e| (e.id, Vec2::new(e.centre_m.x, e.centre_m.z)))
                 .collect();
             self.far.covered_by(&placed);
         }
+        // The entities this frame's boxes went to that could cover a lead (below): each is
+        // another object than a far box's.
+        let seen_now: Vec<u32> = matched
+            .iter()
+            .flatten()
+            .filter_map(|i| self.entities.get(*i))
+            .filter(|e| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
+            .map(|e| e.id)
+            .collect();
         for (d, det) in dets.items.iter().enumerate() {
             if matched.get(d).is_some_and(|m| m.is_some())
                 || measured.get(d).is_some_and(|m| m.is_some())
@@ -427,7 +450,7 @@ impl GroundStage {
                 continue;
             }
             if let Some(ray) = ray_of(det, &frame.world_from_camera, &frame.intrinsics, wanted, t_s) {
-                self.far.add(ray);
+                self.far.add(ray, &seen_now);
                 self.counts.far_sightings += 1;
             }
         }
@@ -537,8 +560,9 @@ impl GroundStage {
             }
             if e.status != EntityStatus::Candidate {
                 let entity_id = e.id;
+                let quiet = self.ruled_out_here(e);
                 self.entities[i].status = EntityStatus::Candidate;
-                events.push(GroundEvent::Candidate { entity_id });
+                events.push(GroundEvent::Candidate { entity_id, quiet });
             }
             if self.entities[i].opinions.len() >= OPINIONS_NEEDED {
                 let fused = fuse(&self.entities[i], true);
@@ -554,8 +578,9 @@ impl GroundStage {
                 }
                 if gate && !is_wanted && dissent >= agree + REJECT_VOTE_MARGIN {
                     let label = self.entities[i].opinions.iter().find(|o| o.key == top.key).map_or(top.key.clone(), |o| o.report.label.clone());
+                    let quiet = self.ruled_out_here(&self.entities[i]);
                     self.entities[i].status = EntityStatus::Rejected;
-                    events.push(GroundEvent::Rejected { entity_id: self.entities[i].id, label });
+                    events.push(GroundEvent::Rejected { entity_id: self.entities[i].id, label, quiet });
                     let id = self.entities[i].id;
                     events.extend(self.cancel_for(id));
                     continue;
@@ -581,6 +606,18 @@ impl GroundStage {
                 && overlap_3d(e, other) >= SAME_PLACE_OVERLAP
                 && footprints_compatible(e.size_m().0, other.size_m().0)
                 && other.opinions.iter().any(|o| wanted.matches(&o.key) != Match::Exact)
+        })
+    }
+
+    /// Whether a look-alike was ruled out where `e` is (see [`RULED_OUT_HERE_M`]).
+    fn ruled_out_here(&self, e: &Entity) -> bool {
+        let at = Vec2::new(e.centre_m.x, e.centre_m.z);
+        self.entities.iter().any(|o| {
+            o.id != e.id
+                && o.status == EntityStatus::Rejected
+                && Vec2::new(o.centre_m.x, o.centre_m.z).distance(at) <= RULED_OUT_HERE_M
+                && (o.centre_m.y - e.centre_m.y).abs() <= RULED_OUT_HERE_DY_M
+                && footprints_compatible(e.size_m().0, o.size_m().0)
         })
     }
 
@@ -866,6 +903,10 @@ impl GroundStage {
             .filter(|e| detector_level(&fuse(e, false), wanted) >= Match::Proxy)
             .filter(|e| wanted.size_fits_cut(e.size_m().0, 0.0, SIZE_SLACK))
             .filter(|e| e.closest_m > SIZE_KNOWN_WITHIN_M || size_plausible(e, wanted))
+            // Most likely a look-alike ruled out already, placed again: the LLM is asked about
+            // it as about any other, but it is not walked to unless an answer names it the
+            // wanted thing.
+            .filter(|e| !self.ruled_out_here(e) || e.opinions.iter().chain(&e.glimpses).any(|o| wanted.matches(&o.key) == Match::Exact))
             .collect()
     }
 

@@ -516,3 +516,53 @@ fn a_single_box_is_no_lead_until_a_few_agree() {
     }
     assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0).len(), 1);
 }
+
+/// A thermos-sized steel bottle ruled out, then placed again 20 cm over (as pose drift does
+/// from another spot minutes later): the new entity's requests are out.
+fn ruled_out_then_placed_again() -> (Rig, u32, Vec<crate::ground::LlmRequest>) {
+    let (mut rig, first) = candidate("find the thermos", "bottle");
+    for r in &first {
+        rig.answer(r.id, "steel water bottle", 0.9);
+    }
+    // Seen on for a while: the verdict is said, and long enough ago not to be one repeated at once.
+    for _ in 0..250 {
+        rig.frame(&[THERMOS], &[("bottle", 0.8, THERMOS)]);
+    }
+    let old_id = first[0].entity_id;
+    let moved = (THERMOS.0 + Vec3::new(0.2, 0.0, 0.0), THERMOS.1);
+    for _ in 0..8 {
+        rig.frame(&[moved], &[("bottle", 0.8, moved)]);
+    }
+    let again: Vec<_> = rig.requests().into_iter().filter(|r| r.entity_id != old_id).collect();
+    assert_eq!(again.len(), 3, "the LLM is asked about it as about any other: {again:?}");
+    let new_id = again[0].entity_id;
+    assert!(rig.engine.ground().placed_leads().iter().all(|e| e.id != new_id), "not walked to before an answer names it");
+    (rig, new_id, again)
+}
+
+#[test]
+fn a_look_alike_placed_again_where_it_was_ruled_out_is_checked_quietly() {
+    let (mut rig, _, again) = ruled_out_then_placed_again();
+    for r in &again {
+        rig.answer(r.id, "steel water bottle", 0.9);
+    }
+    // Time for the speech queue to say what it holds.
+    for _ in 0..100 {
+        rig.frame(&[], &[]);
+    }
+    let spoken = rig.spoken();
+    assert_eq!(spoken.iter().filter(|s| s.contains("That is a steel water bottle")).count(), 1, "{spoken:?}");
+    assert_eq!(spoken.iter().filter(|s| s.contains("Checking")).count(), 1, "{spoken:?}");
+    assert!(rig.locks().is_empty());
+}
+
+#[test]
+fn the_wanted_object_beside_a_look_alike_ruled_out_still_locks() {
+    let (mut rig, new_id, again) = ruled_out_then_placed_again();
+    for r in &again {
+        rig.answer(r.id, "thermos cup", 0.9);
+    }
+    let locks = rig.locks();
+    assert_eq!(locks.len(), 1, "{:?}", rig.spoken());
+    assert_eq!(locks[0].entity_id, Some(new_id));
+}

@@ -340,9 +340,12 @@ impl GuidedWalker {
                     inbox.ending = Some((t_s, Ending::Success));
                 }
             }
-            Some(Touch::Other { index, .. }) if !self.touched.contains(&index) => {
+            Some(Touch::Other { index, label }) if !self.touched.contains(&index) => {
                 self.touched.push(index);
-                self.inbox.borrow_mut().wrong_touches += 1;
+                let sweeping = matches!(self.task, Task::Sweep { .. });
+                let mut inbox = self.inbox.borrow_mut();
+                inbox.wrong_touches += 1;
+                inbox.note(t_s, || format!("touched the {label} ({}), palm at ({:.2}, {:.2}, {:.2})", if sweeping { "sweeping" } else { "moving the hand" }, palm.x, palm.y, palm.z));
             }
             _ => {}
         }
