@@ -112,6 +112,7 @@ pub enum Phrase {
     /// (a floor or low-shelf target): the hand cannot be seen there, so the user keeps
     /// reaching where they were sent and feels for it, rather than bringing the hand back up.
     HandOutOfView,
+    /// The hand got no closer for a while: it comes down and the hand stage starts over.
     ReachRetry { object: String },
     /// The palm touches the target.
     Reached { object: String },
@@ -386,7 +387,7 @@ impl Phrase {
             Phrase::ShowHand => "I can't see your hand. Hold it out in front of you, below the phone.".into(),
             Phrase::HandOutOfView => "Your hand is out of my view there. Keep it at that height and feel around slowly.".into(),
             Phrase::ReachRetry { object } => {
-                format!("I can't guide your hand to the {} from here. Step back; I will guide you in again.", en_object(object))
+                format!("I can't guide your hand to the {} from there. Hand down; I will guide it in again.", en_object(object))
             }
             Phrase::Reached { object } => format!("That is the {}.", en_object(object)),
             Phrase::MovedAway { object } => format!("You moved away from the {}. I will guide you back.", en_object(object)),
@@ -528,7 +529,7 @@ impl Phrase {
             Phrase::HandCue(c) => zh_hand_cue(c),
             Phrase::ShowHand => "看不到您的手。请把手伸到手机前下方。".into(),
             Phrase::HandOutOfView => "您的手在我的视野外。请保持在那里，慢慢摸索。".into(),
-            Phrase::ReachRetry { object } => format!("从这里引导不到{}。请后退一步，我重新引导您。", zh_object(object)),
+            Phrase::ReachRetry { object } => format!("从那里引导不到{}。请把手放下，我重新引导您。", zh_object(object)),
             Phrase::Reached { object } => format!("这就是{}。", zh_object(object)),
             Phrase::MovedAway { object } => format!("您离开了{}，我带您回去。", zh_object(object)),
             Phrase::TutorialIntro { clock } => {

@@ -45,10 +45,10 @@ const SAME_OBJECT_MARGIN_M: f32 = 0.04;
 const SAME_PLACE_OVERLAP: f32 = 0.5;
 /// A look-alike already ruled out here: a rejected entity this close, centre to centre
 /// (horizontal), at the same height to within the second, with a footprint of the same size.
-/// The depth places one object 10-27 cm apart from spots and minutes apart (pose drift, the
+/// The depth places one object 8-28 cm apart from spots and minutes apart (pose drift, the
 /// front surface seen from another side), and the association then starts another entity for
-/// it: in the study one steel bottle on the billiard table was placed five times and ruled out
-/// five times, each time walked toward and announced. Two look-alikes of the study's rooms
+/// it: in the study one steel bottle on the billiard table was placed four times and ruled out
+/// four times, each time walked toward and announced. Two look-alikes of the study's rooms
 /// stand 35 cm apart or more.
 const RULED_OUT_HERE_M: f32 = 0.3;
 const RULED_OUT_HERE_DY_M: f32 = 0.15;
