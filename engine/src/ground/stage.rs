@@ -422,37 +422,39 @@ impl GroundStage {
         };
         let camera_m = frame.world_from_camera.translation();
         self.far.prune(t_s, Vec2::new(camera_m.x, camera_m.z), FAR_LEAD_REACHED_M);
-        // Placed objects of the wanted kind (or its stand-ins) are judged as entities; a lead
-        // toward one of them adds nothing. (Skipped without leads: this runs every detector frame.)
+        // Entities of the wanted kind (or its stand-ins): the ones that may account for a lead.
+        let of_kind = |e: &Entity| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy);
+        // Placed objects of that kind are judged as entities; a lead toward one of them adds
+        // nothing. (Skipped without leads: this runs every detector frame.)
         if !self.far.leads().is_empty() {
             let placed: Vec<(u32, Vec2)> = self
                 .entities
                 .iter()
-                .filter(|e| e.hits >= MIN_CANDIDATE_HITS && e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
+                .filter(|e| e.hits >= MIN_CANDIDATE_HITS && of_kind(e))
                 .map(|e| (e.id, Vec2::new(e.centre_m.x, e.centre_m.z)))
                 .collect();
             self.far.covered_by(&placed);
         }
-        // The entities this frame's boxes went to that could cover a lead (below): each is
-        // another object than a far box's.
-        let seen_now: Vec<u32> = matched
+        let rays: Vec<_> = dets
+            .items
             .iter()
-            .flatten()
-            .filter_map(|i| self.entities.get(*i))
-            .filter(|e| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy))
-            .map(|e| e.id)
+            .enumerate()
+            .filter(|(d, det)| {
+                !matched.get(*d).is_some_and(|m| m.is_some())
+                    && !measured.get(*d).is_some_and(|m| m.is_some())
+                    && wanted.matches(&label_key(&det.label)) >= Match::Proxy
+            })
+            .filter_map(|(_, det)| ray_of(det, &frame.world_from_camera, &frame.intrinsics, wanted, t_s))
             .collect();
-        for (d, det) in dets.items.iter().enumerate() {
-            if matched.get(d).is_some_and(|m| m.is_some())
-                || measured.get(d).is_some_and(|m| m.is_some())
-                || wanted.matches(&label_key(&det.label)) < Match::Proxy
-            {
-                continue;
-            }
-            if let Some(ray) = ray_of(det, &frame.world_from_camera, &frame.intrinsics, wanted, t_s) {
-                self.far.add(ray, &seen_now);
-                self.counts.far_sightings += 1;
-            }
+        if rays.is_empty() {
+            return;
+        }
+        // The entities this frame's boxes went to that could cover a lead: each is another
+        // object than a far box's.
+        let seen_now: Vec<u32> = matched.iter().flatten().filter_map(|i| self.entities.get(*i)).filter(|e| of_kind(e)).map(|e| e.id).collect();
+        for ray in rays {
+            self.far.add(ray, &seen_now);
+            self.counts.far_sightings += 1;
         }
     }
 
@@ -961,8 +963,6 @@ fn detector_level(local: &[super::vote::Fused], wanted: &Wanted) -> Match {
     local.iter().take(2).filter(|f| f.score >= 0.2).map(|f| wanted.matches(&f.key)).max().unwrap_or(Match::None)
 }
 
-/// Whether the entity's measured size fits the wanted thing (within [`SIZE_SLACK`]): a thing
-/// only ever seen cut by the picture's edge may be taller than it measures.
 /// Whether the entity has unsent views enough for a request: `FIRST_REQUEST_VIEWS` for the
 /// first, 2 for the next, or whatever there is once it has been seen `FIRST_REQUEST_WAIT_S`.
 fn views_ready(e: &Entity, t_s: f64, first: bool) -> bool {
@@ -971,6 +971,8 @@ fn views_ready(e: &Entity, t_s: f64, first: bool) -> bool {
     unsent >= if first { FIRST_REQUEST_VIEWS } else { 2 } || waited && unsent >= 1
 }
 
+/// Whether the entity's measured size fits the wanted thing (within [`SIZE_SLACK`]): a thing
+/// only ever seen cut by the picture's edge may be taller than it measures.
 fn size_plausible(e: &Entity, wanted: &Wanted) -> bool {
     let (width, height) = e.size_m();
     wanted.size_fits(width, height, SIZE_SLACK) || e.seen_cut && wanted.size_fits_cut(width, height, SIZE_SLACK)

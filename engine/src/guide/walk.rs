@@ -802,14 +802,14 @@ fn remember(list: &mut Vec<Vec2>, p: Vec2) {
     list.push(p);
 }
 
-/// Distance from `p` to the ray from `a` through `b` (beyond `b` the line goes on: walking past
-/// the waypoint is an overshoot, judged elsewhere, not leaving the route).
 /// Whether a body at `body_m` facing `facing` stands as it did at `at` (where, facing): moved
 /// at most `STILL_M`, turned at most `STILL_TURN_DEG`.
 fn stands_as(at: (Vec2, Vec2), body_m: Vec2, facing: Vec2) -> bool {
     !(at.0.distance(body_m) > STILL_M || signed_angle_deg(at.1, facing).abs() > STILL_TURN_DEG)
 }
 
+/// Distance from `p` to the ray from `a` through `b` (beyond `b` the line goes on: walking past
+/// the waypoint is an overshoot, judged elsewhere, not leaving the route).
 fn distance_to_line_m(p: Vec2, a: Vec2, b: Vec2) -> f32 {
     let ab = (b - a).normalize_or_zero();
     if ab == Vec2::ZERO {
