@@ -39,6 +39,12 @@ fn the_touvigation_participant_acts_on_the_engines_cues() {
     let o = run_trial(&r, 5, 1, Condition::Touvigation, &settings).expect("trial");
     assert!(o.trace.iter().any(|l| l.contains("walker: Scan")), "the scan cue was acted on: {:#?}", &o.trace[..o.trace.len().min(40)]);
     assert!(o.trace.iter().any(|l| l.contains("Scanning")), "the body turned on the spot");
+    // Each identification request is traced with what the simulated model will answer and
+    // what its views really show (the thermos, 4 m off, is asked about in the first seconds).
+    let asks = o.trace.iter().filter(|l| l.contains("engine asks the LLM (Identify)")).count();
+    let answers: Vec<&String> = o.trace.iter().filter(|l| l.contains("the LLM will say")).collect();
+    assert!(asks > 0 && answers.len() == asks, "{asks} requests, answers traced: {answers:#?}");
+    assert!(answers.iter().any(|l| l.contains("(it shows thermos cup)")), "{answers:#?}");
     assert!(o.time_s <= 25.0);
     let again = run_trial(&r, 5, 1, Condition::Touvigation, &settings).expect("trial");
     assert_eq!(o.ending, again.ending);

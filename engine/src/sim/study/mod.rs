@@ -409,6 +409,11 @@ fn drain(
             Output::LlmRequest(req) => {
                 if let Some(o) = oracle.as_mut() {
                     answer_request(sim, o, e.t_s, req);
+                    // What the model will say and what the views really showed.
+                    if let (Some(t), Some(a)) = (trace.as_deref_mut(), o.answers.last().filter(|a| a.request_id == req.id)) {
+                        let said = a.said.as_deref().unwrap_or("(no answer)");
+                        t.push(format!("  {:7.3}     the LLM will say {said:?} about #{} (it shows {})", e.t_s, req.entity_id, a.truth.as_deref().unwrap_or("nothing known")));
+                    }
                 }
             }
             Output::Utterance(u) => {
