@@ -238,7 +238,7 @@ impl Phrase {
             Phrase::HandCue(c) => Cue::Hand {
                 right: c.lateral.map(|(side, a)| measure(if side == Side::Right { 1 } else { -1 }, &a)),
                 up: c.vertical.map(|(v, a)| measure(if v == crate::reach::guide::Vertical::Up { 1 } else { -1 }, &a)),
-                forward: c.forward.map(|a| measure(1, &a)),
+                forward: c.forward.map(|(along, a)| measure(if along == crate::reach::guide::Along::Ahead { 1 } else { -1 }, &a)),
             },
             Phrase::ShowHand => Cue::ShowHand,
             Phrase::HandOutOfView => return None,
@@ -639,7 +639,7 @@ fn en_amount(a: crate::reach::guide::Amount) -> String {
 
 /// "Two palms to your left, one palm lower, one forearm ahead."
 fn en_hand_cue(c: &crate::reach::guide::HandCue) -> String {
-    use crate::reach::guide::Vertical;
+    use crate::reach::guide::{Along, Vertical};
     let mut parts = Vec::new();
     if let Some((side, a)) = c.lateral {
         parts.push(format!("{} to your {}", en_amount(a), en_side(side)));
@@ -647,8 +647,8 @@ fn en_hand_cue(c: &crate::reach::guide::HandCue) -> String {
     if let Some((v, a)) = c.vertical {
         parts.push(format!("{} {}", en_amount(a), if v == Vertical::Up { "higher" } else { "lower" }));
     }
-    if let Some(a) = c.forward {
-        parts.push(format!("{} ahead", en_amount(a)));
+    if let Some((along, a)) = c.forward {
+        parts.push(format!("{} {}", en_amount(a), if along == Along::Ahead { "ahead" } else { "closer to you" }));
     }
     if parts.is_empty() {
         return "Right there.".into();
@@ -667,7 +667,7 @@ fn zh_amount(a: crate::reach::guide::Amount) -> String {
 }
 
 fn zh_hand_cue(c: &crate::reach::guide::HandCue) -> String {
-    use crate::reach::guide::Vertical;
+    use crate::reach::guide::{Along, Vertical};
     let mut parts = Vec::new();
     if let Some((side, a)) = c.lateral {
         parts.push(format!("向{}{}", zh_side(side), zh_amount(a)));
@@ -675,8 +675,8 @@ fn zh_hand_cue(c: &crate::reach::guide::HandCue) -> String {
     if let Some((v, a)) = c.vertical {
         parts.push(format!("{}{}", if v == Vertical::Up { "抬高" } else { "放低" }, zh_amount(a)));
     }
-    if let Some(a) = c.forward {
-        parts.push(format!("向前{}", zh_amount(a)));
+    if let Some((along, a)) = c.forward {
+        parts.push(format!("{}{}", if along == Along::Ahead { "向前" } else { "往回收" }, zh_amount(a)));
     }
     if parts.is_empty() {
         return "就在这里。".into();
@@ -832,7 +832,7 @@ mod tests {
     #[test]
     fn cues_carry_what_the_words_ask_for() {
         use crate::output::{BodyMeasure, BodyUnit, Cue};
-        use crate::reach::guide::{Amount, HandCue, Vertical};
+        use crate::reach::guide::{Along, Amount, HandCue, Vertical};
         assert_eq!(Phrase::TurnAndWalk { clock: 14, steps: 4 }.cue(), Some(Cue::Walk { clock: 2, steps: 4 }), "hours wrap as they are said");
         assert_eq!(Phrase::WalkAhead { steps: 0 }.cue(), Some(Cue::Walk { clock: 12, steps: 1 }), "steps below one are said as one");
         assert_eq!(Phrase::WrongWay { clock: 9 }.cue(), Some(Cue::Turn { clock: 9 }));
@@ -847,6 +847,12 @@ mod tests {
                 forward: None
             })
         );
+        let back = HandCue { lateral: None, vertical: None, forward: Some((Along::Back, Amount::Palms(1))) };
+        assert_eq!(Phrase::HandCue(back.clone()).cue(), Some(Cue::Hand { right: None, up: None, forward: Some(BodyMeasure { count: -1, unit: BodyUnit::Palm }) }));
+        assert_eq!(Phrase::HandCue(back.clone()).text(Language::English), "One palm closer to you.");
+        assert_eq!(Phrase::HandCue(back).text(Language::Mandarin), "往回收1个手掌。");
+        let ahead = HandCue { lateral: Some((Side::Left, Amount::Palms(2))), vertical: None, forward: Some((Along::Ahead, Amount::Forearms(1))) };
+        assert_eq!(Phrase::HandCue(ahead).text(Language::English), "Two palms to your left, one forearm ahead.");
         assert_eq!(Phrase::TrackingRestored.cue(), None, "status asks for nothing");
         let json = serde_json::to_string(&Phrase::Found { object: "cup".into(), support: Support::Floor, clock: 2, steps: 9, certain: true }.cue()).unwrap_or_default();
         assert_eq!(json, r#"{"kind":"found","clock":2,"steps":9}"#);

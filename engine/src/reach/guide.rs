@@ -45,12 +45,21 @@ pub enum Vertical {
     Down,
 }
 
+/// Which way along the body's forward axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Along {
+    Ahead,
+    /// Back toward the body: a hand that went past the object (sent two forearms ahead, it
+    /// overshoots by up to half a forearm).
+    Back,
+}
+
 /// One hand cue: what to move, most important first.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct HandCue {
     pub lateral: Option<(Side, Amount)>,
     pub vertical: Option<(Vertical, Amount)>,
-    pub forward: Option<Amount>,
+    pub forward: Option<(Along, Amount)>,
 }
 
 impl HandCue {
@@ -93,7 +102,7 @@ impl CueMaker {
     pub fn cue(&mut self, o: Vec3, user_height_m: f32) -> HandCue {
         let lateral = self.lateral(o.x).map(|side| (side, amount(o.x, user_height_m)));
         let vertical = (o.y.abs() > ALIGNED_M).then(|| (if o.y > 0.0 { Vertical::Up } else { Vertical::Down }, amount(o.y, user_height_m)));
-        let forward = (o.z > ALIGNED_M).then(|| amount(o.z, user_height_m));
+        let forward = (o.z.abs() > ALIGNED_M).then(|| (if o.z > 0.0 { Along::Ahead } else { Along::Back }, amount(o.z, user_height_m)));
         HandCue { lateral, vertical, forward }
     }
 
@@ -160,7 +169,11 @@ mod tests {
         assert_eq!(m.cue(Vec3::new(0.12, 0.0, 0.0), 1.7).lateral.map(|l| l.0), Some(Side::Right));
         let c = m.cue(Vec3::new(0.0, -0.1, 0.3), 1.7);
         assert_eq!(c.vertical, Some((Vertical::Down, Amount::Palms(1))));
-        assert_eq!(c.forward, Some(Amount::Forearms(1)));
+        assert_eq!(c.forward, Some((Along::Ahead, Amount::Forearms(1))));
         assert!(m.cue(Vec3::ZERO, 1.7).is_empty());
+        // Past the object: back toward the body (before, a hand 30 cm past it was only ever
+        // told left or right, and swept there).
+        assert_eq!(m.cue(Vec3::new(0.0, 0.0, -0.3), 1.7).forward, Some((Along::Back, Amount::Forearms(1))));
+        assert_eq!(m.cue(Vec3::new(0.0, 0.0, -0.03), 1.7).forward, None);
     }
 }

@@ -50,6 +50,11 @@ const ORIENT_CLOCK_DEG: f32 = 45.0;
 /// and repeated after this long without change.
 const CUE_INTERVAL_S: f64 = 2.5;
 const CUE_REPEAT_S: f64 = 4.0;
+/// A hand that stayed within `SETTLED_M` for `SETTLED_S` has stopped moving; one still moving
+/// is cued anyway this long after `CUE_INTERVAL_S` (a tremor, a sweep by touch).
+const SETTLED_M: f32 = 0.03;
+const SETTLED_S: f64 = 0.5;
+const SETTLE_WAIT_MAX_S: f64 = 1.0;
 /// No hand seen for this long: ask the user to hold it up in front.
 const HAND_LOST_S: f64 = 4.0;
 const SHOW_HAND_REPEAT_S: f64 = 6.0;
@@ -120,6 +125,8 @@ pub struct ReachStage {
     listening_until_s: f64,
     best_m: f32,
     best_at_s: f64,
+    /// Where the smoothed hand has stayed within `SETTLED_M` of, and since when.
+    settle: Option<(Vec3, f64)>,
     offset_body: Option<Vec3>,
     route: Option<TouchRoute>,
 }
@@ -147,6 +154,8 @@ impl ReachStage {
         self.entered_s = t_s;
         self.best_at_s = t_s;
         self.best_m = f32::INFINITY;
+        // Nothing of this stage has been heard yet.
+        self.listening_until_s = f64::NEG_INFINITY;
         self.object = object.to_string();
         self.zone = floor_y_m.map(|f| HeightZone::of((target.min_m[1] + target.max_m[1]) * 0.5 - f, user_height_m));
         self.route = Some(route);
@@ -360,15 +369,35 @@ impl ReachStage {
         let o = body_frame(offset_to_box(smoothed, target), fw);
         self.offset_body = Some(o);
         let cue = self.cues.cue(o, user_height_m);
-        let due = match &self.last_cue {
-            None => true,
-            Some((at, last)) => t_s - at >= CUE_INTERVAL_S && (*last != cue || t_s - at >= CUE_REPEAT_S),
-        };
+        if self.settle.is_none_or(|(p, _)| p.distance(smoothed) > SETTLED_M) {
+            self.settle = Some((smoothed, t_s));
+        }
+        let due = self.settled(t_s)
+            && match &self.last_cue {
+                None => true,
+                Some((at, last)) => t_s - at >= CUE_INTERVAL_S && (*last != cue || t_s - at >= CUE_REPEAT_S),
+            };
         if due && !cue.is_empty() {
             self.last_cue = Some((t_s, cue.clone()));
             out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::HandCue(cue)));
         }
         out
+    }
+
+    /// Whether the hand is where the last instruction sent it, so a cue from it is not stale.
+    /// A cue computed while the hand still moves (to the height the context gave, in a squat,
+    /// or by the last cue) describes where it was: the study's participants were sent two
+    /// forearms lower from a hand already lowered to the knee, onto the floor and out of view.
+    /// The hand has settled once it moved after the instruction was heard out and then stayed
+    /// still a moment; a hand that did not need to move, once `CUE_INTERVAL_S` has passed.
+    fn settled(&self, t_s: f64) -> bool {
+        let heard_s = t_s - self.listening_until_s;
+        let Some((_, still_since_s)) = self.settle else {
+            return false;
+        };
+        let still = t_s - still_since_s >= SETTLED_S;
+        let moved_since_heard = still_since_s > self.listening_until_s;
+        (still && (moved_since_heard || heard_s >= CUE_INTERVAL_S)) || heard_s >= CUE_INTERVAL_S + SETTLE_WAIT_MAX_S
     }
 
     pub fn snapshot(&self) -> ReachSnapshot {
@@ -629,6 +658,31 @@ mod tests {
         }
         assert!(reached);
         assert_eq!(s.phase, Some(Phase::Reached));
+    }
+
+    #[test]
+    fn a_hand_still_moving_after_an_instruction_is_cued_only_where_it_stops() {
+        let (mut s, _) = entered();
+        let tb = target();
+        // The context ("at waist height ...") is heard out at 0.5 s. The hand waits 25 cm left
+        // of the cup through the reaction, moves right from 1.5 s to 2.5 s, and stops 10 cm
+        // left of it (6 cm from its side).
+        s.spoken_until(0.5);
+        let x_at = |t: f64| if t < 1.5 { -0.25 } else if t < 2.5 { -0.25 + 0.15 * (t - 1.5) as f32 } else { -0.10 };
+        let mut cues = Vec::new();
+        let mut t = 0.0;
+        while t < 4.0 {
+            t += 0.1;
+            let (f, pose) = scene(t, Some(Vec3::new(x_at(t), -0.12, -0.50)));
+            for p in said(&s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7)) {
+                if let Phrase::HandCue(c) = p {
+                    cues.push((t, c));
+                }
+            }
+        }
+        let (at, first) = cues.first().expect("a cue once the hand stopped");
+        assert!(*at >= 2.5, "cued at {at:.1} s, while the hand still moved: {first:?}");
+        assert_eq!(first.lateral, Some((Side::Right, Amount::Palms(1))), "from where it stopped, not from where it was: {first:?}");
     }
 
     #[test]
