@@ -21,6 +21,10 @@ pub struct StudyArgs {
     /// Simulated participants (seeds); each does every room, target position and condition.
     #[arg(long, default_value_t = 50)]
     seeds: u64,
+    /// The first participant's seed: `--first-seed 51 --seeds 50` runs participants 51 to 100,
+    /// so a long run can be split across machines (or sessions) and its `--verbose` lines joined.
+    #[arg(long, default_value_t = 1)]
+    first_seed: u64,
     /// Conditions, comma-separated: touvigation, touvigation_offline, describe_on_demand, unassisted.
     #[arg(long, default_value = "touvigation,touvigation_offline,describe_on_demand,unassisted")]
     conditions: String,
@@ -71,11 +75,21 @@ fn load_rooms(dir: &PathBuf) -> Result<Vec<Room>, String> {
     Ok(rooms)
 }
 
+/// Participants `first, first + 1, ...`, `count` of them.
+fn seed_range(first: u64, count: u64) -> Result<std::ops::Range<u64>, String> {
+    if first == 0 {
+        return Err("--first-seed starts at 1".into());
+    }
+    let end = first.checked_add(count).ok_or("--first-seed plus --seeds is too large")?;
+    Ok(first..end)
+}
+
 /// Every trial of `conditions` x rooms x targets x seeds, in parallel, in a fixed order.
-fn run_all(rooms: &[Room], seeds: u64, conditions: &[Condition], settings: &StudySettings, workers: usize, verbose: bool) -> Result<Vec<TrialOutcome>, String> {
+fn run_all(rooms: &[Room], seeds: std::ops::Range<u64>, conditions: &[Condition], settings: &StudySettings, workers: usize, verbose: bool) -> Result<Vec<TrialOutcome>, String> {
+    let seeds = &seeds;
     let jobs: Vec<(Condition, usize, usize, u64)> = conditions
         .iter()
-        .flat_map(|c| rooms.iter().enumerate().flat_map(move |(r, room)| (1..=room.targets.len()).flat_map(move |t| (1..=seeds).map(move |s| (*c, r, t, s)))))
+        .flat_map(|c| rooms.iter().enumerate().flat_map(move |(r, room)| (1..=room.targets.len()).flat_map(move |t| seeds.clone().map(move |s| (*c, r, t, s)))))
         .collect();
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, Result<TrialOutcome, String>)>> = Mutex::new(Vec::new());
@@ -137,13 +151,13 @@ pub fn run(args: &StudyArgs) -> Result<(), String> {
     }
     let workers = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
     let started = Instant::now();
-    let outcomes = run_all(&rooms, args.seeds, &conditions, &settings, workers, args.verbose)?;
+    let outcomes = run_all(&rooms, seed_range(args.first_seed, args.seeds)?, &conditions, &settings, workers, args.verbose)?;
     let wall_s = started.elapsed().as_secs_f64();
     let mut sensitivity = Vec::new();
     if let Some(n) = args.sensitivity_seeds {
         for (point, swept) in Swept::one_at_a_time() {
             let s = StudySettings { swept, ..settings.clone() };
-            let out = run_all(&rooms, n, &conditions, &s, workers, false)?;
+            let out = run_all(&rooms, seed_range(args.first_seed, n)?, &conditions, &s, workers, false)?;
             for (c, v) in by_condition(&out) {
                 sensitivity.push((point, c, summarise(&v)));
             }
@@ -166,9 +180,10 @@ pub fn run(args: &StudyArgs) -> Result<(), String> {
     if let Some(path) = &args.report {
         let names: Vec<&str> = rooms.iter().map(|r| r.name.as_str()).collect();
         let mut md = format!(
-            "# Simulated study\n\n`touvigation study --rooms {} --seeds {}` ({} rooms: {}; {} trials; {:.0} s on {workers} threads).\n\n## Summary\n\n{}\n{}\n\n## Per participant\n\n{}\n",
+            "# Simulated study\n\n`touvigation study --rooms {} --seeds {}{}` ({} rooms: {}; {} trials; {:.0} s on {workers} threads).\n\n## Summary\n\n{}\n{}\n\n## Per participant\n\n{}\n",
             args.rooms.display(),
             args.seeds,
+            if args.first_seed == 1 { String::new() } else { format!(" --first-seed {}", args.first_seed) },
             rooms.len(),
             names.join(", "),
             outcomes.len(),
