@@ -880,7 +880,7 @@ impl Engine {
             };
             self.walk.on_spoken(&phrase);
             if matches!(phrase, Phrase::ReachContext { .. } | Phrase::ReachTurn { .. } | Phrase::HandCue(_) | Phrase::TouchRoute { .. }) {
-                self.reach.spoken_until(self.speech.speaking_until_s());
+                self.reach.spoken_until(self.speech.speaking_until_s(), !matches!(phrase, Phrase::TouchRoute { .. }));
             }
             self.emit(t_s, Output::Utterance(u));
         }

@@ -123,6 +123,8 @@ pub struct ReachStage {
     /// is not lost (asked to show it then, the user heard it after the height and the touch
     /// route, just as they raised it).
     listening_until_s: f64,
+    /// Until when the last sentence that sends the hand or the body somewhere was heard.
+    instructed_until_s: f64,
     best_m: f32,
     best_at_s: f64,
     /// Where the smoothed hand has stayed within `SETTLED_M` of, and since when.
@@ -156,6 +158,7 @@ impl ReachStage {
         self.best_m = f32::INFINITY;
         // Nothing of this stage has been heard yet.
         self.listening_until_s = f64::NEG_INFINITY;
+        self.instructed_until_s = f64::NEG_INFINITY;
         self.object = object.to_string();
         self.zone = floor_y_m.map(|f| HeightZone::of((target.min_m[1] + target.max_m[1]) * 0.5 - f, user_height_m));
         self.route = Some(route);
@@ -177,11 +180,15 @@ impl ReachStage {
 
     /// An utterance of this stage was spoken until `until_s` (the host's speech, estimated):
     /// the user cannot be expected to move the hand before hearing it out, so the search is
-    /// judged from then.
-    pub fn spoken_until(&mut self, until_s: f64) {
+    /// judged from then. `asks_to_move`: it sends the hand or the body somewhere (the height,
+    /// a turn, a cue), so the hand is judged settled only once it has moved after it.
+    pub fn spoken_until(&mut self, until_s: f64, asks_to_move: bool) {
         if self.active() {
             self.best_at_s = self.best_at_s.max(until_s);
             self.listening_until_s = self.listening_until_s.max(until_s);
+            if asks_to_move {
+                self.instructed_until_s = self.instructed_until_s.max(until_s);
+            }
             // The next cue is judged from the end of this one: a cue computed while the user is
             // still listening to the last one describes a hand that has not moved yet.
             if let Some((at, _)) = self.last_cue.as_mut() {
@@ -390,13 +397,16 @@ impl ReachStage {
     /// forearms lower from a hand already lowered to the knee, onto the floor and out of view.
     /// The hand has settled once it moved after the instruction was heard out and then stayed
     /// still a moment; a hand that did not need to move, once `CUE_INTERVAL_S` has passed.
+    /// A sentence that moves nothing (the touch route said again) does not restart the wait:
+    /// it did, and a participant left without a cue began to sweep by touch, so the hand
+    /// never stood still again before the wait's end.
     fn settled(&self, t_s: f64) -> bool {
-        let heard_s = t_s - self.listening_until_s;
+        let heard_s = t_s - self.instructed_until_s;
         let Some((_, still_since_s)) = self.settle else {
             return false;
         };
         let still = t_s - still_since_s >= SETTLED_S;
-        let moved_since_heard = still_since_s > self.listening_until_s;
+        let moved_since_heard = still_since_s > self.instructed_until_s;
         (still && (moved_since_heard || heard_s >= CUE_INTERVAL_S)) || heard_s >= CUE_INTERVAL_S + SETTLE_WAIT_MAX_S
     }
 
@@ -667,7 +677,7 @@ mod tests {
         // The context ("at waist height ...") is heard out at 0.5 s. The hand waits 25 cm left
         // of the cup through the reaction, moves right from 1.5 s to 2.5 s, and stops 10 cm
         // left of it (6 cm from its side).
-        s.spoken_until(0.5);
+        s.spoken_until(0.5, true);
         let x_at = |t: f64| if t < 1.5 { -0.25 } else if t < 2.5 { -0.25 + 0.15 * (t - 1.5) as f32 } else { -0.10 };
         let mut cues = Vec::new();
         let mut t = 0.0;
@@ -683,6 +693,36 @@ mod tests {
         let (at, first) = cues.first().expect("a cue once the hand stopped");
         assert!(*at >= 2.5, "cued at {at:.1} s, while the hand still moved: {first:?}");
         assert_eq!(first.lateral, Some((Side::Right, Amount::Palms(1))), "from where it stopped, not from where it was: {first:?}");
+    }
+
+    #[test]
+    fn a_sentence_that_moves_nothing_does_not_hold_back_the_cue() {
+        let (mut s, _) = entered();
+        let tb = target();
+        // The height is heard out at 0.5 s; the hand moves from 1.5 s to 2.5 s and stops. The
+        // touch route, said again from 2.6 s, is heard out at 5 s; from 3.2 s the user, still
+        // without a cue, sweeps by touch (the hand never stands still again).
+        s.spoken_until(0.5, true);
+        let x_at = |t: f64| match t {
+            t if t < 1.5 => -0.25,
+            t if t < 2.5 => -0.25 + 0.15 * (t - 1.5) as f32,
+            t if t < 3.2 => -0.10,
+            t => -0.10 + 0.08 * ((t - 3.2) * 3.0).sin() as f32,
+        };
+        let mut first_cue = None;
+        let mut t: f64 = 0.0;
+        while t < 6.0 && first_cue.is_none() {
+            t += 0.1;
+            if (t - 2.6).abs() < 0.05 {
+                s.spoken_until(5.0, false);
+            }
+            let (f, pose) = scene(t, Some(Vec3::new(x_at(t), -0.12, -0.50)));
+            if said(&s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7)).iter().any(|p| matches!(p, Phrase::HandCue(_))) {
+                first_cue = Some(t);
+            }
+        }
+        let at = first_cue.expect("a cue");
+        assert!((2.5..3.3).contains(&at), "cued at {at:.1} s: held back by the touch route, then by the sweep");
     }
 
     #[test]
@@ -710,7 +750,7 @@ mod tests {
         let (mut s, _) = entered();
         let tb = target();
         // The context is heard until 9 s.
-        s.spoken_until(9.0);
+        s.spoken_until(9.0, true);
         let mut asked_at = None;
         let mut t = 0.1;
         while t < 20.0 && asked_at.is_none() {
