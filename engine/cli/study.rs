@@ -23,7 +23,7 @@ pub struct StudyArgs {
     seeds: u64,
     /// The first participant's seed: `--first-seed 51 --seeds 50` runs participants 51 to 100,
     /// so a long run can be split across machines (or sessions) and its `--verbose` lines joined.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     first_seed: u64,
     /// Conditions, comma-separated: touvigation, touvigation_offline, describe_on_demand, unassisted.
     #[arg(long, default_value = "touvigation,touvigation_offline,describe_on_demand,unassisted")]
@@ -75,11 +75,8 @@ fn load_rooms(dir: &PathBuf) -> Result<Vec<Room>, String> {
     Ok(rooms)
 }
 
-/// Participants `first, first + 1, ...`, `count` of them.
+/// Participants `first, first + 1, ...`, `count` of them (`first` is at least 1: clap checks it).
 fn seed_range(first: u64, count: u64) -> Result<std::ops::Range<u64>, String> {
-    if first == 0 {
-        return Err("--first-seed starts at 1".into());
-    }
     let end = first.checked_add(count).ok_or("--first-seed plus --seeds is too large")?;
     Ok(first..end)
 }

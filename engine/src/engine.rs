@@ -879,9 +879,7 @@ impl Engine {
                 break;
             };
             self.walk.on_spoken(&phrase);
-            if matches!(phrase, Phrase::ReachContext { .. } | Phrase::ReachTurn { .. } | Phrase::HandCue(_) | Phrase::TouchRoute { .. }) {
-                self.reach.spoken_until(self.speech.speaking_until_s(), !matches!(phrase, Phrase::TouchRoute { .. }));
-            }
+            self.reach.on_spoken(&phrase, self.speech.speaking_until_s());
             self.emit(t_s, Output::Utterance(u));
         }
     }

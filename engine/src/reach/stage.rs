@@ -178,6 +178,16 @@ impl ReachStage {
         self.phase = None;
     }
 
+    /// A phrase was spoken until `until_s`: this stage's own sentences are heard out then.
+    pub fn on_spoken(&mut self, phrase: &Phrase, until_s: f64) {
+        match phrase {
+            Phrase::ReachContext { .. } | Phrase::ReachTurn { .. } | Phrase::HandCue(_) => self.spoken_until(until_s, true),
+            // "Find the table edge first": said again, it sends the hand nowhere new.
+            Phrase::TouchRoute { .. } => self.spoken_until(until_s, false),
+            _ => {}
+        }
+    }
+
     /// An utterance of this stage was spoken until `until_s` (the host's speech, estimated):
     /// the user cannot be expected to move the hand before hearing it out, so the search is
     /// judged from then. `asks_to_move`: it sends the hand or the body somewhere (the height,
