@@ -28,6 +28,11 @@ const THROUGH_FRACTION: f32 = 0.7;
 /// ...and supports it when this share hits it (of rays through the box, grown for drift: a
 /// 7.5 cm thermos fills about a quarter of its grown box's width).
 const HIT_FRACTION: f32 = 0.1;
+/// ...or when this share of the rays through the object's own box (not grown) hits it. Close
+/// up the grown box is mostly the room beside the object: a 7.5 cm thermos 0.8 m away filled
+/// an eighth of it, and a hand reaching for it hid enough of the rest for the lock to be
+/// dropped with the object in plain view (the study's closed loop, L2 target 1).
+const CORE_HIT_FRACTION: f32 = 0.2;
 /// Contradicting frames needed, over at least this long, with no supporting frame between.
 pub const CONTRADICTIONS_NEEDED: u32 = 6;
 pub const CONTRADICTION_SPAN_S: f64 = 1.0;
@@ -63,7 +68,10 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
     let k = frame.intrinsics.scaled_to(w as u32, h as u32);
     let world_from_camera = frame.world_from_camera.to_affine();
     let origin_m = world_from_camera.translation.into();
+    let (core_min_m, core_max_m) = (lifted_min + grow, max_m - grow);
     let (mut through, mut hit, mut valid) = (0usize, 0usize, 0usize);
+    // The same counts for the rays through the object's own box.
+    let (mut core_hit, mut core_valid) = (0usize, 0usize);
     for v in v0..v1 {
         for u in u0..u1 {
             let i = v * w + u;
@@ -78,6 +86,7 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
             // there.
             let ray = world_from_camera.transform_vector3(k.unproject(u as f32 + 0.5, v as f32 + 0.5, 1.0));
             let Some((enter, exit)) = ray_box_depths(origin_m, ray, lifted_min, max_m) else { continue };
+            let core = ray_box_depths(origin_m, ray, core_min_m, core_max_m).is_some();
             if d > exit + THROUGH_MARGIN_M {
                 valid += 1;
                 through += 1;
@@ -86,7 +95,11 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
             } else if d <= exit + HIT_MARGIN_M && (origin_m + ray * d).y >= lifted_min.y {
                 valid += 1;
                 hit += 1;
+                core_hit += usize::from(core);
+            } else {
+                continue;
             }
+            core_valid += usize::from(core);
             // Just beyond the box, or below its lifted bottom: the surface the object stood on
             // (a table top under it), neither the object nor proof of its absence; counted as
             // the object it kept a lock on a table the object had been taken from.
@@ -95,8 +108,9 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
     if valid < MIN_SAMPLES {
         return Evidence::None;
     }
+    let core_share = if core_valid >= MIN_SAMPLES { core_hit as f32 / core_valid as f32 } else { 0.0 };
     let (through, hit) = (through as f32 / valid as f32, hit as f32 / valid as f32);
-    if hit >= HIT_FRACTION {
+    if hit >= HIT_FRACTION || core_share >= CORE_HIT_FRACTION {
         Evidence::Present
     } else if through >= THROUGH_FRACTION {
         Evidence::Absent
@@ -162,6 +176,20 @@ mod tests {
         // Behind the camera or too far: not judged.
         assert_eq!(judge(&frame_with_boxes(4.0, &[]), lo + Vec3::Z * 5.0, hi + Vec3::Z * 5.0), Evidence::None);
         assert_eq!(judge(&frame_with_boxes(9.0, &[]), lo - Vec3::Z * 5.0, hi - Vec3::Z * 5.0), Evidence::None);
+    }
+
+    #[test]
+    fn a_thin_object_close_up_is_there_though_a_hand_hides_most_of_it() {
+        // A thermos 0.8 m ahead, its box grown for drift nearly four times its width, with a
+        // hand in front hiding its left side and the rest of its grown box the wall behind:
+        // 8 % of the rays through the grown box hit it and 75 % see through, but 47 % of those
+        // through its own box hit it.
+        let thermos = (Vec3::new(0.0, -0.25, -0.8), Vec3::new(0.037, 0.1, 0.037));
+        let (lo, hi) = (thermos.0 - thermos.1, thermos.0 + thermos.1);
+        let hand = (Vec3::new(-0.015, -0.25, -0.55), Vec3::new(0.028, 0.1, 0.01));
+        assert_eq!(judge(&frame_with_boxes(3.0, &[thermos, hand]), lo, hi), Evidence::Present);
+        // Taken away, with the hand still there: seen through.
+        assert_eq!(judge(&frame_with_boxes(3.0, &[hand]), lo, hi), Evidence::Absent);
     }
 
     #[test]
