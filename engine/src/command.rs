@@ -16,6 +16,9 @@ pub enum Command {
     /// "That's not it": what the engine locked (and the hand may be on) is not the object asked
     /// for. It is ruled out and the search goes on.
     NotIt,
+    /// "I can't feel it": told the hand is on it, the user feels nothing there. The object is
+    /// still the one asked for (unlike "that's not it"): the hand is guided on.
+    NotFelt,
     Unknown { text: String },
 }
 
@@ -43,6 +46,10 @@ pub fn parse(text: &str) -> Command {
         "not it" | "that's not it" | "that is not it" | "this is not it" | "this isn't it" | "that isn't it" | "it's not this"
         | "wrong one" | "wrong object" | "the wrong one" | "not this one" | "not that one" | "不是这个" | "不是它" | "不是这个东西"
         | "这不是" | "找错了" | "不对" => return Command::NotIt,
+        "i can't feel it" | "i cannot feel it" | "i can not feel it" | "can't feel it" | "i don't feel it" | "i do not feel it"
+        | "i don't feel anything" | "i feel nothing" | "nothing there" | "there is nothing there" | "there's nothing there"
+        | "it's not there" | "it is not there" | "i can't find it" | "i cannot find it" | "摸不到" | "我摸不到" | "没摸到"
+        | "我没摸到" | "没有摸到" | "什么都没摸到" | "那里没有" => return Command::NotFelt,
         "describe it" | "describe the object" | "what does it feel like" | "what is it like" | "how does it feel" | "描述一下"
         | "它是什么样的" | "摸起来怎么样" => return Command::DescribeTarget,
         _ => {}
@@ -97,6 +104,9 @@ mod tests {
         assert_eq!(parse("That's not it."), Command::NotIt);
         assert_eq!(parse("wrong one"), Command::NotIt);
         assert_eq!(parse("不是这个"), Command::NotIt);
+        assert_eq!(parse("I can't feel it."), Command::NotFelt);
+        assert_eq!(parse("There's nothing there"), Command::NotFelt);
+        assert_eq!(parse("我摸不到"), Command::NotFelt);
         assert_eq!(parse("find the one that is not it"), Command::Find { object: "one that is not it".into() });
         assert_eq!(parse("what is around me"), Command::DescribeSurroundings);
         assert_eq!(parse("Start the tutorial."), Command::Tutorial);

@@ -780,6 +780,7 @@ impl Engine {
                     self.say_as(t_s, Phrase::NothingFoundYet, SpeechClass::Correction);
                 }
             }
+            Command::NotFelt => self.not_felt(t_s),
             Command::DescribeTarget => match self.reach.describe().or_else(|| self.target_description()) {
                 Some(p) => self.say_as(t_s, p, SpeechClass::Correction),
                 None => self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction),
@@ -792,6 +793,29 @@ impl Engine {
                 self.set_stage(t_s, Stage::Tutorial);
             }
             Command::Unknown { text } => self.say_as(t_s, Phrase::NotUnderstood { heard: text }, SpeechClass::Correction),
+        }
+    }
+
+    /// "I can't feel it": after "That is the thermos cup", the hand is guided on (the lock
+    /// stays: the object is the one asked for, the hand is not on it yet); while the hand is
+    /// guided, the next cue comes at once; before that, the user hears where things stand.
+    fn not_felt(&mut self, t_s: f64) {
+        match self.stage {
+            Stage::Done if self.target.is_some() && self.reach.resume(t_s) => {
+                self.set_stage(t_s, Stage::Reaching);
+                self.say_as(t_s, Phrase::NotFelt, SpeechClass::Correction);
+            }
+            Stage::Reaching => {
+                self.reach.cue_now();
+                self.say_as(t_s, Phrase::NotFelt, SpeechClass::Correction);
+            }
+            _ if self.target.is_none() => self.say_as(t_s, Phrase::NothingFoundYet, SpeechClass::Correction),
+            // On the way: the last direction again.
+            _ => {
+                if !self.speech.repeat(t_s) {
+                    self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction);
+                }
+            }
         }
     }
 

@@ -122,6 +122,8 @@ pub enum Cue {
     Retry,
     /// The hand is on the target.
     Reached,
+    /// Feel around where the hand is: the object is within a palm of it.
+    FeelAround,
 }
 
 /// A signed length in palms or forearms of the user's own body.

@@ -116,6 +116,11 @@ pub enum Phrase {
     ReachRetry { object: String },
     /// The palm touches the target.
     Reached { object: String },
+    /// The user felt nothing where the hand was said to be on it: guided on from there.
+    NotFelt,
+    /// Guided on after "I can't feel it", the hand is where the depth camera sees the object
+    /// (its own view of the hand may be the object in front of it): feel around it.
+    FeelAround,
     MovedAway { object: String },
     // The clock-direction tutorial (guide/tutorial.rs).
     /// What clock directions are, and the first one to face.
@@ -244,6 +249,7 @@ impl Phrase {
             Phrase::HandOutOfView => return None,
             Phrase::ReachRetry { .. } => Cue::Retry,
             Phrase::Reached { .. } => Cue::Reached,
+            Phrase::FeelAround => Cue::FeelAround,
             Phrase::TutorialIntro { clock } | Phrase::TutorialTurn { clock } => Cue::Turn { clock: hour(*clock) },
             Phrase::TutorialMore { side } => Cue::Keep { side: *side },
             Phrase::TutorialWalk { steps } | Phrase::TutorialCount { steps } => walk(12, *steps),
@@ -390,6 +396,8 @@ impl Phrase {
                 format!("I can't guide your hand to the {} from there. Hand down; I will guide it in again.", en_object(object))
             }
             Phrase::Reached { object } => format!("That is the {}.", en_object(object)),
+            Phrase::NotFelt => "Not there yet. Hold your hand still; I will guide it again.".into(),
+            Phrase::FeelAround => "It is right by your hand. Feel around it slowly.".into(),
             Phrase::MovedAway { object } => format!("You moved away from the {}. I will guide you back.", en_object(object)),
             Phrase::TutorialIntro { clock } => format!(
                 "Clock directions tutorial. 12 o'clock is straight ahead, 3 o'clock to your right, 6 o'clock behind you, 9 o'clock to your left. When you face the direction I ask for, you hear a tone. Turn to {} o'clock.",
@@ -531,6 +539,8 @@ impl Phrase {
             Phrase::HandOutOfView => "您的手在我的视野外。请保持在那里，慢慢摸索。".into(),
             Phrase::ReachRetry { object } => format!("从那里引导不到{}。请把手放下，我重新引导您。", zh_object(object)),
             Phrase::Reached { object } => format!("这就是{}。", zh_object(object)),
+            Phrase::NotFelt => "还没摸到。手先别动，我再引导您。".into(),
+            Phrase::FeelAround => "它就在您手边。请在手的周围慢慢摸一摸。".into(),
             Phrase::MovedAway { object } => format!("您离开了{}，我带您回去。", zh_object(object)),
             Phrase::TutorialIntro { clock } => {
                 format!("钟点方向练习。12点钟是正前方，3点钟在右边，6点钟在身后，9点钟在左边。面对我说的方向时，您会听到提示音。转到{}点钟方向。", hour(*clock))

@@ -218,3 +218,54 @@ fn with_the_llm_the_touch_route_is_asked_for_on_entry_and_its_answer_is_said() {
     let whole = engine.reach().describe().map(|p| p.text(touvigation::Language::English)).unwrap_or_default();
     assert!(whole.contains("with a ribbed screw lid"), "{whole}");
 }
+
+#[test]
+fn i_cannot_feel_it_after_that_is_the_thermos_cup_guides_the_hand_on() {
+    let r = room("L1");
+    let sim = simulate(&r, 1, &SimOptions { seed: 1, ..SimOptions::default() }).expect("simulates");
+    let mut engine = Engine::new(Config { user_height_m: sim.meta.config.user_height_m, seed: 1, ..Config::default() });
+    let say = |engine: &mut Engine, t: f64, text: &str| {
+        let command = touvigation::input::UserCommand { text: text.into(), source: touvigation::input::CommandSource::Voice };
+        engine.handle_input(t, Input::UserCommand(command)).expect("command accepted");
+    };
+    let mut out: Vec<Emitted> = Vec::new();
+    let mut stage = Stage::Idle;
+    let mut asked_while_searching = false;
+    let mut asked_after_reached_s = None;
+    for (t, input) in &sim.inputs {
+        while let Some(d) = engine.next_timeout().filter(|d| d <= t) {
+            engine.handle_timeout(d);
+        }
+        let _ = engine.handle_input(*t, input.clone());
+        while let Some(e) = engine.poll_output() {
+            if let Output::StageChanged { to, .. } = e.output {
+                stage = to;
+            }
+            out.push(e);
+        }
+        if !asked_while_searching && stage == Stage::Searching {
+            asked_while_searching = true;
+            say(&mut engine, *t, "I can't feel it");
+        }
+        if asked_after_reached_s.is_none() && stage == Stage::Done {
+            asked_after_reached_s = Some(*t);
+            say(&mut engine, *t, "I can't feel it");
+        }
+    }
+    // The recording ends as the touch is said: the answer is said once that has been heard.
+    let end_s = sim.inputs.last().map_or(0.0, |(t, _)| *t) + 10.0;
+    while let Some(d) = engine.next_timeout().filter(|d| *d <= end_s) {
+        engine.handle_timeout(d);
+    }
+    while let Some(e) = engine.poll_output() {
+        out.push(e);
+    }
+    let spoken: Vec<(f64, String)> = out.iter().filter_map(|e| if let Output::Utterance(u) = &e.output { Some((e.t_s, u.text.clone())) } else { None }).collect();
+    assert!(spoken.iter().any(|(_, s)| s == "I have not found anything yet."), "nothing to feel while searching: {spoken:#?}");
+    let at = asked_after_reached_s.expect("the scripted walker reaches the thermos");
+    // Still the thermos (no new search), guided on from where the hand is.
+    assert!(out.iter().any(|e| e.t_s >= at && matches!(e.output, Output::StageChanged { from: Stage::Done, to: Stage::Reaching })), "{spoken:#?}");
+    assert!(spoken.iter().any(|(t, s)| *t >= at && s.starts_with("Not there yet.")), "{spoken:#?}");
+    assert!(!out.iter().any(|e| matches!(e.output, Output::TargetReleased { .. })), "the lock stays");
+    assert!(engine.target().is_some());
+}

@@ -73,6 +73,12 @@ const JUMPS_TO_ACCEPT: u32 = 3;
 const ANCHOR_UNTIL_HAND_M: f32 = 0.25;
 /// A hand farther from the camera than the target's far side by this is the background behind it.
 const BEHIND_TARGET_M: f32 = 0.15;
+/// A palm lifted this close to where "reached" was said and the user felt nothing is not
+/// taken for a touch again: there the depth camera saw the object, not the hand (a hand beside
+/// or behind a thermos, its palm's pixels on the thermos in front of it).
+const MISSED_SPOT_M: f32 = 0.05;
+/// The spots remembered (the latest ones).
+const MISSED_SPOTS: usize = 4;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -129,6 +135,9 @@ pub struct ReachStage {
     best_at_s: f64,
     /// Where the smoothed hand has stayed within `SETTLED_M` of, and since when.
     settle: Option<(Vec3, f64)>,
+    /// The lifted palm when "reached" was said; and the spots where the user then felt nothing.
+    reached_palm_m: Option<Vec3>,
+    missed_m: Vec<Vec3>,
     offset_body: Option<Vec3>,
     route: Option<TouchRoute>,
 }
@@ -178,12 +187,50 @@ impl ReachStage {
         self.phase = None;
     }
 
+    /// "I can't feel it" after "reached": guide the hand on from where it is. Where "reached"
+    /// was judged is not a touch any more (see [`MISSED_SPOT_M`]). False when nothing was
+    /// reached.
+    pub fn resume(&mut self, t_s: f64) -> bool {
+        if self.phase != Some(Phase::Reached) {
+            return false;
+        }
+        if let Some(p) = self.reached_palm_m.take() {
+            if self.missed_m.len() >= MISSED_SPOTS {
+                self.missed_m.remove(0);
+            }
+            self.missed_m.push(p);
+        }
+        self.phase = Some(Phase::Guiding);
+        self.reached_fixes = 0;
+        self.best_m = f32::INFINITY;
+        self.best_at_s = t_s;
+        self.last_cue = None;
+        self.settle = None;
+        // The hand is where it was when "reached" was said: the first cue need not wait.
+        self.instructed_until_s = f64::NEG_INFINITY;
+        true
+    }
+
+    /// "I can't feel it" while the hand is being guided: the next cue is said as soon as the
+    /// hand is seen, not after the usual interval.
+    pub fn cue_now(&mut self) {
+        if self.phase == Some(Phase::Guiding) {
+            self.last_cue = None;
+            self.instructed_until_s = f64::NEG_INFINITY;
+        }
+    }
+
+    fn missed_here(&self, palm_m: Vec3) -> bool {
+        self.missed_m.iter().any(|m| m.distance(palm_m) <= MISSED_SPOT_M)
+    }
+
     /// A phrase was spoken until `until_s`: this stage's own sentences are heard out then.
     pub fn on_spoken(&mut self, phrase: &Phrase, until_s: f64) {
         match phrase {
             Phrase::ReachContext { .. } | Phrase::ReachTurn { .. } | Phrase::HandCue(_) => self.spoken_until(until_s, true),
-            // "Find the table edge first": said again, it sends the hand nowhere new.
-            Phrase::TouchRoute { .. } => self.spoken_until(until_s, false),
+            // "Find the table edge first": said again, it sends the hand nowhere new; nor does
+            // "hold your hand still" or "feel around it".
+            Phrase::TouchRoute { .. } | Phrase::NotFelt | Phrase::FeelAround => self.spoken_until(until_s, false),
             _ => {}
         }
     }
@@ -362,10 +409,12 @@ impl ReachStage {
         let smoothed = filter.filter(t_s, hand.point_m);
         // Reached is judged by the palm centre as lifted (not smoothed: a touch must not wait).
         let palm = hand.palm_m.unwrap_or(hand.point_m);
-        if distance_to_box(palm, target) <= REACHED_M - LIFT_MARGIN_M {
+        let missed_here = self.missed_here(palm);
+        if distance_to_box(palm, target) <= REACHED_M - LIFT_MARGIN_M && !missed_here {
             self.reached_fixes += 1;
             if self.reached_fixes >= REACHED_FIXES {
                 self.phase = Some(Phase::Reached);
+                self.reached_palm_m = Some(palm);
                 // Safety: said at once and never displaced by a later warning (one waiting item
                 // per class), since the user must stop moving the hand and take the object.
                 out.push(ReachEvent::Say(SpeechClass::Safety, Phrase::Reached { object: self.object.clone() }));
@@ -397,6 +446,11 @@ impl ReachStage {
         if due && !cue.is_empty() {
             self.last_cue = Some((t_s, cue.clone()));
             out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::HandCue(cue)));
+        } else if due && missed_here {
+            // Nothing to steer by: as far as the camera can tell the hand is at the object,
+            // and the user has said it is not. It is within a palm or two; touch finds it.
+            self.last_cue = Some((t_s, cue));
+            out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::FeelAround));
         }
         out
     }
@@ -677,6 +731,39 @@ mod tests {
             reached |= s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7).contains(&ReachEvent::Reached);
         }
         assert!(reached);
+        assert_eq!(s.phase, Some(Phase::Reached));
+    }
+
+    #[test]
+    fn where_the_user_felt_nothing_is_not_a_touch_again() {
+        let (mut s, _) = entered();
+        let tb = target();
+        let mut t = 0.0;
+        let hold_at = |s: &mut ReachStage, hand: Vec3, from_s: f64, until_s: f64| {
+            let mut ev = Vec::new();
+            let mut t = from_s;
+            while t < until_s {
+                t += 0.1;
+                let (f, pose) = scene(t, Some(hand));
+                ev.extend(s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7));
+            }
+            ev
+        };
+        // The hand at the cup's left side: reached.
+        let left = Vec3::new(-0.06, -0.12, -0.58);
+        assert!(hold_at(&mut s, left, t, 0.5).contains(&ReachEvent::Reached));
+        t = 0.5;
+        // "I can't feel it": guided on, and the same spot is no touch.
+        assert!(s.resume(t));
+        assert!(!s.resume(t), "only once per touch said");
+        assert_eq!(s.phase, Some(Phase::Guiding));
+        let ev = hold_at(&mut s, left, t, 6.0);
+        assert!(!ev.contains(&ReachEvent::Reached), "{ev:?}");
+        // Nothing to steer by there: the user is told to feel around it, not left in silence.
+        assert!(said(&ev).contains(&Phrase::FeelAround), "{ev:?}");
+        t = 6.0;
+        // The hand on the cup's other side: that is a touch.
+        assert!(hold_at(&mut s, Vec3::new(0.06, -0.12, -0.58), t, 6.5).contains(&ReachEvent::Reached));
         assert_eq!(s.phase, Some(Phase::Reached));
     }
 

@@ -67,6 +67,7 @@ impl SpeechClass {
             | Phrase::TargetGone { .. }
             | Phrase::UserRejected { .. }
             | Phrase::ReachRetry { .. }
+            | Phrase::NotFelt
             | Phrase::MovedAway { .. }
             // Tutorial prompts answer what the user just did (a turn, a step): said at once.
             | Phrase::TutorialTurn { .. }
@@ -101,6 +102,7 @@ impl SpeechClass {
             | Phrase::HandCue(_)
             | Phrase::ShowHand
             | Phrase::HandOutOfView
+            | Phrase::FeelAround
             | Phrase::TutorialIntro { .. } => SpeechClass::Progress,
             Phrase::DistanceMetres { .. }
             | Phrase::NothingToRepeat

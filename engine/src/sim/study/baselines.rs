@@ -233,6 +233,9 @@ pub(super) fn furniture_parts(room: &Room) -> Vec<crate::sim::geometry::Shape> {
     room.objects.iter().filter(|o| o.kind == ObjectKind::Furniture).flat_map(|o| o.parts.iter().map(|p| p.shape)).collect()
 }
 
+/// The palm centre's height above a top the hand rests on.
+const PALM_ON_TOP_M: f32 = 0.03;
+
 /// Where a palm at `p` lowered onto the furniture top under it rests (its height, the palm
 /// on the top), if such a top is at most `max_drop_m` below the palm and not above it: a hand
 /// that feels nothing in the air over a table goes down to the table and searches on it.
@@ -241,9 +244,28 @@ pub(super) fn palm_on_surface_below(parts: &[crate::sim::geometry::Shape], p: Ve
     parts
         .iter()
         .filter(|s| s.footprint_distance(under) <= 0.0)
-        .map(|s| s.bounds().max_m.y + 0.03)
+        .map(|s| s.bounds().max_m.y + PALM_ON_TOP_M)
         .filter(|y| *y <= p.y + 0.02 && *y >= p.y - max_drop_m)
         .reduce(f32::max)
+}
+
+/// Where a palm at `from` sent to `goal` stops: on the top of the furniture under the goal
+/// when it comes down onto it from above, or when the goal is inside it. A hand cannot go
+/// through a chair seat: sent "two forearms lower" over one, it rests on it (the study's
+/// participants swept under seats a thermos stood on, and never touched it).
+pub(super) fn palm_goal_above_furniture(parts: &[crate::sim::geometry::Shape], from: Vec3, goal: Vec3) -> Vec3 {
+    let under = Vec2::new(goal.x, goal.z);
+    let rest = parts
+        .iter()
+        .filter(|s| s.footprint_distance(under) <= 0.0)
+        .map(|s| s.bounds())
+        .filter(|b| {
+            let top = b.max_m.y + PALM_ON_TOP_M;
+            goal.y < top && (from.y >= top - 0.01 || goal.y >= b.min_m.y)
+        })
+        .map(|b| b.max_m.y + PALM_ON_TOP_M)
+        .reduce(f32::max);
+    rest.map_or(goal, |y| Vec3::new(goal.x, y, goal.z))
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -646,6 +668,26 @@ mod tests {
         let mut v: Vec<f64> = (0..2001).map(|_| lognormal(&mut rng, DESCRIBE_LATENCY_S)).collect();
         v.sort_by(f64::total_cmp);
         assert!((v[1000] - 3.2).abs() < 0.15, "{}", v[1000]);
+    }
+
+    #[test]
+    fn a_hand_sent_down_onto_a_chair_seat_rests_on_it() {
+        use crate::sim::geometry::Shape;
+        // A seat 0.435-0.465 m high, 0.46 x 0.44 m, centred at (9.1, 4.7).
+        let seat = Shape::Box { center_m: Vec3::new(9.1, 0.45, 4.7), half_extents_m: Vec3::new(0.23, 0.015, 0.22), yaw_rad: 0.0 };
+        let parts = [seat];
+        // From above, sent to 0.40 m over the seat: stops with the palm on it.
+        let g = palm_goal_above_furniture(&parts, Vec3::new(9.0, 0.7, 4.8), Vec3::new(9.1, 0.40, 4.8));
+        assert!((g.y - 0.495).abs() < 1e-4, "{g}");
+        assert_eq!((g.x, g.z), (9.1, 4.8));
+        // Sent into the seat itself, from beside it: on it as well.
+        let g = palm_goal_above_furniture(&parts, Vec3::new(8.7, 0.45, 4.7), Vec3::new(9.0, 0.45, 4.7));
+        assert!((g.y - 0.495).abs() < 1e-4, "{g}");
+        // From beside and below it, to under it (between the legs), or beside it: as sent.
+        let under = Vec3::new(9.0, 0.30, 4.7);
+        assert_eq!(palm_goal_above_furniture(&parts, Vec3::new(8.7, 0.30, 4.7), under), under);
+        let beside = Vec3::new(8.7, 0.30, 4.7);
+        assert_eq!(palm_goal_above_furniture(&parts, Vec3::new(8.6, 0.7, 4.7), beside), beside);
     }
 
     #[test]

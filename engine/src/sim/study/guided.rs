@@ -29,6 +29,9 @@ const SWEEP_ROW_M: f32 = 0.05;
 /// A sweeping hand goes down to a furniture top at most this far below it (an arm held out
 /// over a table at about chest height finds the table).
 const SWEEP_LOWER_M: f32 = 0.4;
+/// Told the hand is on it with nothing under the palm, the person feels around this long and
+/// then says so.
+const NOT_FELT_AFTER_S: f64 = 4.0;
 /// Blocked this long on a walk, the person sidesteps.
 const BLOCKED_SIDESTEP_S: f64 = 3.0;
 /// "Keep left": this far at this angle to that side (about a quarter metre aside), then on.
@@ -86,7 +89,7 @@ pub struct GuidedWalker {
     last_t_s: Option<f64>,
     hand_cue_s: f64,
     touched: Vec<usize>,
-    /// Furniture parts, for the sweeping hand to find their tops.
+    /// Furniture parts: the sweeping hand finds their tops, and no hand goes through them.
     surfaces: Vec<crate::sim::geometry::Shape>,
 }
 
@@ -225,6 +228,10 @@ impl GuidedWalker {
                 self.mover.lower_hand();
                 self.task = Task::Idle;
             }
+            Cue::FeelAround => {
+                let centre = self.mover.palm_m.unwrap_or_else(|| self.mover.ready_palm());
+                self.task = Task::Sweep { centre, t0_s: t_s };
+            }
             Cue::Reached => {
                 // The person closes the hand: whatever is under it is taken for the target.
                 let palm = self.mover.palm_m.unwrap_or_else(|| self.mover.ready_palm());
@@ -247,6 +254,7 @@ impl GuidedWalker {
                         self.task = Task::Idle;
                     }
                     None => {
+                        inbox.says.push_back((t_s + NOT_FELT_AFTER_S, "I can't feel it".to_string()));
                         drop(inbox);
                         self.task = Task::Sweep { centre: palm, t0_s: t_s };
                     }
@@ -304,6 +312,7 @@ impl GuidedWalker {
                 };
             }
             Task::Hand => {
+                self.keep_palm_goal_above_furniture();
                 let arrived = self.mover.move_hand(dt, None);
                 if arrived && t_s - self.hand_cue_s > SWEEP_AFTER_S {
                     let centre = self.mover.palm_m.unwrap_or_else(|| self.mover.ready_palm());
@@ -321,11 +330,19 @@ impl GuidedWalker {
                             goal.y = y;
                         }
                         self.mover.palm_goal_m = Some(goal);
+                        self.keep_palm_goal_above_furniture();
                         self.mover.move_hand(dt, Some(speed * 2.0));
                     }
                     None => self.task = Task::Hand,
                 }
             }
+        }
+    }
+
+    fn keep_palm_goal_above_furniture(&mut self) {
+        if let Some(goal) = self.mover.palm_goal_m {
+            let from = self.mover.palm_m.unwrap_or_else(|| self.mover.ready_palm());
+            self.mover.palm_goal_m = Some(super::baselines::palm_goal_above_furniture(&self.surfaces, from, goal));
         }
     }
 
