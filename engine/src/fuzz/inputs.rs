@@ -26,7 +26,7 @@ use crate::{Config, Engine};
 /// Longest utterance the engine may say (the reach context is the longest phrase, ~300 chars).
 pub const MAX_UTTERANCE_CHARS: usize = 1000;
 
-const COMMANDS: [&str; 16] = [
+const COMMANDS: [&str; 18] = [
     "find the thermos cup",
     "find the cup",
     "帮我找保温杯",
@@ -35,6 +35,8 @@ const COMMANDS: [&str; 16] = [
     "resume",
     "repeat",
     "that's not it",
+    "I can't feel it",
+    "我摸不到",
     "what's around me",
     "where is it",
     "start the tutorial",
