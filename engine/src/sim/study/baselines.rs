@@ -249,23 +249,36 @@ pub(super) fn palm_on_surface_below(parts: &[crate::sim::geometry::Shape], p: Ve
         .reduce(f32::max)
 }
 
-/// Where a palm at `from` sent to `goal` stops: on the top of the furniture under the goal
-/// when it comes down onto it from above, or when the goal is inside it. A hand cannot go
-/// through a chair seat: sent "two forearms lower" over one, it rests on it (the study's
-/// participants swept under seats a thermos stood on, and never touched it).
+/// Where a palm at `from` moved to `goal` stops: on the first furniture top it comes down onto
+/// (a hand cannot go through a chair seat: sent "two palms lower" over one, it rests on it;
+/// the study's participants swept under seats a thermos stood on, and never touched it), and
+/// out of any part the goal is inside ([`palm_out_of_furniture`]).
 pub(super) fn palm_goal_above_furniture(parts: &[crate::sim::geometry::Shape], from: Vec3, goal: Vec3) -> Vec3 {
-    let under = Vec2::new(goal.x, goal.z);
-    let rest = parts
-        .iter()
-        .filter(|s| s.footprint_distance(under) <= 0.0)
-        .map(|s| s.bounds())
-        .filter(|b| {
-            let top = b.max_m.y + PALM_ON_TOP_M;
-            goal.y < top && (from.y >= top - 0.01 || goal.y >= b.min_m.y)
-        })
-        .map(|b| b.max_m.y + PALM_ON_TOP_M)
-        .reduce(f32::max);
-    rest.map_or(goal, |y| Vec3::new(goal.x, y, goal.z))
+    let here = parts_under(parts, goal);
+    let onto = here.iter().map(|b| b.max_m.y + PALM_ON_TOP_M).filter(|rest| goal.y < *rest && from.y >= rest - 0.01).reduce(f32::max);
+    out_of(&here, onto.map_or(goal, |y| Vec3::new(goal.x, y, goal.z)))
+}
+
+/// A palm goal inside a furniture part (or closer above its top than a palm rests) is on its
+/// top, and on the top of whatever stands on that (a sofa's cushion on its base). A hand sent
+/// to a height zone goes round what is in the way, into the space between a rack's shelves.
+pub(super) fn palm_out_of_furniture(parts: &[crate::sim::geometry::Shape], goal: Vec3) -> Vec3 {
+    out_of(&parts_under(parts, goal), goal)
+}
+
+fn parts_under(parts: &[crate::sim::geometry::Shape], p: Vec3) -> Vec<super::super::geometry::Bounds> {
+    let under = Vec2::new(p.x, p.z);
+    parts.iter().filter(|s| s.footprint_distance(under) <= 0.0).map(|s| s.bounds()).collect()
+}
+
+fn out_of(here: &[super::super::geometry::Bounds], mut goal: Vec3) -> Vec3 {
+    for _ in 0..here.len() {
+        match here.iter().find(|b| goal.y >= b.min_m.y && goal.y < b.max_m.y + PALM_ON_TOP_M) {
+            Some(b) => goal.y = b.max_m.y + PALM_ON_TOP_M,
+            None => break,
+        }
+    }
+    goal
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -688,6 +701,22 @@ mod tests {
         assert_eq!(palm_goal_above_furniture(&parts, Vec3::new(8.7, 0.30, 4.7), under), under);
         let beside = Vec3::new(8.7, 0.30, 4.7);
         assert_eq!(palm_goal_above_furniture(&parts, Vec3::new(8.6, 0.7, 4.7), beside), beside);
+        // A rack's shelves with tops at 0.13, 0.51 and 0.91 m: a palm on the top one sent to
+        // ankle height goes round into the space below and rests on the lowest; sent two palms
+        // lower from there, it stays on it; between the shelves it is where it was sent.
+        let shelf = |top: f32| Shape::Box { center_m: Vec3::new(11.5, top - 0.0125, 3.0), half_extents_m: Vec3::new(0.6, 0.0125, 0.225), yaw_rad: 0.0 };
+        let rack = [shelf(0.13), shelf(0.51), shelf(0.91)];
+        let g = palm_out_of_furniture(&rack, Vec3::new(11.5, 0.13, 3.0));
+        assert!((g.y - 0.16).abs() < 1e-4, "{g}");
+        let g = palm_goal_above_furniture(&rack, Vec3::new(11.5, 0.16, 3.0), Vec3::new(11.5, 0.0, 3.0));
+        assert!((g.y - 0.16).abs() < 1e-4, "{g}");
+        let between = Vec3::new(11.5, 0.3, 3.0);
+        assert_eq!(palm_out_of_furniture(&rack, between), between);
+        // A sofa: its cushion on its base; a palm sent into the base rests on the cushion.
+        let base = Shape::Box { center_m: Vec3::new(2.0, 0.2, 5.0), half_extents_m: Vec3::new(0.8, 0.2, 0.4), yaw_rad: 0.0 };
+        let cushion = Shape::Box { center_m: Vec3::new(2.0, 0.43, 5.0), half_extents_m: Vec3::new(0.8, 0.03, 0.32), yaw_rad: 0.0 };
+        let g = palm_out_of_furniture(&[base, cushion], Vec3::new(2.0, 0.25, 5.0));
+        assert!((g.y - 0.49).abs() < 1e-4, "{g}");
     }
 
     #[test]

@@ -205,7 +205,8 @@ impl GuidedWalker {
                     let y = zone_height(z) * h;
                     let mut p = self.mover.ready_palm();
                     p.y = y;
-                    self.mover.palm_goal_m = Some(self.noisy(p));
+                    let goal = self.noisy(p);
+                    self.mover.palm_goal_m = Some(super::baselines::palm_out_of_furniture(&self.surfaces, goal));
                 }
                 self.task = Task::Hand;
                 self.hand_cue_s = t_s;
@@ -215,7 +216,8 @@ impl GuidedWalker {
                 let (r, u, f) = (self.measure_m(right), self.measure_m(up), self.measure_m(forward));
                 let from = self.mover.palm_m.unwrap_or_else(|| self.mover.ready_palm());
                 let goal = from + r_axis * r + Vec3::Y * u + f_axis * f;
-                self.mover.palm_goal_m = Some(self.noisy(goal));
+                let goal = self.noisy(goal);
+                self.mover.palm_goal_m = Some(super::baselines::palm_goal_above_furniture(&self.surfaces, from, goal));
                 self.task = Task::Hand;
                 self.hand_cue_s = t_s;
             }
@@ -312,7 +314,6 @@ impl GuidedWalker {
                 };
             }
             Task::Hand => {
-                self.keep_palm_goal_above_furniture();
                 let arrived = self.mover.move_hand(dt, None);
                 if arrived && t_s - self.hand_cue_s > SWEEP_AFTER_S {
                     let centre = self.mover.palm_m.unwrap_or_else(|| self.mover.ready_palm());
@@ -329,20 +330,13 @@ impl GuidedWalker {
                         if let Some(y) = super::baselines::palm_on_surface_below(&self.surfaces, goal, SWEEP_LOWER_M) {
                             goal.y = y;
                         }
-                        self.mover.palm_goal_m = Some(goal);
-                        self.keep_palm_goal_above_furniture();
+                        let from = self.mover.palm_m.unwrap_or(goal);
+                        self.mover.palm_goal_m = Some(super::baselines::palm_goal_above_furniture(&self.surfaces, from, goal));
                         self.mover.move_hand(dt, Some(speed * 2.0));
                     }
                     None => self.task = Task::Hand,
                 }
             }
-        }
-    }
-
-    fn keep_palm_goal_above_furniture(&mut self) {
-        if let Some(goal) = self.mover.palm_goal_m {
-            let from = self.mover.palm_m.unwrap_or_else(|| self.mover.ready_palm());
-            self.mover.palm_goal_m = Some(super::baselines::palm_goal_above_furniture(&self.surfaces, from, goal));
         }
     }
 
