@@ -97,12 +97,12 @@ pub fn judge(frame: &CameraFrame, min_m: Vec3, max_m: Vec3) -> Evidence {
                 hit += 1;
                 core_hit += usize::from(core);
             } else {
+                // Just beyond the box, or below its lifted bottom: the surface the object stood
+                // on (a table top under it), neither the object nor proof of its absence;
+                // counted as the object it kept a lock on a table the object had been taken from.
                 continue;
             }
             core_valid += usize::from(core);
-            // Just beyond the box, or below its lifted bottom: the surface the object stood on
-            // (a table top under it), neither the object nor proof of its absence; counted as
-            // the object it kept a lock on a table the object had been taken from.
         }
     }
     if valid < MIN_SAMPLES {

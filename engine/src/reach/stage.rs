@@ -79,6 +79,9 @@ const BEHIND_TARGET_M: f32 = 0.15;
 const MISSED_SPOT_M: f32 = 0.05;
 /// The spots remembered (the latest ones).
 const MISSED_SPOTS: usize = 4;
+/// "Feel around it" is said again at most this often (the hand sweeping by touch there is
+/// doing what it asks).
+const FEEL_AROUND_REPEAT_S: f64 = 10.0;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -138,6 +141,7 @@ pub struct ReachStage {
     /// The lifted palm when "reached" was said; and the spots where the user then felt nothing.
     reached_palm_m: Option<Vec3>,
     missed_m: Vec<Vec3>,
+    said_feel_around_s: Option<f64>,
     offset_body: Option<Vec3>,
     route: Option<TouchRoute>,
 }
@@ -446,10 +450,11 @@ impl ReachStage {
         if due && !cue.is_empty() {
             self.last_cue = Some((t_s, cue.clone()));
             out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::HandCue(cue)));
-        } else if due && missed_here {
+        } else if due && missed_here && self.said_feel_around_s.is_none_or(|s| t_s - s >= FEEL_AROUND_REPEAT_S) {
             // Nothing to steer by: as far as the camera can tell the hand is at the object,
             // and the user has said it is not. It is within a palm or two; touch finds it.
             self.last_cue = Some((t_s, cue));
+            self.said_feel_around_s = Some(t_s);
             out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::FeelAround));
         }
         out
@@ -759,8 +764,9 @@ mod tests {
         assert_eq!(s.phase, Some(Phase::Guiding));
         let ev = hold_at(&mut s, left, t, 6.0);
         assert!(!ev.contains(&ReachEvent::Reached), "{ev:?}");
-        // Nothing to steer by there: the user is told to feel around it, not left in silence.
-        assert!(said(&ev).contains(&Phrase::FeelAround), "{ev:?}");
+        // Nothing to steer by there: the user is told to feel around it, not left in silence,
+        // and not every few seconds.
+        assert_eq!(said(&ev).iter().filter(|p| **p == Phrase::FeelAround).count(), 1, "{ev:?}");
         t = 6.0;
         // The hand on the cup's other side: that is a touch.
         assert!(hold_at(&mut s, Vec3::new(0.06, -0.12, -0.58), t, 6.5).contains(&ReachEvent::Reached));
