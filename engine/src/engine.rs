@@ -764,11 +764,7 @@ impl Engine {
                 self.speech.resume();
                 self.say_as(t_s, Phrase::Resumed, SpeechClass::Correction);
             }
-            Command::Repeat => {
-                if !self.speech.repeat(t_s) {
-                    self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction);
-                }
-            }
+            Command::Repeat => self.repeat_last(t_s),
             Command::DescribeSurroundings => self.describe_surroundings(t_s),
             Command::NotIt => {
                 if self.target.is_some() && self.requested_object.is_some() {
@@ -803,19 +799,22 @@ impl Engine {
         match self.stage {
             Stage::Done if self.target.is_some() && self.reach.resume(t_s) => {
                 self.set_stage(t_s, Stage::Reaching);
-                self.say_as(t_s, Phrase::NotFelt, SpeechClass::Correction);
+                self.say(t_s, Phrase::NotFelt);
             }
             Stage::Reaching => {
                 self.reach.cue_now();
-                self.say_as(t_s, Phrase::NotFelt, SpeechClass::Correction);
+                self.say(t_s, Phrase::NotFelt);
             }
             _ if self.target.is_none() => self.say_as(t_s, Phrase::NothingFoundYet, SpeechClass::Correction),
             // On the way: the last direction again.
-            _ => {
-                if !self.speech.repeat(t_s) {
-                    self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction);
-                }
-            }
+            _ => self.repeat_last(t_s),
+        }
+    }
+
+    /// The last instruction again ("repeat"), or that there is none.
+    fn repeat_last(&mut self, t_s: f64) {
+        if !self.speech.repeat(t_s) {
+            self.say_as(t_s, Phrase::NothingToRepeat, SpeechClass::Correction);
         }
     }
 

@@ -208,10 +208,9 @@ impl ReachStage {
         self.reached_fixes = 0;
         self.best_m = f32::INFINITY;
         self.best_at_s = t_s;
-        self.last_cue = None;
         self.settle = None;
         // The hand is where it was when "reached" was said: the first cue need not wait.
-        self.instructed_until_s = f64::NEG_INFINITY;
+        self.cue_now();
         true
     }
 
@@ -243,7 +242,7 @@ impl ReachStage {
     /// the user cannot be expected to move the hand before hearing it out, so the search is
     /// judged from then. `asks_to_move`: it sends the hand or the body somewhere (the height,
     /// a turn, a cue), so the hand is judged settled only once it has moved after it.
-    pub fn spoken_until(&mut self, until_s: f64, asks_to_move: bool) {
+    fn spoken_until(&mut self, until_s: f64, asks_to_move: bool) {
         if self.active() {
             self.best_at_s = self.best_at_s.max(until_s);
             self.listening_until_s = self.listening_until_s.max(until_s);

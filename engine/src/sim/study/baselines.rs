@@ -240,11 +240,9 @@ const PALM_ON_TOP_M: f32 = 0.03;
 /// on the top), if such a top is at most `max_drop_m` below the palm and not above it: a hand
 /// that feels nothing in the air over a table goes down to the table and searches on it.
 pub(super) fn palm_on_surface_below(parts: &[crate::sim::geometry::Shape], p: Vec3, max_drop_m: f32) -> Option<f32> {
-    let under = Vec2::new(p.x, p.z);
-    parts
+    parts_under(parts, p)
         .iter()
-        .filter(|s| s.footprint_distance(under) <= 0.0)
-        .map(|s| s.bounds().max_m.y + PALM_ON_TOP_M)
+        .map(|b| b.max_m.y + PALM_ON_TOP_M)
         .filter(|y| *y <= p.y + 0.02 && *y >= p.y - max_drop_m)
         .reduce(f32::max)
 }
