@@ -53,6 +53,12 @@ pub const WRONG_ANGLE_DEG: f32 = 50.0;
 /// Turning on the spot this much further away than the best alignment reached: the wrong way
 /// (chest sway is about 3 degrees).
 pub const WRONG_TURN_DEG: f32 = 8.0;
+/// Told "keep left" (an obstacle beside the way), a user who steps to that side is doing as
+/// asked: walking up to this much further off the way to go, to that side and within this far
+/// of where they heard it, is not the wrong way. (The study's participants, shifting left as
+/// told after a turn that over-rotated, heard "Wrong way" at once, in 4 of 24 traces.)
+const KEEP_SIDE_SLACK_DEG: f32 = 30.0;
+const KEEP_SIDE_WITHIN_M: f32 = 1.5;
 /// After a wrong-way correction, the next one waits this long: the user needs time to hear it
 /// and turn back. (Leaving the route and passing a turn are not held.) Times, not frame counts:
 /// a phone saving battery sends 10 frames a second, not 60.
@@ -243,6 +249,8 @@ pub struct WalkGuide {
     /// Where the body stood and faced when it was last felt blocked: blocked again there, facing
     /// the same way, is not a new obstacle.
     felt_at: Option<(Vec2, Vec2)>,
+    /// The side the user was last told to keep to, and where they heard it.
+    keep_side: Option<(Side, Vec2)>,
 }
 
 impl WalkGuide {
@@ -280,6 +288,7 @@ impl WalkGuide {
             detour_pending: false,
             walk_told: None,
             felt_at: None,
+            keep_side: None,
         }
     }
 
@@ -305,6 +314,9 @@ impl WalkGuide {
 
     /// Something was said: directions count from where the user stood when they heard them.
     pub fn on_spoken(&mut self, phrase: &Phrase) {
+        if let (Phrase::ObstacleAhead { keep, .. }, Some(l)) = (phrase, self.latest) {
+            self.keep_side = Some((*keep, l.body_m));
+        }
         let is_direction = matches!(
             phrase,
             Phrase::TurnTo { .. }
@@ -757,7 +769,11 @@ impl WalkGuide {
         let r = self.reference?;
         let walked = body - r.at_m;
         let cooled_down = self.wrong_way_at_s.is_none_or(|t| self.now_s - t >= TURN_CORRECTION_COOLDOWN_S - TIME_EPS_S);
-        if walked.length() >= WRONG_WALK_M && signed_angle_deg(walked, to_go).abs() > WRONG_ANGLE_DEG && cooled_down {
+        // signed_angle_deg(to_go, walked) > 0: walked to the right of the way.
+        let off_deg = signed_angle_deg(to_go, walked);
+        let keeping_as_told = self.keep_side.is_some_and(|(side, at)| body.distance(at) <= KEEP_SIDE_WITHIN_M && (off_deg < 0.0) == (side == Side::Left));
+        let limit_deg = WRONG_ANGLE_DEG + if keeping_as_told { KEEP_SIDE_SLACK_DEG } else { 0.0 };
+        if walked.length() >= WRONG_WALK_M && off_deg.abs() > limit_deg && cooled_down {
             self.wrong_way_at_s = Some(self.now_s);
             return Some((Phrase::WrongWay { clock }, r.remaining_m));
         }
@@ -1061,5 +1077,56 @@ mod reroute_tests {
         assert!(matches!(said.first(), Some(Phrase::StopObstacle { .. })), "{said:?}");
         assert!(said.iter().any(|p| matches!(p, Phrase::TurnAndWalk { .. })), "then the new way: {said:?}");
         assert_eq!(said.iter().filter(|p| matches!(p, Phrase::StopObstacle { .. })).count(), 1, "{said:?}");
+    }
+
+    /// Everything said to a user at (3, 5) on the route north who stands facing it for 3 s and
+    /// then walks `walk_m` at 0.5 m/s heading `deg` (clockwise from north), on `grid`.
+    fn stand_then_walk(grid: &TraversabilityGrid, deg: f32, walk_m: f32) -> Vec<Phrase> {
+        let route = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 1.2]], length_m: 3.8, reaches_target: true, end_to_target_m: 0.6 };
+        let t = TargetBox { label: "cup".into(), min_m: [3.0, 0.8, 0.5], max_m: [3.1, 0.9, 0.6] };
+        let mut guide = WalkGuide::new(1.7);
+        let mut said = Vec::new();
+        let frames = ((3.0 + walk_m / 0.5) * 60.0) as u32;
+        for k in 0..frames {
+            let t_s = k as f64 / 60.0;
+            let walked_m = (0.5 * (t_s as f32 - 3.0)).max(0.0);
+            let heading = if t_s < 3.0 { 0.0f32 } else { deg.to_radians() };
+            let facing = Vec2::new(heading.sin(), -heading.cos());
+            let body = Vec2::new(3.0, 5.0) + Vec2::new(deg.to_radians().sin(), -deg.to_radians().cos()) * walked_m;
+            let v = View {
+                t_s,
+                position_m: body + facing * CHEST_FORWARD_M,
+                facing,
+                route: &route,
+                route_serial: 1,
+                target: &t,
+                object: "cup",
+                grid,
+                user_height_m: 1.7,
+                labelled_bearings: &[],
+                act_from_s: 0.0,
+            };
+            for item in guide.update(&v).0 {
+                guide.on_spoken(&item.phrase);
+                said.push(item.phrase);
+            }
+        }
+        said
+    }
+
+    #[test]
+    fn a_user_told_to_keep_left_who_steps_left_is_not_told_the_wrong_way() {
+        // A chair's corner 0.3-0.5 m right of the way, 1.1-1.4 m ahead: "keep left". The user
+        // steps off 60 degrees to the left (the over-rotation of a turn and the shift).
+        let chair = super::tests::grid(false, &[(3.3, 3.6, 3.5, 3.9)]);
+        let wrong = |said: &[Phrase]| said.iter().any(|p| matches!(p, Phrase::WrongWay { .. }));
+        let said = stand_then_walk(&chair, -60.0, 0.6);
+        assert!(said.iter().any(|p| matches!(p, Phrase::ObstacleAhead { keep: Side::Left, .. })), "{said:?}");
+        assert!(!wrong(&said), "{said:?}");
+        // The same steps without the chair, or toward it, are the wrong way.
+        let said = stand_then_walk(&super::tests::grid(false, &[]), -60.0, 0.6);
+        assert!(wrong(&said), "{said:?}");
+        let said = stand_then_walk(&chair, 60.0, 0.6);
+        assert!(wrong(&said), "{said:?}");
     }
 }
