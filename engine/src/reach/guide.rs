@@ -68,9 +68,27 @@ impl HandCue {
     }
 }
 
+/// The hand is guided in above what the object stands on: toward the target box less this much
+/// of its bottom (at most a third of its height). Toward the box itself, a hand level with its
+/// bottom or up to `ALIGNED_M` below was told only "ahead", which on a shelf is under the board
+/// the object stands on: the study's participants reached in under the corner shelf's middle
+/// board, the hand 10 cm below the thermos as the engine saw it 3 cm below (docs/study.md).
+pub const APPROACH_ABOVE_BOTTOM_M: f32 = 0.05;
+
 /// The offset from `hand_m` to the nearest point of the target box, world frame.
 pub fn offset_to_box(hand_m: Vec3, target: &TargetBox) -> Vec3 {
+    offset_to_cuboid(hand_m, Vec3::from_array(target.min_m), Vec3::from_array(target.max_m))
+}
+
+/// The offset from `hand_m` to where the hand is guided: the nearest point of the target box
+/// above the bottom `APPROACH_ABOVE_BOTTOM_M`, world frame.
+pub fn offset_to_aim(hand_m: Vec3, target: &TargetBox) -> Vec3 {
     let (lo, hi) = (Vec3::from_array(target.min_m), Vec3::from_array(target.max_m));
+    let raise_m = APPROACH_ABOVE_BOTTOM_M.min((hi.y - lo.y) / 3.0).max(0.0);
+    offset_to_cuboid(hand_m, lo + Vec3::Y * raise_m, hi)
+}
+
+fn offset_to_cuboid(hand_m: Vec3, lo: Vec3, hi: Vec3) -> Vec3 {
     let half = ((hi - lo) * 0.5).max(Vec3::splat(1e-4));
     let centre = (lo + hi) * 0.5;
     let cuboid = Cuboid::new(half);
@@ -154,6 +172,27 @@ mod tests {
         let o = Vec3::new(0.2, 0.1, -0.3);
         assert!((body_frame(o, Vec2::new(0.0, -1.0)) - Vec3::new(0.2, 0.1, 0.3)).length() < 1e-6);
         assert!((body_frame(o, Vec2::new(1.0, 0.0)) - Vec3::new(-0.3, 0.1, 0.2)).length() < 1e-6);
+    }
+
+    #[test]
+    fn a_hand_level_with_the_bottom_of_the_object_is_guided_up_before_in() {
+        let mut m = CueMaker::default();
+        // 3 cm below the cup's bottom and 30 cm short of it: on a shelf, that is the board's
+        // edge or under it. Come up a palm first.
+        let o = body_frame(offset_to_aim(Vec3::new(0.0, 0.71, -0.66), &cup()), Vec2::new(0.0, -1.0));
+        let c = m.cue(o, 1.7);
+        assert_eq!(c.vertical, Some((Vertical::Up, Amount::Palms(1))), "{o:?}");
+        assert_eq!(c.forward, Some((Along::Ahead, Amount::Forearms(1))));
+        // Toward the box itself it was only "ahead".
+        let o = body_frame(offset_to_box(Vec3::new(0.0, 0.71, -0.66), &cup()), Vec2::new(0.0, -1.0));
+        assert_eq!(m.cue(o, 1.7).vertical, None);
+        // At the cup's middle, or above it, nothing changes; nor does a flat box (a phone) more
+        // than a third of its height.
+        for p in [Vec3::new(0.0, 0.84, -0.66), Vec3::new(0.0, 1.2, -1.0)] {
+            assert!((offset_to_aim(p, &cup()) - offset_to_box(p, &cup())).length() < 1e-5, "{p}");
+        }
+        let phone = TargetBox { label: "phone".into(), min_m: [-0.04, 0.74, -1.04], max_m: [0.04, 0.75, -0.96] };
+        assert!((offset_to_aim(Vec3::new(0.0, 0.70, -1.0), &phone).y - (0.74 + 0.01 / 3.0 - 0.70)).abs() < 1e-5);
     }
 
     #[test]

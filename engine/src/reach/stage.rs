@@ -11,7 +11,7 @@
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
-use super::guide::{body_frame, distance_to_box, offset_to_box, CueMaker, HandCue};
+use super::guide::{body_frame, distance_to_box, offset_to_aim, CueMaker, HandCue};
 use super::hand::{lift_hand, OneEuro};
 use super::tactile::TouchRoute;
 use crate::ground::associate::project_box;
@@ -435,7 +435,8 @@ impl ReachStage {
         let Some(fw) = facing(depth.world_from_camera.rotation()) else {
             return out;
         };
-        let o = body_frame(offset_to_box(smoothed, target), fw);
+        // Toward where the hand is guided in (above what the object stands on, `guide.rs`).
+        let o = body_frame(offset_to_aim(smoothed, target), fw);
         self.offset_body = Some(o);
         let cue = self.cues.cue(o, user_height_m);
         if self.settle.is_none_or(|(p, _)| p.distance(smoothed) > SETTLED_M) {
