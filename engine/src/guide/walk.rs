@@ -769,8 +769,16 @@ impl WalkGuide {
         let r = self.reference?;
         let walked = body - r.at_m;
         let cooled_down = self.wrong_way_at_s.is_none_or(|t| self.now_s - t >= TURN_CORRECTION_COOLDOWN_S - TIME_EPS_S);
-        // signed_angle_deg(to_go, walked) > 0: walked to the right of the way.
-        let off_deg = signed_angle_deg(to_go, walked);
+        // Short of the waypoint along the leg the user was sent along, the walk is judged
+        // against that leg: the way to a waypoint a step or two off swings by tens of degrees
+        // for a few centimetres aside, and in the closed loop "Wrong way" came a moment after
+        // "1 more step" to users walking the leg 15 degrees off it.
+        let way = match self.leg {
+            Some((from, to)) if (body - from).dot((to - from).normalize_or_zero()) < from.distance(to) => to - from,
+            _ => to_go,
+        };
+        // signed_angle_deg(way, walked) > 0: walked to the right of the way.
+        let off_deg = signed_angle_deg(way, walked);
         let keeping_as_told = self.keep_side.is_some_and(|(side, at)| body.distance(at) <= KEEP_SIDE_WITHIN_M && (off_deg < 0.0) == (side == Side::Left));
         let limit_deg = WRONG_ANGLE_DEG + if keeping_as_told { KEEP_SIDE_SLACK_DEG } else { 0.0 };
         if walked.length() >= WRONG_WALK_M && off_deg.abs() > limit_deg && cooled_down {
@@ -1079,27 +1087,23 @@ mod reroute_tests {
         assert_eq!(said.iter().filter(|p| matches!(p, Phrase::StopObstacle { .. })).count(), 1, "{said:?}");
     }
 
-    /// Everything said to a user at (3, 5) on the route north who stands facing it for 3 s and
-    /// then walks `walk_m` at 0.5 m/s heading `deg` (clockwise from north), on `grid`.
-    fn stand_then_walk(grid: &TraversabilityGrid, deg: f32, walk_m: f32) -> Vec<Phrase> {
-        let route = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 1.2]], length_m: 3.8, reaches_target: true, end_to_target_m: 0.6 };
-        let t = TargetBox { label: "cup".into(), min_m: [3.0, 0.8, 0.5], max_m: [3.1, 0.9, 0.6] };
+    /// Everything said on `route` to a user whose body (x, z) and facing (degrees clockwise
+    /// from north) are `pose(t_s)` at 60 frames a second for `seconds`.
+    fn said_along(route: &Route, grid: &TraversabilityGrid, target: &TargetBox, seconds: f64, pose: impl Fn(f64) -> (Vec2, f32)) -> Vec<Phrase> {
         let mut guide = WalkGuide::new(1.7);
         let mut said = Vec::new();
-        let frames = ((3.0 + walk_m / 0.5) * 60.0) as u32;
-        for k in 0..frames {
+        for k in 0..(seconds * 60.0) as u32 {
             let t_s = k as f64 / 60.0;
-            let walked_m = (0.5 * (t_s as f32 - 3.0)).max(0.0);
-            let heading = if t_s < 3.0 { 0.0f32 } else { deg.to_radians() };
-            let facing = Vec2::new(heading.sin(), -heading.cos());
-            let body = Vec2::new(3.0, 5.0) + Vec2::new(deg.to_radians().sin(), -deg.to_radians().cos()) * walked_m;
+            let (body, yaw_deg) = pose(t_s);
+            let r = yaw_deg.to_radians();
+            let facing = Vec2::new(r.sin(), -r.cos());
             let v = View {
                 t_s,
                 position_m: body + facing * CHEST_FORWARD_M,
                 facing,
-                route: &route,
+                route,
                 route_serial: 1,
-                target: &t,
+                target,
                 object: "cup",
                 grid,
                 user_height_m: 1.7,
@@ -1112,6 +1116,47 @@ mod reroute_tests {
             }
         }
         said
+    }
+
+    /// Degrees clockwise from north (-z) as a unit (x, z) direction.
+    fn heading(deg: f32) -> Vec2 {
+        let r = deg.to_radians();
+        Vec2::new(r.sin(), -r.cos())
+    }
+
+    /// Everything said to a user at (3, 5) on the route north who stands facing it for 3 s and
+    /// then walks `walk_m` at 0.5 m/s heading `deg` (clockwise from north), on `grid`.
+    fn stand_then_walk(grid: &TraversabilityGrid, deg: f32, walk_m: f32) -> Vec<Phrase> {
+        let route = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 1.2]], length_m: 3.8, reaches_target: true, end_to_target_m: 0.6 };
+        let target = TargetBox { label: "cup".into(), min_m: [3.0, 0.8, 0.5], max_m: [3.1, 0.9, 0.6] };
+        said_along(&route, grid, &target, 3.0 + (walk_m / 0.5) as f64, |t_s| {
+            let walked_m = (0.5 * (t_s as f32 - 3.0)).max(0.0);
+            (Vec2::new(3.0, 5.0) + heading(deg) * walked_m, if t_s < 3.0 { 0.0 } else { deg })
+        })
+    }
+
+    #[test]
+    fn a_walk_a_little_off_a_waypoint_a_step_ahead_is_not_the_wrong_way() {
+        // Two steps north, then east, to a user facing east: "Turn to 9 o'clock. Walk 2
+        // steps." They turn 65 degrees of the 90 and walk. Near the waypoint the way to it
+        // swings past 50 degrees from their heading (at 0.6 m walked; they pass it 0.45 m
+        // aside at 0.8 m), though they walk the leg they were told 25 degrees off.
+        let route = Route { waypoints_m: vec![[3.0, 5.0], [3.0, 4.0], [5.0, 4.0]], length_m: 3.0, reaches_target: true, end_to_target_m: 0.6 };
+        let (target, open) = (TargetBox { label: "cup".into(), min_m: [5.5, 0.8, 3.9], max_m: [5.6, 0.9, 4.0] }, super::tests::grid(false, &[]));
+        // Listening for 3 s facing east, turning for 1 s, then walking at 0.5 m/s.
+        let said = |heading_deg: f32| {
+            said_along(&route, &open, &target, 5.5, |t_s| {
+                let yaw = 90.0 + (heading_deg - 90.0) * ((t_s - 3.0) as f32).clamp(0.0, 1.0);
+                (Vec2::new(3.0, 5.0) + heading(heading_deg) * (0.5 * (t_s as f32 - 4.0)).max(0.0), yaw)
+            })
+        };
+        let wrong = |p: &[Phrase]| p.iter().any(|p| matches!(p, Phrase::WrongWay { .. }));
+        let s = said(25.0);
+        assert!(matches!(s.first(), Some(Phrase::TurnAndWalk { clock: 9, .. })), "{s:?}");
+        assert!(!wrong(&s), "{s:?}");
+        // Walking off 60 degrees the other way from the leg told is the wrong way.
+        let s = said(-60.0);
+        assert!(wrong(&s), "{s:?}");
     }
 
     #[test]
