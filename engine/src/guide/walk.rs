@@ -10,8 +10,10 @@
 //!    `PassedTurn`.
 //! 4. The wrong way: turned on the spot `WRONG_TURN_DEG` further away from the way to go than
 //!    the best the user had reached since the direction was given; or walked `WRONG_WALK_M` in a
-//!    direction more than `WRONG_ANGLE_DEG` off it (unless the route from the new spot is no
-//!    longer: then it was a detour and is accepted, see `Requests`).
+//!    direction more than `WRONG_ANGLE_DEG` off it (off the leg they were sent along while short
+//!    of its waypoint; `KEEP_SIDE_SLACK_DEG` more on the side they were told to keep to; unless
+//!    the route from the new spot is no longer: then it was a detour and is accepted, see
+//!    `Requests`).
 //! 4b. Stopped facing the way after hearing a walk, most of it not walked: something the map
 //!    does not show is there -> a felt obstacle, replan, `Detour` (see `BLOCKED_STILL_S`).
 //! 5. Turn needed (not ahead) -> `TurnAndWalk`.

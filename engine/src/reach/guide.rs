@@ -1,7 +1,9 @@
-//! Hand guidance: `o = ClosestPoint(hand, target box) - hand` (parry3d), in the body frame
-//! (right, up, forward), said in the user's own units: palms below one forearm, forearms above
-//! (forearm = 0.146 x stature, palm breadth = 0.05 x stature), left / right rather than clock
-//! hours. Left and right have hysteresis, so sensor noise around the target never flips them.
+//! Hand guidance: `o = ClosestPoint(hand, aim box) - hand` (parry3d; the aim box is the target
+//! box less its bottom 5 cm, `offset_to_aim`, so the hand comes in above what the object stands
+//! on), in the body frame (right, up, forward), said in the user's own units: palms below one
+//! forearm, forearms above (forearm = 0.146 x stature, palm breadth = 0.05 x stature), left /
+//! right rather than clock hours. Left and right have hysteresis, so sensor noise around the
+//! target never flips them.
 
 use glam::{Vec2, Vec3};
 use parry3d::math::Pose;
