@@ -236,15 +236,22 @@ pub(super) fn furniture_parts(room: &Room) -> Vec<crate::sim::geometry::Shape> {
 /// The palm centre's height above a top the hand rests on.
 const PALM_ON_TOP_M: f32 = 0.03;
 
-/// Where a palm at `p` lowered onto the furniture top under it rests (its height, the palm
-/// on the top), if such a top is at most `max_drop_m` below the palm and not above it: a hand
-/// that feels nothing in the air over a table goes down to the table and searches on it.
-pub(super) fn palm_on_surface_below(parts: &[crate::sim::geometry::Shape], p: Vec3, max_drop_m: f32) -> Option<f32> {
-    parts_under(parts, p)
-        .iter()
-        .map(|b| b.max_m.y + PALM_ON_TOP_M)
-        .filter(|y| *y <= p.y + 0.02 && *y >= p.y - max_drop_m)
-        .reduce(f32::max)
+/// Where a palm at `p` lowered onto the furniture top under it (of the parts `here` under it)
+/// rests (its height, the palm on the top), if such a top is at most `max_drop_m` below the
+/// palm and not above it: a hand that feels nothing in the air over a table goes down to the
+/// table and searches on it.
+fn top_below(here: &[super::super::geometry::Bounds], p: Vec3, max_drop_m: f32) -> Option<f32> {
+    here.iter().map(|b| b.max_m.y + PALM_ON_TOP_M).filter(|y| *y <= p.y + 0.02 && *y >= p.y - max_drop_m).reduce(f32::max)
+}
+
+/// A sweeping palm's goal: lowered onto a furniture top at most `max_drop_m` below it
+/// (`top_below`: searching by touch is done on the surface, not in the air above it), then
+/// kept out of the furniture as [`palm_goal_above_furniture`]; one look at the parts
+/// under it for both.
+pub(super) fn palm_sweep_goal(parts: &[crate::sim::geometry::Shape], from: Vec3, goal: Vec3, max_drop_m: f32) -> Vec3 {
+    let here = parts_under(parts, goal);
+    let goal = top_below(&here, goal, max_drop_m).map_or(goal, |y| Vec3::new(goal.x, y, goal.z));
+    goal_above(&here, from, goal)
 }
 
 /// Where a palm at `from` moved to `goal` stops: on the first furniture top it comes down onto
@@ -252,9 +259,12 @@ pub(super) fn palm_on_surface_below(parts: &[crate::sim::geometry::Shape], p: Ve
 /// the study's participants swept under seats a thermos stood on, and never touched it), and
 /// out of any part the goal is inside ([`palm_out_of_furniture`]).
 pub(super) fn palm_goal_above_furniture(parts: &[crate::sim::geometry::Shape], from: Vec3, goal: Vec3) -> Vec3 {
-    let here = parts_under(parts, goal);
+    goal_above(&parts_under(parts, goal), from, goal)
+}
+
+fn goal_above(here: &[super::super::geometry::Bounds], from: Vec3, goal: Vec3) -> Vec3 {
     let onto = here.iter().map(|b| b.max_m.y + PALM_ON_TOP_M).filter(|rest| goal.y < *rest && from.y >= rest - 0.01).reduce(f32::max);
-    out_of(&here, onto.map_or(goal, |y| Vec3::new(goal.x, y, goal.z)))
+    out_of(here, onto.map_or(goal, |y| Vec3::new(goal.x, y, goal.z)))
 }
 
 /// A palm goal inside a furniture part (or closer above its top than a palm rests) is on its
@@ -723,10 +733,16 @@ mod tests {
         // A table top 0.74-0.78 m high, 1 x 0.6 m, centred at (2, 3).
         let top = Shape::Box { center_m: Vec3::new(2.0, 0.76, 3.0), half_extents_m: Vec3::new(0.5, 0.02, 0.3), yaw_rad: 0.0 };
         let parts = [top];
-        let y = palm_on_surface_below(&parts, Vec3::new(2.2, 1.05, 3.1), 0.4).expect("over the table");
+        let below = |p: Vec3| top_below(&parts_under(&parts, p), p, 0.4);
+        let y = below(Vec3::new(2.2, 1.05, 3.1)).expect("over the table");
         assert!((y - 0.81).abs() < 1e-4, "{y}");
-        assert_eq!(palm_on_surface_below(&parts, Vec3::new(2.2, 0.70, 3.1), 0.4), None, "a hand under the top stays");
-        assert_eq!(palm_on_surface_below(&parts, Vec3::new(2.2, 1.40, 3.1), 0.4), None, "a hand far above does not drop half a metre");
-        assert_eq!(palm_on_surface_below(&parts, Vec3::new(3.0, 1.0, 3.1), 0.4), None, "beside the table");
+        assert_eq!(below(Vec3::new(2.2, 0.70, 3.1)), None, "a hand under the top stays");
+        assert_eq!(below(Vec3::new(2.2, 1.40, 3.1)), None, "a hand far above does not drop half a metre");
+        assert_eq!(below(Vec3::new(3.0, 1.0, 3.1)), None, "beside the table");
+        // The sweep's goal over the table is on it; under the top it stays where it was.
+        let over = palm_sweep_goal(&parts, Vec3::new(2.2, 1.05, 3.1), Vec3::new(2.2, 1.05, 3.1), 0.4);
+        assert!((over.y - 0.81).abs() < 1e-4, "{over}");
+        let under = Vec3::new(2.2, 0.70, 3.1);
+        assert_eq!(palm_sweep_goal(&parts, under, under, 0.4), under);
     }
 }

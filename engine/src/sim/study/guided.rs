@@ -325,13 +325,9 @@ impl GuidedWalker {
                 let speed = self.person.swept.sweep_speed_m_s;
                 match sweep_offset(SWEEP_HALF_M, SWEEP_ROW_M, (t_s - t0_s) as f32 * speed) {
                     Some((r, f)) => {
-                        let mut goal = centre + right * r + forward * f;
-                        // Searching by touch is done on the surface, not in the air above it.
-                        if let Some(y) = super::baselines::palm_on_surface_below(&self.surfaces, goal, SWEEP_LOWER_M) {
-                            goal.y = y;
-                        }
+                        let goal = centre + right * r + forward * f;
                         let from = self.mover.palm_m.unwrap_or(goal);
-                        self.mover.palm_goal_m = Some(super::baselines::palm_goal_above_furniture(&self.surfaces, from, goal));
+                        self.mover.palm_goal_m = Some(super::baselines::palm_sweep_goal(&self.surfaces, from, goal, SWEEP_LOWER_M));
                         self.mover.move_hand(dt, Some(speed * 2.0));
                     }
                     None => self.task = Task::Hand,
