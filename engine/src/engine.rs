@@ -709,6 +709,8 @@ impl Engine {
                 self.limited_since_s = None;
                 if std::mem::take(&mut self.told_tracking_trouble) {
                     self.say(t_s, Phrase::TrackingRestored);
+                    // Told to stand still: the way, again, from where they stand.
+                    self.walk.resume_after_tracking_loss();
                 }
             }
         }

@@ -311,7 +311,10 @@ fn a_wrong_turn_an_overshoot_and_leaving_the_route_are_corrected_within_100_ms_o
         ("L1", 3, Mistake::Overshoot { corner: 2, extra_m: 0.8 }),
         ("L2", 1, Mistake::WrongTurn { corner: 1, walk_m: 1.2 }),
         ("L2", 1, Mistake::Overshoot { corner: 1, extra_m: 0.8 }),
-        ("L1", 3, Mistake::Drift { corner: 1, veer_deg: 35.0, walk_m: 2.0 }),
+        // At corner 1 of L1-3 the engine's route moves a second after the corner (what the
+        // turn shows), and the new way is said: drifting to the left there follows the new way
+        // to within 22 degrees, no mistake. The same drift after the next corner is one.
+        ("L1", 3, Mistake::Drift { corner: 2, veer_deg: 35.0, walk_m: 2.0 }),
         ("L1", 3, Mistake::Drift { corner: 1, veer_deg: -35.0, walk_m: 2.0 }),
         ("L2", 1, Mistake::Drift { corner: 1, veer_deg: 35.0, walk_m: 2.0 }),
     ];

@@ -123,6 +123,11 @@ impl WalkStage {
         self.guide.arrived()
     }
 
+    /// See `WalkGuide::resume_after_tracking_loss`.
+    pub fn resume_after_tracking_loss(&mut self) {
+        self.guide.resume_after_tracking_loss();
+    }
+
     /// Something was said (see `WalkGuide::on_spoken`).
     pub fn on_spoken(&mut self, phrase: &Phrase) {
         self.guide.on_spoken(phrase);

@@ -114,6 +114,11 @@ pub const STOP_MIN_SPEED_M_S: f32 = 0.25;
 /// described instead ("Chair ahead, keep left").
 const TARGET_SUPPORT_M: f32 = 1.0;
 const STOP_CORRIDOR_M: f32 = 0.15;
+/// A body moving within this of the heard leg's direction is walking it (gait sway and veer
+/// stay within it; a corner cut by the route is about 25 degrees).
+const WALKING_LEG_DEG: f32 = 15.0;
+/// Waypoints of two routes this close are one (the planner's cells are 5 cm).
+const SAME_WAYPOINT_M: f32 = 0.3;
 const MAX_DESCRIBED_OBSTACLES: usize = 64;
 /// A user who heard a direction, faces its way (within `BLOCKED_FACING_DEG`), has walked less
 /// than `BLOCKED_WALKED_FRACTION` of the steps they were told and has stood still for
@@ -219,6 +224,10 @@ pub struct WalkGuide {
     reference: Option<Reference>,
     /// The leg the user was last sent along (from, toward).
     leg: Option<(Vec2, Vec2)>,
+    /// The same leg, kept when a new route makes the engine forget it (`forget_direction`)
+    /// until another is said: the user walks what they heard, and the new way may still be
+    /// queued behind it. What stands on it is what they will walk into (`rerouted`).
+    heard_leg: Option<(Vec2, Vec2)>,
     latest: Option<Latest>,
     last_count: Option<u32>,
     told_next_turn: bool,
@@ -272,6 +281,7 @@ impl WalkGuide {
             turned_in: None,
             reference: None,
             leg: None,
+            heard_leg: None,
             latest: None,
             last_count: None,
             told_next_turn: false,
@@ -358,6 +368,7 @@ impl WalkGuide {
     fn set_leg(&mut self) {
         if let Some(l) = self.latest {
             self.leg = Some((l.body_m, l.waypoint_m));
+            self.heard_leg = self.leg;
         }
     }
 
@@ -443,10 +454,17 @@ impl WalkGuide {
 
         // Advance past waypoints the user has reached; each corner starts a new reference.
         while self.target_waypoint + 1 < pts.len() && pts.get(self.target_waypoint).is_some_and(|w| w.distance(body) < CORNER_M) {
-            if let (Some(&a), Some(&b)) = (pts.get(self.target_waypoint - 1), pts.get(self.target_waypoint)) {
+            let corner = pts.get(self.target_waypoint).copied();
+            self.target_waypoint += 1;
+            // A replan that still runs through the corner just passed (the user stands within
+            // reach of it) passes it again: it is the same corner, and its reference, still
+            // to be taken up (`rebase_at_corner`), must not be dropped.
+            if corner.is_some_and(|b| self.last_corner.is_some_and(|(c, _)| c.distance(b) < SAME_WAYPOINT_M)) {
+                continue;
+            }
+            if let (Some(&a), Some(b)) = (pts.get(self.target_waypoint - 2), corner) {
                 self.last_corner = Some((b, (b - a).normalize_or_zero()));
             }
-            self.target_waypoint += 1;
             self.turned_in = None;
             self.told_next_turn = false;
             self.last_count = None;
@@ -459,7 +477,8 @@ impl WalkGuide {
         let (Some(&from), Some(&to)) = (pts.get(self.target_waypoint - 1), pts.get(self.target_waypoint)) else {
             return (say, req);
         };
-        if route_changed {
+        // While the way heard is no longer the engine's, every frame (see `rerouted`).
+        if route_changed || self.leg.is_none() {
             if let Some(s) = self.rerouted(v, body, to) {
                 say.push(s);
                 return (say, req);
@@ -672,38 +691,68 @@ impl WalkGuide {
         self.body_velocity_m_s().dot(dir)
     }
 
-    /// The route changed under a user walking the leg they were told (something moved into
-    /// it, or was just seen): the old leg is no longer theirs to be judged against, and the new
-    /// way is said as a direction, not as a correction ("Wrong way" for walking what they were
-    /// told). When the old leg runs into the obstacle within `STOP_AHEAD_M`: "Stop. Person
-    /// ahead." first.
+    /// The route changed. When it leaves the leg the user heard (something moved into it, or
+    /// was just seen, or a corner was cut), by `REROUTE_DEG` or with its next waypoint farther
+    /// than `OFF_ROUTE_M` from the leg's line (walking what they heard, the user would be off
+    /// the new way before reaching it), that leg is no longer theirs to be judged against, and
+    /// the new way is said as a direction, not as a correction ("Wrong way" or "Off the path"
+    /// for walking what they were told). While the way they heard is no longer the engine's
+    /// (from that change until a new one is said, `heard_leg`), a user walking it into an
+    /// obstacle within `STOP_AHEAD_M` hears "Stop. Person right in front of you." first: a
+    /// user still standing when the route changed, hearing the old way, then walks it (a
+    /// person stepping in front of a user who had not started walking was otherwise walked
+    /// into).
     fn rerouted(&mut self, v: &View, body: Vec2, new_to: Vec2) -> Option<Say> {
-        let (leg_from, leg_to) = self.leg?;
-        let leg = (leg_to - leg_from).normalize_or_zero();
-        let now = (new_to - body).normalize_or_zero();
-        if leg == Vec2::ZERO || now == Vec2::ZERO || signed_angle_deg(leg, now).abs() < REROUTE_DEG {
-            return None;
+        let (from, to) = self.heard_leg?;
+        let leg = (to - from).try_normalize()?;
+        // A replan that keeps the waypoint being walked to is the same way (routes start under
+        // the user's feet, so every replan is a new route): past a corner, the next waypoint is
+        // far off the heard leg, and taking that for a new way forgot the corner's reference
+        // while the user turned the wrong way there.
+        let same_way = self.latest.is_some_and(|l| l.waypoint_m.distance(new_to) < SAME_WAYPOINT_M);
+        let leaves = new_to.distance(body) > 0.0
+            && (signed_angle_deg(leg, new_to - body).abs() >= REROUTE_DEG || distance_to_line_m(new_to, from, to) > OFF_ROUTE_M);
+        if self.leg.is_some() {
+            if same_way || !leaves {
+                return None;
+            }
+            self.forget_direction();
         }
-        self.forget_direction();
-        let walking_it = self.speed_along(leg) >= STOP_MIN_SPEED_M_S && distance_to_line_m(body, leg_from, leg_to) < OFF_ROUTE_M;
+        // Walking it, not a new way beside it (a user who heard the new way, or cut the corner
+        // with the route, is not walking into what stands on the old one).
+        let along_it = self.body_velocity_m_s().try_normalize().is_some_and(|d| signed_angle_deg(leg, d).abs() < WALKING_LEG_DEG);
+        let walking_it = along_it && self.speed_along(leg) >= STOP_MIN_SPEED_M_S && distance_to_line_m(body, from, to) < OFF_ROUTE_M;
         if !walking_it {
             return None;
         }
-        let look_m = STOP_AHEAD_M.min(body.distance(leg_to));
-        let normal = Vec2::new(-leg.y, leg.x);
-        let (p, _) = first_obstacle_beside(v.grid, body, leg, normal, look_m, STOP_CORRIDOR_M)?;
-        // The target and what it stands on are walked up to: arrival says "Stop" there.
-        if distance_to_box_m(p, v.target) < TARGET_SUPPORT_M {
-            return None;
-        }
-        if self.stopped_for.iter().any(|q| q.distance(p) < 0.5) {
-            return None;
-        }
+        let p = self.newly_in_the_way(v, body, leg, to)?;
+        // Stopped: what they walk next is the way said after this (again, if it was offered
+        // already: "Stop" takes the place of what was waiting to be said).
+        self.forget_direction();
+        self.heard_leg = None;
         remember(&mut self.stopped_for, p);
         // Described now: not again as "ahead, keep left" while walking around it.
         remember(&mut self.described_obstacles, p);
         let label = label_towards(v, (p - v.position_m).normalize_or_zero());
         Some(Say { phrase: Phrase::StopObstacle { label }, class: SpeechClass::Safety })
+    }
+
+    /// The first obstacle on the leg `leg` (unit) ahead of `body`, within `STOP_AHEAD_M` and
+    /// before `leg_to`, in the torso's corridor, not yet stopped for and not the target's own
+    /// support (arrival says "Stop" there).
+    fn newly_in_the_way(&self, v: &View, body: Vec2, leg: Vec2, leg_to: Vec2) -> Option<Vec2> {
+        let look_m = STOP_AHEAD_M.min(body.distance(leg_to));
+        let normal = Vec2::new(-leg.y, leg.x);
+        let (p, _) = first_obstacle_beside(v.grid, body, leg, normal, look_m, STOP_CORRIDOR_M)?;
+        let new = distance_to_box_m(p, v.target) >= TARGET_SUPPORT_M && !self.stopped_for.iter().any(|q| q.distance(p) < 0.5);
+        new.then_some(p)
+    }
+
+    /// Tracking is back after a loss the user was told about ("Stand still"): they stood, and
+    /// the relocalised pose may have moved under them, so the way is said again from here, as
+    /// a new direction, on the next frame.
+    pub fn resume_after_tracking_loss(&mut self) {
+        self.forget_direction();
     }
 
     /// A new route replaces the direction the user was given: nothing said so far is theirs to
@@ -1175,5 +1224,114 @@ mod reroute_tests {
         assert!(wrong(&said), "{said:?}");
         let said = stand_then_walk(&chair, 60.0, 0.6);
         assert!(wrong(&said), "{said:?}");
+    }
+
+    /// Everything said at 60 frames a second for `seconds` to a user whose body (x, z) and
+    /// facing (degrees clockwise from north) are `pose(t_s)`, with the route, its serial and
+    /// the map of `world(t_s, body)`: when each phrase was said. It is heard then, or at the
+    /// end of `busy_s` when said within it (the sentence before it is still being spoken), a
+    /// safety stop always at once.
+    fn said_on<'a>(
+        seconds: f64,
+        busy_s: (f64, f64),
+        target: &TargetBox,
+        pose: impl Fn(f64) -> (Vec2, f32),
+        world: impl Fn(f64, Vec2) -> (Route, u64, &'a TraversabilityGrid),
+    ) -> Vec<(f64, Phrase)> {
+        let mut guide = WalkGuide::new(1.7);
+        let (mut said, mut queued) = (Vec::new(), Vec::new());
+        for k in 0..(seconds * 60.0) as u32 {
+            let t_s = k as f64 / 60.0;
+            let (body, yaw_deg) = pose(t_s);
+            let facing = heading(yaw_deg);
+            let (route, route_serial, grid) = world(t_s, body);
+            let v = View {
+                t_s,
+                position_m: body + facing * CHEST_FORWARD_M,
+                facing,
+                route: &route,
+                route_serial,
+                target,
+                object: "cup",
+                grid,
+                user_height_m: 1.7,
+                labelled_bearings: &[],
+                act_from_s: 0.0,
+            };
+            for item in guide.update(&v).0 {
+                said.push((t_s, item.phrase.clone()));
+                if t_s >= busy_s.0 && t_s < busy_s.1 && item.class != SpeechClass::Safety {
+                    queued.push(item.phrase);
+                } else {
+                    guide.on_spoken(&item.phrase);
+                }
+            }
+            if t_s >= busy_s.1 {
+                for phrase in queued.drain(..) {
+                    guide.on_spoken(&phrase);
+                }
+            }
+        }
+        said
+    }
+
+    fn route(waypoints_m: &[[f32; 2]]) -> Route {
+        let length_m = waypoints_m.windows(2).map(|w| Vec2::from_array(w[0]).distance(Vec2::from_array(w[1]))).sum();
+        Route { waypoints_m: waypoints_m.to_vec(), length_m, reaches_target: true, end_to_target_m: 0.5 }
+    }
+
+    #[test]
+    fn a_person_stepping_into_the_way_heard_is_said_once_the_user_walks_it_though_the_route_changed_before() {
+        // Told "Straight ahead" from (3, 5) to the north; at 2 s, while that is still being
+        // said, a person steps in 1.5 m ahead and the route goes round them to the east. The
+        // new way waits behind the sentence (until 4 s); at 3 s the user starts walking what
+        // they heard, north, toward the person, and the route is replanned (the same way
+        // round) every half second.
+        let target = TargetBox { label: "cup".into(), min_m: [3.0, 0.8, 0.5], max_m: [3.1, 0.9, 0.6] };
+        let (clear, person) = (super::tests::grid(false, &[]), super::tests::grid(false, &[(2.8, 3.4, 3.2, 3.6)]));
+        let walker = |walks: bool| {
+            move |t_s: f64| {
+                let walked_m = if walks { (0.5 * (t_s as f32 - 3.0)).max(0.0) } else { 0.0 };
+                (Vec2::new(3.0, 5.0 - walked_m), 0.0)
+            }
+        };
+        let said = |walks: bool| {
+            said_on(4.2, (2.0, 4.0), &target, walker(walks), |t_s, body| {
+                let at = body.to_array();
+                if t_s < 2.0 {
+                    (route(&[at, [3.0, 0.6]]), 1, &clear)
+                } else {
+                    (route(&[at, [4.0, 4.0], [4.0, 2.5], [3.05, 0.6]]), 2 + (t_s * 2.0) as u64, &person)
+                }
+            })
+        };
+        let stops = |s: &[(f64, Phrase)]| s.iter().filter(|(_, p)| matches!(p, Phrase::StopObstacle { .. })).map(|(t, _)| *t).collect::<Vec<_>>();
+        let s = said(true);
+        let stop = stops(&s);
+        assert_eq!(stop.len(), 1, "{s:?}");
+        // At least 1 m short of the person (z = 4.6, 3.8 s).
+        assert!(stop[0] <= 3.8, "{s:?}");
+        assert!(s.iter().any(|(t, p)| *t >= stop[0] && matches!(p, Phrase::TurnAndWalk { .. })), "then the new way: {s:?}");
+        // The user who stays where they stand is told the new way, not stopped.
+        let s = said(false);
+        assert!(stops(&s).is_empty(), "{s:?}");
+        assert!(s.iter().any(|(t, p)| *t >= 2.0 && matches!(p, Phrase::TurnAndWalk { .. })), "{s:?}");
+    }
+
+    #[test]
+    fn a_replan_through_the_corner_just_reached_still_judges_the_turn_there() {
+        // North from (3, 5) to a corner at (3, 3), then east ("Then turn to 3 o'clock" is said
+        // on the way). The corner is reached (0.45 m) at 3.1 s, while other speech holds what
+        // is said there; the route is replanned at 3.15 s, still through it, while the user
+        // walks on to stop short of it at 3.25 s and turn left, the wrong way, at 60 degrees a
+        // second.
+        let target = TargetBox { label: "cup".into(), min_m: [5.5, 0.8, 2.9], max_m: [5.6, 0.9, 3.0] };
+        let open = super::tests::grid(false, &[]);
+        let s = said_on(5.0, (3.0, 6.0), &target, |t_s| {
+            let z = 5.0 - 0.5 * (t_s as f32).min(3.25);
+            (Vec2::new(3.0, z), -60.0 * ((t_s - 3.25) as f32).clamp(0.0, 1.5))
+        }, |t_s, body| (route(&[body.to_array(), [3.0, 3.0], [5.0, 3.0]]), if t_s < 3.15 { 1 } else { 2 }, &open));
+        let wrong = s.iter().find(|(_, p)| matches!(p, Phrase::WrongWay { .. })).map(|(t, _)| *t);
+        assert!(wrong.is_some_and(|t| t > 3.25 && t < 4.75), "the wrong turn at the corner is corrected during it: {s:?}");
     }
 }

@@ -301,10 +301,16 @@ struct Bands {
 impl Bands {
     fn new(floor_y_m: f32, user_height_m: f32) -> Bands {
         let layer = |y_m: f32| (y_m / VOXEL_M).floor() as i32;
+        let floor_hi = layer(floor_y_m + FLOOR_BAND_M);
         Bands {
             floor_lo: layer(floor_y_m - FLOOR_BAND_M),
-            floor_hi: layer(floor_y_m + FLOOR_BAND_M),
-            obstacle_lo: layer(floor_y_m + OBSTACLE_MIN_ABOVE_FLOOR_M),
+            floor_hi,
+            // The first layer wholly `OBSTACLE_MIN_ABOVE_FLOOR_M` above the floor estimate, and
+            // above the floor band. The estimate is a layer's middle, so the layer holding
+            // estimate + 10 cm may begin only 5 cm above the real floor, where a polished
+            // floor's range noise at 1-2 m reaches hundreds of times a second: scattered
+            // obstacle cells that blocked direct routes (docs/walking.md).
+            obstacle_lo: ((floor_y_m + OBSTACLE_MIN_ABOVE_FLOOR_M) / VOXEL_M).ceil().max((floor_hi + 1) as f32) as i32,
             obstacle_hi: layer(floor_y_m + user_height_m + HEAD_MARGIN_M),
             drop_below: layer(floor_y_m - DROP_BELOW_FLOOR_M),
         }
@@ -396,14 +402,40 @@ mod tests {
     }
 
     fn grid_after(frames: &[CameraFrame]) -> (VoxelMap, TraversabilityGrid) {
+        grid_after_with_floor(frames, 0.0)
+    }
+
+    fn grid_after_with_floor(frames: &[CameraFrame], floor_y_m: f32) -> (VoxelMap, TraversabilityGrid) {
         let mut map = VoxelMap::new();
         let mut grid = TraversabilityGrid::default();
         for f in frames {
             map.integrate(f);
             let cols = map.take_changed_columns();
-            grid.update_columns(&map, &cols, 0.0, 1.7);
+            grid.update_columns(&map, &cols, floor_y_m, 1.7);
         }
         (map, grid)
+    }
+
+    #[test]
+    fn what_stands_less_than_10_cm_above_the_floor_is_no_obstacle_wherever_the_estimate_falls_in_its_layer() {
+        // The floor estimate is a layer's middle (`FloorEstimator::floor_y_m`): a floor at
+        // y = 0, whose returns fall just below it, is estimated at -2.5 cm. A 6 cm mat (as high
+        // as a polished floor's range noise reaches at 1-2 m) is floor; a 17 cm box is not.
+        let eye = Vec3::new(0.0, 1.22, 0.0);
+        let mat = (Vec3::new(-0.4, 0.0, -1.9), Vec3::new(0.4, 0.06, -1.5));
+        let step = (Vec3::new(-0.4, 0.0, -2.6), Vec3::new(0.4, 0.17, -2.3));
+        let f = render(eye, 0.6, &[mat, step], None);
+        let (_, grid) = grid_after_with_floor(&[f], -0.5 * VOXEL_M);
+        let class = |x: f32, z: f32| grid.cell_of(x, z).map_or(CellClass::Unknown, |(i, j)| grid.class_at(i, j));
+        for x in [-0.3f32, 0.0, 0.3] {
+            for z in [-1.85f32, -1.7, -1.55] {
+                assert_ne!(class(x, z), CellClass::Obstacle, "the mat at ({x}, {z})");
+            }
+            assert_eq!(class(x, -2.32), CellClass::Obstacle, "the box's front at x {x}");
+        }
+        let bands = Bands::new(-0.5 * VOXEL_M, 1.7);
+        assert!(bands.obstacle_lo as f32 * VOXEL_M >= -0.5 * VOXEL_M + OBSTACLE_MIN_ABOVE_FLOOR_M - 1e-6);
+        assert!(bands.obstacle_lo > bands.floor_hi);
     }
 
     #[test]
