@@ -162,6 +162,10 @@ struct Reference {
     /// The waypoint the direction pointed at.
     waypoint_m: Vec2,
     best_abs_angle_deg: f32,
+    /// The facing when `best_abs_angle_deg` was reached: turning on the spot away from the way
+    /// is judged by the body's own rotation since then, not only by the way's bearing, which
+    /// swings by itself as a user walks past a waypoint a little aside.
+    best_facing: Vec2,
     /// Route length left from `at_m`.
     remaining_m: f32,
 }
@@ -172,6 +176,7 @@ struct Latest {
     body_m: Vec2,
     waypoint_m: Vec2,
     angle_deg: f32,
+    facing: Vec2,
     remaining_m: f32,
 }
 
@@ -374,7 +379,13 @@ impl WalkGuide {
 
     fn rebase(&mut self) {
         if let Some(l) = self.latest {
-            self.reference = Some(Reference { at_m: l.body_m, waypoint_m: l.waypoint_m, best_abs_angle_deg: l.angle_deg.abs(), remaining_m: l.remaining_m });
+            self.reference = Some(Reference {
+                at_m: l.body_m,
+                waypoint_m: l.waypoint_m,
+                best_abs_angle_deg: l.angle_deg.abs(),
+                best_facing: l.facing,
+                remaining_m: l.remaining_m,
+            });
         }
     }
 
@@ -489,7 +500,7 @@ impl WalkGuide {
         let clock = clock_hour(angle);
         let steps = self.steps.steps_for(to_go.length());
         let rest_m: f32 = pts.windows(2).skip(self.target_waypoint).map(|w| w[0].distance(w[1])).sum();
-        self.latest = Some(Latest { body_m: body, waypoint_m: to, angle_deg: angle, remaining_m: to_go.length() + rest_m });
+        self.latest = Some(Latest { body_m: body, waypoint_m: to, angle_deg: angle, facing: v.facing, remaining_m: to_go.length() + rest_m });
         if route_changed && std::mem::take(&mut self.detour_pending) {
             // The way around what stopped the user, from where they stand: a new direction.
             self.forget_direction();
@@ -502,7 +513,12 @@ impl WalkGuide {
             return (say, req);
         }
         match self.reference.as_mut() {
-            Some(r) if r.waypoint_m.distance(to) < 0.3 => r.best_abs_angle_deg = r.best_abs_angle_deg.min(angle.abs()),
+            Some(r) if r.waypoint_m.distance(to) < 0.3 => {
+                if angle.abs() < r.best_abs_angle_deg {
+                    r.best_abs_angle_deg = angle.abs();
+                    r.best_facing = v.facing;
+                }
+            }
             // A different waypoint (a new route): judge from here.
             Some(_) => self.rebase(),
             // A corner reached by a user who had been guided: judge from the corner, once they
@@ -559,7 +575,7 @@ impl WalkGuide {
         }
 
         // 4. The wrong way.
-        if let Some((phrase, remaining_when_told_m)) = self.wrong_way(body, angle, to_go, clock) {
+        if let Some((phrase, remaining_when_told_m)) = self.wrong_way(body, v.facing, angle, to_go, clock) {
             self.corrected_at_m = Some(body);
             req.replan = true;
             req.wrong_way_unless_route_within_m = Some(remaining_when_told_m);
@@ -816,7 +832,7 @@ impl WalkGuide {
     }
 
     /// Turning on the spot, or walking, away from where the user should go.
-    fn wrong_way(&mut self, body: Vec2, angle_deg: f32, to_go: Vec2, clock: u8) -> Option<(Phrase, f32)> {
+    fn wrong_way(&mut self, body: Vec2, facing: Vec2, angle_deg: f32, to_go: Vec2, clock: u8) -> Option<(Phrase, f32)> {
         let r = self.reference?;
         let walked = body - r.at_m;
         let cooled_down = self.wrong_way_at_s.is_none_or(|t| self.now_s - t >= TURN_CORRECTION_COOLDOWN_S - TIME_EPS_S);
@@ -836,7 +852,10 @@ impl WalkGuide {
             self.wrong_way_at_s = Some(self.now_s);
             return Some((Phrase::WrongWay { clock }, r.remaining_m));
         }
-        let turned_away = angle_deg.abs() > r.best_abs_angle_deg + WRONG_TURN_DEG;
+        // Further from the way than at best, by a turn of the body: a user walking on past a
+        // waypoint a step aside sees its bearing swing by 25 degrees without turning at all
+        // ("3 more steps", then "Wrong way" in the closed loop).
+        let turned_away = angle_deg.abs() > r.best_abs_angle_deg + WRONG_TURN_DEG && signed_angle_deg(r.best_facing, facing).abs() >= WRONG_TURN_DEG;
         if walked.length() < WRONG_WALK_M && r.best_abs_angle_deg > TURN_NEEDED_DEG && turned_away && cooled_down {
             // Turning on the spot changes no route length: always a correction.
             self.wrong_way_at_s = Some(self.now_s);
@@ -1333,5 +1352,25 @@ mod reroute_tests {
         }, |t_s, body| (route(&[body.to_array(), [3.0, 3.0], [5.0, 3.0]]), if t_s < 3.15 { 1 } else { 2 }, &open));
         let wrong = s.iter().find(|(_, p)| matches!(p, Phrase::WrongWay { .. })).map(|(t, _)| *t);
         assert!(wrong.is_some_and(|t| t > 3.25 && t < 4.75), "the wrong turn at the corner is corrected during it: {s:?}");
+    }
+
+    #[test]
+    fn the_way_swinging_as_a_user_walks_past_a_waypoint_a_step_aside_is_no_turn_away() {
+        // "1 more step" heard at (3, 5) facing north, the waypoint 0.3 m to the right and 0.65
+        // m ahead (25 degrees). Walking on 23 cm without turning, its bearing is 35 degrees: the
+        // way swung, the user did not turn away. Turning 20 degrees to the left where they
+        // stood is turning away.
+        let waypoint = Vec2::new(3.3, 4.35);
+        let judged = |body: Vec2, facing_deg: f32| {
+            let mut guide = WalkGuide::new(1.7);
+            let heard_at = Vec2::new(3.0, 5.0);
+            let best = signed_angle_deg(heading(0.0), waypoint - heard_at).abs();
+            guide.reference = Some(Reference { at_m: heard_at, waypoint_m: waypoint, best_abs_angle_deg: best, best_facing: heading(0.0), remaining_m: 1.0 });
+            let facing = heading(facing_deg);
+            let angle = signed_angle_deg(facing, waypoint - body);
+            guide.wrong_way(body, facing, angle, waypoint - body, clock_hour(angle)).map(|(p, _)| p)
+        };
+        assert_eq!(judged(Vec2::new(3.0, 4.77), 0.0), None);
+        assert!(matches!(judged(Vec2::new(3.0, 5.0), -20.0), Some(Phrase::WrongWay { .. })));
     }
 }
