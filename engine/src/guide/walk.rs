@@ -1160,32 +1160,7 @@ mod reroute_tests {
     /// Everything said on `route` to a user whose body (x, z) and facing (degrees clockwise
     /// from north) are `pose(t_s)` at 60 frames a second for `seconds`.
     fn said_along(route: &Route, grid: &TraversabilityGrid, target: &TargetBox, seconds: f64, pose: impl Fn(f64) -> (Vec2, f32)) -> Vec<Phrase> {
-        let mut guide = WalkGuide::new(1.7);
-        let mut said = Vec::new();
-        for k in 0..(seconds * 60.0) as u32 {
-            let t_s = k as f64 / 60.0;
-            let (body, yaw_deg) = pose(t_s);
-            let r = yaw_deg.to_radians();
-            let facing = Vec2::new(r.sin(), -r.cos());
-            let v = View {
-                t_s,
-                position_m: body + facing * CHEST_FORWARD_M,
-                facing,
-                route,
-                route_serial: 1,
-                target,
-                object: "cup",
-                grid,
-                user_height_m: 1.7,
-                labelled_bearings: &[],
-                act_from_s: 0.0,
-            };
-            for item in guide.update(&v).0 {
-                guide.on_spoken(&item.phrase);
-                said.push(item.phrase);
-            }
-        }
-        said
+        said_on(seconds, (0.0, 0.0), target, pose, |_, _| (route.clone(), 1, grid)).into_iter().map(|(_, p)| p).collect()
     }
 
     /// Degrees clockwise from north (-z) as a unit (x, z) direction.
