@@ -362,7 +362,7 @@ impl WalkGuide {
             // The leg stays the one first given toward this waypoint: a turn instruction
             // repeated while the user drifts must not move the line they are judged against.
             let corrective = matches!(phrase, Phrase::WrongWay { .. } | Phrase::PassedTurn { .. } | Phrase::OffRoute { .. } | Phrase::Detour { .. });
-            let same_waypoint = matches!((self.leg, self.latest), (Some((_, to)), Some(l)) if to.distance(l.waypoint_m) < 0.3);
+            let same_waypoint = matches!((self.leg, self.latest), (Some((_, to)), Some(l)) if to.distance(l.waypoint_m) < SAME_WAYPOINT_M);
             if corrective || !same_waypoint {
                 self.set_leg();
             }
@@ -417,7 +417,7 @@ impl WalkGuide {
 
     /// Whether the way to `waypoint_m`, `angle_deg` off the facing, counts as straight ahead.
     fn ahead(&self, angle_deg: f32, waypoint_m: Vec2) -> bool {
-        let turned_in = self.turned_in.is_some_and(|w| w.distance(waypoint_m) < 0.3);
+        let turned_in = self.turned_in.is_some_and(|w| w.distance(waypoint_m) < SAME_WAYPOINT_M);
         is_ahead(angle_deg, self.was_ahead) || self.was_ahead && turned_in && angle_deg.abs() < TURNED_IN_AHEAD_DEG
     }
 
@@ -444,7 +444,7 @@ impl WalkGuide {
             // Whether a turn was passed is judged on the route that had it, not on a new one
             // whose corners lie elsewhere, unless the new one keeps that corner.
             if let Some((corner, _)) = self.last_corner {
-                let kept = v.route.waypoints_m.iter().any(|p| Vec2::from_array(*p).distance(corner) < 0.3);
+                let kept = v.route.waypoints_m.iter().any(|p| Vec2::from_array(*p).distance(corner) < SAME_WAYPOINT_M);
                 if !kept {
                     self.last_corner = None;
                 }
@@ -513,7 +513,7 @@ impl WalkGuide {
             return (say, req);
         }
         match self.reference.as_mut() {
-            Some(r) if r.waypoint_m.distance(to) < 0.3 => {
+            Some(r) if r.waypoint_m.distance(to) < SAME_WAYPOINT_M => {
                 if angle.abs() < r.best_abs_angle_deg {
                     r.best_abs_angle_deg = angle.abs();
                     r.best_facing = v.facing;
@@ -725,10 +725,12 @@ impl WalkGuide {
         // the user's feet, so every replan is a new route): past a corner, the next waypoint is
         // far off the heard leg, and taking that for a new way forgot the corner's reference
         // while the user turned the wrong way there.
-        let same_way = self.latest.is_some_and(|l| l.waypoint_m.distance(new_to) < SAME_WAYPOINT_M);
-        let leaves = new_to.distance(body) > 0.0
-            && (signed_angle_deg(leg, new_to - body).abs() >= REROUTE_DEG || distance_to_line_m(new_to, from, to) > OFF_ROUTE_M);
+        // (Only while the leg is still the engine's: once forgotten, only the stop below is
+        // left to judge, on every frame.)
         if self.leg.is_some() {
+            let same_way = self.latest.is_some_and(|l| l.waypoint_m.distance(new_to) < SAME_WAYPOINT_M);
+            let leaves = new_to.distance(body) > 0.0
+                && (signed_angle_deg(leg, new_to - body).abs() >= REROUTE_DEG || distance_to_line_m(new_to, from, to) > OFF_ROUTE_M);
             if same_way || !leaves {
                 return None;
             }

@@ -310,7 +310,7 @@ impl Bands {
             // estimate + 10 cm may begin only 5 cm above the real floor, where a polished
             // floor's range noise at 1-2 m reaches hundreds of times a second: scattered
             // obstacle cells that blocked direct routes (docs/walking.md).
-            obstacle_lo: ((floor_y_m + OBSTACLE_MIN_ABOVE_FLOOR_M) / VOXEL_M).ceil().max((floor_hi + 1) as f32) as i32,
+            obstacle_lo: (((floor_y_m + OBSTACLE_MIN_ABOVE_FLOOR_M) / VOXEL_M).ceil() as i32).max(floor_hi + 1),
             obstacle_hi: layer(floor_y_m + user_height_m + HEAD_MARGIN_M),
             drop_below: layer(floor_y_m - DROP_BELOW_FLOOR_M),
         }
