@@ -999,7 +999,8 @@ impl Engine {
         let at = Placement { support: support.as_deref(), on_floor, body_m: glam::Vec2::new(p.x, p.z), voxels: self.mapper.voxels() };
         let route = offline_route(&wanted, &target, at, self.config.user_height_m, self.lock_report.as_ref());
         self.reach.enter(t_s, &object, &target, self.mapper.floor_y_m(), self.config.user_height_m, route);
-        if self.ground.llm_enabled() {
+        // Back at the same object, the LLM's touch route for it was heard the first time.
+        if self.ground.llm_enabled() && self.reach.wants_llm_route() {
             let id = self.ground.allocate_request_id();
             let views = self.lock_entity.map(|e| self.ground.views_of(e, 3)).unwrap_or_default();
             let (w, h) = (target.max_m[0] - target.min_m[0], target.max_m[1] - target.min_m[1]);

@@ -82,6 +82,9 @@ const MISSED_SPOTS: usize = 4;
 /// "Feel around it" is said again at most this often (the hand sweeping by touch there is
 /// doing what it asks).
 const FEEL_AROUND_REPEAT_S: f64 = 10.0;
+/// Entered again for an object this close to the one whose touch route and feel were said (a
+/// retry, or a return after walking away), the user has heard them: only the height is said.
+const SAME_OBJECT_M: f32 = 0.3;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -144,6 +147,15 @@ pub struct ReachStage {
     said_feel_around_s: Option<f64>,
     offset_body: Option<Vec3>,
     route: Option<TouchRoute>,
+    /// The object (its words and box centre, world) whose whole context the user has heard,
+    /// kept across entries: a retry that said it all again repeated 10 s just heard.
+    heard: Option<(String, Vec3)>,
+    /// This entry is a return to the object of `heard`.
+    returned: bool,
+    /// The target box's centre at entry (world).
+    centre_m: Vec3,
+    /// `route` is the LLM's (`set_route`), not the built-in one.
+    route_from_llm: bool,
 }
 
 impl ReachStage {
@@ -163,8 +175,14 @@ impl ReachStage {
 
     /// Enter the stage. `route` is the touch route known now (built in, or from the LLM's
     /// identification); a better one may come later with [`ReachStage::set_route`].
+    /// Entered again for the object whose context was said (see [`SAME_OBJECT_M`]), the route
+    /// heard then is kept and only the height and posture are said.
     pub fn enter(&mut self, t_s: f64, object: &str, target: &TargetBox, floor_y_m: Option<f32>, user_height_m: f32, route: TouchRoute) {
+        let heard = self.heard.take().filter(|(o, at)| o == object && at.distance(target.centre_m()) <= SAME_OBJECT_M);
+        let heard_route = self.route.take().filter(|_| heard.is_some()).map(|r| (r, self.route_from_llm));
         *self = ReachStage::default();
+        self.returned = heard.is_some();
+        self.heard = heard;
         self.phase = Some(Phase::Orienting);
         self.entered_s = t_s;
         self.best_at_s = t_s;
@@ -174,13 +192,28 @@ impl ReachStage {
         self.instructed_until_s = f64::NEG_INFINITY;
         self.object = object.to_string();
         self.zone = floor_y_m.map(|f| HeightZone::of((target.min_m[1] + target.max_m[1]) * 0.5 - f, user_height_m));
+        let (route, from_llm) = heard_route.unwrap_or((route, false));
         self.route = Some(route);
+        self.route_from_llm = from_llm;
+        self.centre_m = target.centre_m();
+    }
+
+    /// Whether this entry returns to an object whose touch route and feel were said.
+    pub fn returned(&self) -> bool {
+        self.returned
+    }
+
+    /// Whether the LLM's touch route is still wanted: not on a return to an object whose route
+    /// from the LLM the user heard.
+    pub fn wants_llm_route(&self) -> bool {
+        !(self.returned && self.route_from_llm)
     }
 
     /// A touch route from the LLM replaces the built-in one (said if the built-in one was not yet).
     pub fn set_route(&mut self, route: TouchRoute) -> Vec<ReachEvent> {
         let said = self.told_context;
         self.route = Some(route.clone());
+        self.route_from_llm = true;
         if said && self.active() {
             return vec![ReachEvent::Say(SpeechClass::Description, Phrase::TouchRoute { anchors: route.anchors, relation: route.relation })];
         }
@@ -372,11 +405,15 @@ impl ReachStage {
         // One utterance: the scheduler keeps one waiting item per class, and these belong together.
         // (Said without the touch route, the context is 5 s shorter, but the hand stages of the
         // simulated study took longer on average, 55 s against 50 s: docs/study.md.)
-        let (anchors, relation) = self.route.as_ref().map_or((Vec::new(), String::new()), |r| (r.anchors.clone(), r.relation.clone()));
-        self.told_route = !anchors.is_empty();
+        // Back at the object after a retry or a walk away, the route and the feel were heard
+        // (the height and posture are needed again: the user may have stood up).
+        let told = self.route.as_ref().filter(|_| !self.returned);
+        let (anchors, relation) = told.map_or((Vec::new(), String::new()), |r| (r.anchors.clone(), r.relation.clone()));
+        self.told_route = self.returned || !anchors.is_empty();
         // The gist of how it feels: this is said while the user is about to reach, so it must be
         // short; "describe it" gives the whole description.
-        let tactile = self.route.as_ref().filter(|r| !r.description.is_empty()).map(|r| (tactile_gist(&r.description), r.generic));
+        let tactile = told.filter(|r| !r.description.is_empty()).map(|r| (tactile_gist(&r.description), r.generic));
+        self.heard = Some((self.object.clone(), self.centre_m));
         // Correction class: said before any hand cue (one waiting item per class would let the
         // first cue replace it), and it is what the user needs first at this scale.
         out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::ReachContext { zone: self.zone, posture, anchors, relation, tactile }));
@@ -603,6 +640,51 @@ mod tests {
             ev.extend(s.on_frame(t, &f, &target(), 1.7, f64::NEG_INFINITY));
         }
         (s, ev)
+    }
+
+    #[test]
+    fn back_at_the_same_object_after_a_retry_only_the_height_is_said_again() {
+        let (mut s, ev) = entered();
+        assert!(matches!(&said(&ev)[0], Phrase::ReachContext { anchors, tactile: Some(_), .. } if !anchors.is_empty()));
+        assert!(!s.returned());
+        // The hand search failed (or the user walked away); the walk brought them back.
+        let bare = TouchRoute { anchors: vec!["somewhere else".into()], relation: String::new(), nearby: vec![], description: "Rough.".into(), generic: true };
+        let face = |s: &mut ReachStage, from: f64, target: &TargetBox| {
+            let mut ev = Vec::new();
+            for t in [from, from + 0.4, from + 0.85] {
+                let (f, _) = scene(t, None);
+                ev.extend(s.on_frame(t, &f, target, 1.7, f64::NEG_INFINITY));
+            }
+            said(&ev)
+        };
+        s.enter(30.0, "cup", &target(), Some(-1.2), 1.7, bare.clone());
+        assert!(s.returned());
+        let again = face(&mut s, 30.1, &target());
+        let [Phrase::ReachContext { zone: Some(_), anchors, tactile: None, .. }] = &again[..] else {
+            panic!("the height alone: {again:?}");
+        };
+        assert!(anchors.is_empty(), "{again:?}");
+        assert_eq!(s.route().map(|r| r.anchors.clone()), Some(vec!["the table edge".to_string(), "cup".to_string()]), "the route heard is kept");
+        assert!(s.wants_llm_route(), "the LLM's route never came: asked for again");
+        let llm = TouchRoute { anchors: vec!["the mug".into()], relation: "left of it".into(), nearby: vec![], description: "Cool metal.".into(), generic: false };
+        let told = s.set_route(llm);
+        assert!(matches!(&said(&told)[..], [Phrase::TouchRoute { .. }]), "a new route is said: {told:?}");
+        s.enter(45.0, "cup", &target(), Some(-1.2), 1.7, bare.clone());
+        assert!(s.returned() && !s.wants_llm_route(), "the LLM's route was heard");
+        assert_eq!(s.route().map(|r| r.anchors.clone()), Some(vec!["the mug".to_string()]));
+        // Another object (a new lock half a metre away): everything is said.
+        let mut other = target();
+        for k in [0, 2] {
+            other.min_m[k] += 0.5;
+            other.max_m[k] += 0.5;
+        }
+        s.enter(60.0, "cup", &other, Some(-1.2), 1.7, bare.clone());
+        assert!(!s.returned());
+        assert_eq!(s.route().map(|r| r.anchors.clone()), Some(vec!["somewhere else".to_string()]));
+        // Entered but left before facing it: nothing was heard of the new one, so a return to
+        // it is a first time too.
+        s.enter(90.0, "cup", &other, Some(-1.2), 1.7, bare);
+        assert!(!s.returned(), "its context was never said");
     }
 
     #[test]
