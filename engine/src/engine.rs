@@ -474,8 +474,9 @@ impl Engine {
                     self.search_said_s = t_s;
                     // A tour goes on to its scan spot without a scan at each turn of its route.
                     let height_m = self.config.user_height_m;
-                    // Otherwise on to the next glimpse, unless an answer about one is awaited.
-                    let next = self.explorer.continue_tour(self.mapper.grid(), &mut self.tour_planner, body, height_m).or_else(|| {
+                    // What the LLM named the wanted thing is looked at from closer first; then
+                    // on to the next glimpse, unless an answer about one is awaited.
+                    let next = self.look_closer_leg(body).or_else(|| self.explorer.continue_tour(self.mapper.grid(), &mut self.tour_planner, body, height_m)).or_else(|| {
                         let leads = if self.ground.checking() { Vec::new() } else { self.ground.leads(body, 2.0) };
                         let radius_m = crate::map::body_radius_m(height_m);
                         self.explorer.next_lead_leg_unscanned(self.mapper.grid(), &mut self.tour_planner, body, radius_m, height_m, &leads)
@@ -516,6 +517,10 @@ impl Engine {
         if self.explorer.scan_done() && !self.ground.checking() && quiet {
             let height_m = self.config.user_height_m;
             let radius = crate::map::body_radius_m(height_m);
+            if let Some(leg) = self.look_closer_leg(body) {
+                self.start_leg(t_s, body, fw, leg, false);
+                return;
+            }
             let leads = self.ground.leads(body, 2.0);
             if let Some(leg) = self.explorer.next_tour_leg(self.mapper.grid(), &mut self.tour_planner, body, radius, height_m, &leads) {
                 self.start_leg(t_s, body, fw, leg, false);
@@ -534,6 +539,16 @@ impl Engine {
                 self.say(t_s, Phrase::StillLooking);
             }
         }
+    }
+
+    /// A leg toward what the LLM named the wanted thing without a decision yet, if there is
+    /// one to look at from closer (`Explorer::look_closer`).
+    fn look_closer_leg(&mut self, body: glam::Vec2) -> Option<crate::guide::explore::Leg> {
+        use crate::guide::explore::{LOOK_CLOSER_FROM_M, LOOK_CLOSER_WITHIN_M};
+        let at = self.ground.named_undecided(body, LOOK_CLOSER_FROM_M, LOOK_CLOSER_WITHIN_M)?;
+        let height_m = self.config.user_height_m;
+        let radius_m = crate::map::body_radius_m(height_m);
+        self.explorer.look_closer(self.mapper.grid(), &mut self.tour_planner, body, radius_m, height_m, at)
     }
 
     /// Say a search leg from where the body stands and follow it; `detour`: it goes around

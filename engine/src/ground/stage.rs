@@ -891,6 +891,27 @@ impl GroundStage {
         list.into_iter().map(|(_, _, at)| at).collect()
     }
 
+    /// A placed lead the LLM has named the wanted thing more often than anything else, still
+    /// undecided, with no request about it in flight, farther than `beyond_m` from
+    /// `position_m` and within `within_m`: where to take a closer look (world x, z), the nearest
+    /// first. The vote needs more answers than the views it had (a thermos on a chair seat,
+    /// seen twice past the backrest, named twice), and the search, which leaves leads this
+    /// close to the scan, walked on and lost it for a minute and a half (docs/study.md).
+    pub fn named_undecided(&self, position_m: Vec2, beyond_m: f32, within_m: f32) -> Option<Vec2> {
+        let wanted = self.wanted.as_ref()?;
+        self.placed_leads()
+            .into_iter()
+            .filter(|e| !self.pending.iter().any(|p| p.entity_id == e.id && !p.glimpse))
+            .filter(|e| {
+                let said = if e.opinions.is_empty() { &e.glimpses } else { &e.opinions };
+                let agree = said.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
+                agree > said.len() - agree
+            })
+            .map(|e| Vec2::new(e.centre_m.x, e.centre_m.z))
+            .filter(|at| (beyond_m..=within_m).contains(&at.distance(position_m)))
+            .min_by(|a, b| a.distance(position_m).total_cmp(&b.distance(position_m)))
+    }
+
     /// The entities among [`Self::leads`]: what may be the wanted thing and is not ruled out.
     pub fn placed_leads(&self) -> Vec<&Entity> {
         let Some(wanted) = self.wanted.as_ref() else {

@@ -436,6 +436,20 @@ fn leads_come_nearest_first_and_what_the_llm_or_a_close_look_ruled_out_comes_las
     assert!(rig.locks().is_empty(), "two against one is not a lock");
     let glimpse = rig.engine.ground().far_leads()[0];
     assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0), vec![steel, cup, glimpse]);
+    // Named the wanted thing and undecided, it is where to look from closer once no answer
+    // about it is awaited; nearer than the distance asked, it is not.
+    assert!(rig.engine.ground().checking(), "a fourth answer is asked for");
+    assert_eq!(rig.engine.ground().named_undecided(glam::Vec2::ZERO, 1.6, 6.0), None, "an answer is awaited");
+    let answered = [answered, more[0], more[1]];
+    let outstanding: Vec<u64> = rig.requests().iter().filter(|r| !answered.contains(&r.id) && (r.entity_min_m[2] + r.entity_max_m[2]) / 2.0 < -3.2).map(|r| r.id).collect();
+    for id in &outstanding {
+        rig.answer(*id, "thermos cup", 0.9);
+    }
+    assert!(rig.locks().is_empty(), "{:?}", rig.locks());
+    let ground = rig.engine.ground();
+    assert_eq!(ground.named_undecided(glam::Vec2::ZERO, 1.6, 6.0), Some(steel));
+    assert_eq!(ground.named_undecided(glam::Vec2::ZERO, 3.6, 6.0), None, "the bottle is 3.5 m away");
+    assert_eq!(ground.named_undecided(steel + glam::Vec2::new(0.0, 7.0), 1.6, 6.0), None, "and 7 m from there");
 }
 
 #[test]

@@ -31,6 +31,16 @@ const MIN_TOUR_LEG_M: f32 = 0.3;
 /// well, not so close it is below the camera's view).
 const MAX_LEAD_LEG_M: f32 = 5.0;
 const LEAD_STANDOFF_M: f32 = 1.5;
+/// A look from closer at what the LLM named the wanted thing ends this far from it (its crops
+/// several times larger than from 3 m, and from another side), and is given only from farther
+/// than `LOOK_CLOSER_FROM_M`, as a leg of at least `MIN_LOOK_CLOSER_LEG_M`.
+pub const LOOK_CLOSER_STANDOFF_M: f32 = 1.0;
+pub const LOOK_CLOSER_FROM_M: f32 = 1.6;
+const MIN_LOOK_CLOSER_LEG_M: f32 = 0.5;
+pub const LOOK_CLOSER_WITHIN_M: f32 = 6.0;
+/// What was looked at from closer is not walked to again (an entity's centre moves a little
+/// as views add up).
+const LOOKED_AT_SAME_M: f32 = 0.3;
 /// Glimpses tried with the route planner per decision (each is a plan).
 const LEADS_PLANNED: usize = 3;
 /// The leg stops short of what blocks it by this much.
@@ -68,6 +78,8 @@ pub struct Explorer {
     goal_m: Option<Vec2>,
     /// The leg being walked went on from a lead without a scan (`next_lead_leg_unscanned`).
     skipped_scan: bool,
+    /// Where `look_closer` sent the user to look: once each.
+    looked_at_m: Vec<Vec2>,
 }
 
 /// One leg: a direction (world, unit) and a distance; `then_scan`: the user scans at its end
@@ -181,6 +193,47 @@ impl Explorer {
     /// The scan spot being walked to, if a tour leg is under way.
     pub fn goal_m(&self) -> Option<Vec2> {
         self.goal_m
+    }
+
+    /// A leg toward `at_m` (world x, z), what the LLM named the wanted thing without a decision
+    /// yet (`GroundingStage::named_undecided`), ending `LOOK_CLOSER_STANDOFF_M` from it, with a
+    /// scan there: straight where the map is open, else the first leg of a route to it. `None`
+    /// when neither is long enough to be worth it. Counts as the end of a scan where one was
+    /// done.
+    pub fn look_closer(&mut self, grid: &TraversabilityGrid, planner: &mut RoutePlanner, position_m: Vec2, body_radius_m: f32, user_height_m: f32, at_m: Vec2) -> Option<Leg> {
+        if self.looked_at_m.iter().any(|p| p.distance(at_m) < LOOKED_AT_SAME_M) {
+            return None;
+        }
+        let to = at_m - position_m;
+        let dir = to.try_normalize()?;
+        // Straight only where nothing stands between: a leg cut short by what hides it would
+        // end where it is still hidden.
+        let wanted_m = to.length() - LOOK_CLOSER_STANDOFF_M;
+        let open = walkable_m(grid, position_m, dir, body_radius_m) - STOP_SHORT_M >= wanted_m;
+        let straight_m = wanted_m.min(MAX_LEAD_LEG_M);
+        let leg = if open && straight_m >= MIN_LOOK_CLOSER_LEG_M {
+            self.goal_m = None;
+            Leg { direction: dir, distance_m: straight_m, then_scan: true }
+        } else {
+            let waypoints = tour::route_toward(planner, grid, position_m, at_m, user_height_m)?;
+            let mut leg = leg_along(&waypoints)?;
+            let end = waypoints.last().copied()?;
+            if leg.then_scan {
+                // One straight segment: it stops short as the straight leg would.
+                leg.distance_m = leg.distance_m.min((to.length() - LOOK_CLOSER_STANDOFF_M).max(MIN_TOUR_LEG_M));
+            }
+            self.goal_m = (!leg.then_scan).then_some(end);
+            leg
+        };
+        if self.scan_done() {
+            self.finish_scan(position_m);
+        }
+        self.skipped_scan = false;
+        if self.looked_at_m.len() >= MAX_VISITED {
+            self.looked_at_m.remove(0);
+        }
+        self.looked_at_m.push(at_m);
+        Some(leg)
     }
 
     /// A leg ended with no tour to go on with: toward the next of `leads` at once, without the
@@ -464,6 +517,25 @@ pub(crate) mod tests {
         scan(&mut e, near_wall);
         let other = e.next_leg(&grid, near_wall, 0.3, &[Vec2::new(5.0, 1.0)]).expect("a leg");
         assert!(other.direction.x < 0.9, "not into the wall: {other:?}");
+    }
+
+    #[test]
+    fn what_the_llm_named_is_walked_to_for_a_closer_look_once() {
+        // A wall across the room at x = 3 m from z = 0 to 4 m; the user at (1, 1).
+        let grid = room_grid(|x, z| (x - 3.0).abs() < CELL_M && z < 4.0);
+        let (mut e, mut planner) = (Explorer::default(), RoutePlanner::default());
+        let at = Vec2::new(1.0, 1.0);
+        scan(&mut e, at);
+        // In the open, 3 m ahead: a straight leg that ends a metre from it, with a scan there.
+        let named = Vec2::new(1.0, 4.0);
+        let leg = e.look_closer(&grid, &mut planner, at, 0.3, 1.7, named).expect("a leg");
+        assert!(leg.direction.y > 0.99 && (leg.distance_m - (3.0 - LOOK_CLOSER_STANDOFF_M)).abs() < 1e-3 && leg.then_scan, "{leg:?}");
+        assert!(!e.scan_done(), "the scan was counted as done");
+        assert!(e.look_closer(&grid, &mut planner, at, 0.3, 1.7, named + Vec2::new(0.1, 0.0)).is_none(), "looked at once");
+        // Behind the wall: around it on a route, not into the wall.
+        let behind = Vec2::new(4.0, 1.5);
+        let leg = e.look_closer(&grid, &mut planner, at, 0.3, 1.7, behind).expect("a route leg");
+        assert!(leg.direction.y > 0.5, "around the wall's open end first: {leg:?}");
     }
 
     /// A `w` x `h` m room (origin at 0), walls all round, free inside; `blocked` takes metres.

@@ -55,6 +55,12 @@ pub const WRONG_ANGLE_DEG: f32 = 50.0;
 /// Turning on the spot this much further away than the best alignment reached: the wrong way
 /// (chest sway is about 3 degrees).
 pub const WRONG_TURN_DEG: f32 = 8.0;
+/// A way at least this far round (the 6 o'clock hour), or said as "6 o'clock", is behind the
+/// user, who may turn either way to it: the long way round first takes the angle up toward 180
+/// degrees, which is no turning away. (In the closed loop "Turn to 6 o'clock" was followed by
+/// "Wrong way" 0.1 s into the turn: the end of the user's last turn had brought the way round to
+/// 150 degrees on the left, and they turned right.)
+const EITHER_WAY_DEG: f32 = 165.0;
 /// Told "keep left" (an obstacle beside the way), a user who steps to that side is doing as
 /// asked: walking up to this much further off the way to go, to that side and within this far
 /// of where they heard it, is not the wrong way. (The study's participants, shifting left as
@@ -168,6 +174,9 @@ struct Reference {
     best_facing: Vec2,
     /// Route length left from `at_m`.
     remaining_m: f32,
+    /// The direction heard named the 6 o'clock hour, which has no side: the user may turn
+    /// either way (`EITHER_WAY_DEG`).
+    said_behind: bool,
 }
 
 /// What the latest frame showed, for pinning what is spoken to where it was heard.
@@ -359,6 +368,19 @@ impl WalkGuide {
                 self.walk_told = None;
             }
             self.rebase();
+            let clock = match phrase {
+                Phrase::TurnTo { clock }
+                | Phrase::TurnAndWalk { clock, .. }
+                | Phrase::ThenTurn { clock }
+                | Phrase::WrongWay { clock }
+                | Phrase::PassedTurn { clock }
+                | Phrase::OffRoute { clock, .. }
+                | Phrase::Detour { clock, .. } => Some(*clock),
+                _ => None,
+            };
+            if let Some(r) = self.reference.as_mut() {
+                r.said_behind = clock == Some(6);
+            }
             // The leg stays the one first given toward this waypoint: a turn instruction
             // repeated while the user drifts must not move the line they are judged against.
             let corrective = matches!(phrase, Phrase::WrongWay { .. } | Phrase::PassedTurn { .. } | Phrase::OffRoute { .. } | Phrase::Detour { .. });
@@ -385,6 +407,7 @@ impl WalkGuide {
                 best_abs_angle_deg: l.angle_deg.abs(),
                 best_facing: l.facing,
                 remaining_m: l.remaining_m,
+                said_behind: false,
             });
         }
     }
@@ -858,7 +881,8 @@ impl WalkGuide {
         // waypoint a step aside sees its bearing swing by 25 degrees without turning at all
         // ("3 more steps", then "Wrong way" in the closed loop).
         let turned_away = angle_deg.abs() > r.best_abs_angle_deg + WRONG_TURN_DEG && signed_angle_deg(r.best_facing, facing).abs() >= WRONG_TURN_DEG;
-        if walked.length() < WRONG_WALK_M && r.best_abs_angle_deg > TURN_NEEDED_DEG && turned_away && cooled_down {
+        let either_way = r.said_behind || r.best_abs_angle_deg >= EITHER_WAY_DEG;
+        if walked.length() < WRONG_WALK_M && r.best_abs_angle_deg > TURN_NEEDED_DEG && !either_way && turned_away && cooled_down {
             // Turning on the spot changes no route length: always a correction.
             self.wrong_way_at_s = Some(self.now_s);
             return Some((Phrase::WrongWay { clock }, f32::NEG_INFINITY));
@@ -1207,6 +1231,39 @@ mod reroute_tests {
     }
 
     #[test]
+    fn a_way_behind_the_user_may_be_turned_to_either_way() {
+        // Facing north at (3, 2); the way goes 3 m south and half a metre east: 170 degrees to
+        // the right, "Turn to 6 o'clock". After 3 s listening the user turns left, the long
+        // way round, at 60 degrees a second.
+        let open = super::tests::grid(false, &[]);
+        let said = |end: [f32; 2]| {
+            let route = Route { waypoints_m: vec![[3.0, 2.0], end], length_m: 3.0, reaches_target: true, end_to_target_m: 0.6 };
+            let target = TargetBox { label: "cup".into(), min_m: [end[0] - 0.05, 0.8, end[1] + 0.55], max_m: [end[0] + 0.05, 0.9, end[1] + 0.65] };
+            said_along(&route, &open, &target, 4.0, |t_s| (Vec2::new(3.0, 2.0), -60.0 * (t_s as f32 - 3.0).max(0.0)))
+        };
+        let wrong = |p: &[Phrase]| p.iter().any(|p| matches!(p, Phrase::WrongWay { .. }));
+        let behind = said([3.5, 5.0]);
+        assert!(matches!(behind.first(), Some(Phrase::TurnAndWalk { clock: 6, .. })), "{behind:?}");
+        assert!(!wrong(&behind), "{behind:?}");
+        // Heard as 6 o'clock, a way the end of the user's last turn brings round to 152
+        // degrees (they were still turning right, 20 degrees, as it was said) is still behind
+        // them: turning back left is the long way round, not the wrong way.
+        let route = Route { waypoints_m: vec![[3.0, 2.0], [3.42, 5.0]], length_m: 3.0, reaches_target: true, end_to_target_m: 0.6 };
+        let target = TargetBox { label: "cup".into(), min_m: [3.37, 0.8, 5.55], max_m: [3.47, 0.9, 5.65] };
+        let late_turn = said_along(&route, &open, &target, 5.0, |t_s| {
+            let yaw = if t_s < 1.0 { 0.0 } else if t_s < 2.0 { 20.0 * (t_s as f32 - 1.0) } else { 20.0 - 60.0 * (t_s as f32 - 2.5).max(0.0) };
+            (Vec2::new(3.0, 2.0), yaw)
+        });
+        assert!(matches!(late_turn.first(), Some(Phrase::TurnAndWalk { clock: 6, .. })), "{late_turn:?}");
+        assert!(!wrong(&late_turn), "{late_turn:?}");
+        // A way at 5 o'clock (140 degrees right) is turned to on the right: turning left is
+        // the wrong way.
+        let right_back = said([4.93, 4.3]);
+        assert!(matches!(right_back.first(), Some(Phrase::TurnAndWalk { clock: 5, .. })), "{right_back:?}");
+        assert!(wrong(&right_back), "{right_back:?}");
+    }
+
+    #[test]
     fn a_user_told_to_keep_left_who_steps_left_is_not_told_the_wrong_way() {
         // A chair's corner 0.3-0.5 m right of the way, 1.1-1.4 m ahead: "keep left". The user
         // steps off 60 degrees to the left (the over-rotation of a turn and the shift).
@@ -1342,7 +1399,7 @@ mod reroute_tests {
             let mut guide = WalkGuide::new(1.7);
             let heard_at = Vec2::new(3.0, 5.0);
             let best = signed_angle_deg(heading(0.0), waypoint - heard_at).abs();
-            guide.reference = Some(Reference { at_m: heard_at, waypoint_m: waypoint, best_abs_angle_deg: best, best_facing: heading(0.0), remaining_m: 1.0 });
+            guide.reference = Some(Reference { at_m: heard_at, waypoint_m: waypoint, best_abs_angle_deg: best, best_facing: heading(0.0), remaining_m: 1.0, said_behind: false });
             let facing = heading(facing_deg);
             let angle = signed_angle_deg(facing, waypoint - body);
             guide.wrong_way(body, facing, angle, waypoint - body, clock_hour(angle)).map(|(p, _)| p)
