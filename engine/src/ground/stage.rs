@@ -876,13 +876,8 @@ impl GroundStage {
             .placed_leads()
             .into_iter()
             .map(|e| {
-                // A look from close enough outranks glimpses from afar.
-                let said = if e.opinions.is_empty() { &e.glimpses } else { &e.opinions };
-                let agree = said.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
-                let dissent = said.len() - agree;
-                let rank = if agree > dissent { 0 } else if dissent > agree { 2 } else { 1 };
                 let at = Vec2::new(e.centre_m.x, e.centre_m.z);
-                (rank, at.distance(position_m), at)
+                (llm_rank(e, wanted), at.distance(position_m), at)
             })
             .collect();
         list.extend(self.far_leads().into_iter().map(|p| (1, p.distance(position_m), p)));
@@ -902,11 +897,7 @@ impl GroundStage {
         self.placed_leads()
             .into_iter()
             .filter(|e| !self.pending.iter().any(|p| p.entity_id == e.id && !p.glimpse))
-            .filter(|e| {
-                let said = if e.opinions.is_empty() { &e.glimpses } else { &e.opinions };
-                let agree = said.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
-                agree > said.len() - agree
-            })
+            .filter(|e| llm_rank(e, wanted) == 0)
             .map(|e| Vec2::new(e.centre_m.x, e.centre_m.z))
             .filter(|at| (beyond_m..=within_m).contains(&at.distance(position_m)))
             .min_by(|a, b| a.distance(position_m).total_cmp(&b.distance(position_m)))
@@ -1021,4 +1012,20 @@ fn make_view(frame_timestamp_s: f64, det: &crate::input::Detection, m: Option<&B
     let azimuth_deg = if azimuth_deg.is_finite() { azimuth_deg } else { 0.0 };
     debug_assert!(bin_of(azimuth_deg) < super::vote::BINS);
     View { frame_timestamp_s, box_norm: b, label: label_key(&det.label), score: det.score, azimuth_deg, quality, sent: false }
+}
+
+/// How the LLM's answers about `e` (or, before any, its glimpses: a look from close enough
+/// outranks glimpses from afar) rank it as a lead: 0 named the wanted thing more often than
+/// not, 1 undecided or unanswered, 2 answered against more often than not.
+fn llm_rank(e: &Entity, wanted: &Wanted) -> u8 {
+    let said = if e.opinions.is_empty() { &e.glimpses } else { &e.opinions };
+    let agree = said.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
+    let dissent = said.len() - agree;
+    if agree > dissent {
+        0
+    } else if dissent > agree {
+        2
+    } else {
+        1
+    }
 }

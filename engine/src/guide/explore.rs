@@ -225,9 +225,8 @@ impl Explorer {
             self.goal_m = (!leg.then_scan).then_some(end);
             leg
         };
-        if self.scan_done() {
-            self.finish_scan(position_m);
-        }
+        // Where a scan was done, it ends here (as a leg after it would end it).
+        self.finish_scan(position_m);
         self.skipped_scan = false;
         if self.looked_at_m.len() >= MAX_VISITED {
             self.looked_at_m.remove(0);

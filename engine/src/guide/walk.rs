@@ -369,14 +369,8 @@ impl WalkGuide {
             }
             self.rebase();
             let clock = match phrase {
-                Phrase::TurnTo { clock }
-                | Phrase::TurnAndWalk { clock, .. }
-                | Phrase::ThenTurn { clock }
-                | Phrase::WrongWay { clock }
-                | Phrase::PassedTurn { clock }
-                | Phrase::OffRoute { clock, .. }
-                | Phrase::Detour { clock, .. } => Some(*clock),
-                _ => None,
+                Phrase::ThenTurn { clock } | Phrase::Detour { clock, .. } => Some(*clock),
+                other => crate::speech::spoken_direction(other),
             };
             if let Some(r) = self.reference.as_mut() {
                 r.said_behind = clock == Some(6);

@@ -139,7 +139,7 @@ impl SpeechItem {
 }
 
 /// The clock direction a phrase tells the user to face, if it gives one.
-pub(super) fn spoken_direction(phrase: &Phrase) -> Option<u8> {
+pub(crate) fn spoken_direction(phrase: &Phrase) -> Option<u8> {
     match phrase {
         Phrase::WalkAhead { .. } => Some(12),
         Phrase::TurnTo { clock }
