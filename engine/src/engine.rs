@@ -56,6 +56,9 @@ pub const FELT_FOR_S: f64 = 120.0;
 /// "What is around me" names at most this many things.
 pub const SURROUNDINGS_ITEMS: usize = 4;
 
+/// "Found" tells the way round only where its first leg would be said as 2 steps or more.
+const WAY_FIRST_LEG_STEPS: f32 = 1.5;
+
 /// Timers the engine can ask to be woken for (a closed set, as in quinn-proto).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Timer {
@@ -656,7 +659,26 @@ impl Engine {
         } else {
             self.set_stage(t_s, Stage::Walking);
         }
-        self.say(t_s, Phrase::Found { object, support, clock, steps, certain: c.certain });
+        let way = self.way_round_clock(t_s);
+        self.say(t_s, Phrase::Found { object, support, clock, steps, certain: c.certain, way });
+    }
+
+    /// Where the way to the new target starts, as a clock hour, when it leaves more than a
+    /// quarter turn from the target's own direction: a thermos at 10 o'clock on a chair
+    /// whose front is the other side. Told only "at 10 o'clock", the user turns to it and is
+    /// then told "Turn to 6 o'clock" (6 of 24 locks in the study's traces, two big turns
+    /// where one would do).
+    fn way_round_clock(&mut self, t_s: f64) -> Option<u8> {
+        let f = self.frames.latest().filter(|f| f.tracking == TrackingState::Normal)?;
+        let p = f.world_from_camera.translation();
+        let fw = facing(f.world_from_camera.rotation())?;
+        let from_m = glam::Vec2::new(p.x, p.z);
+        let target = self.target.clone()?;
+        let c = target.centre_m();
+        let to_object = glam::Vec2::new(c.x, c.z) - from_m;
+        let step_m = self.walk.step_length_m();
+        let route = self.walk.plan_now(t_s, &self.mapper, from_m, &target)?;
+        crate::guide::stage::way_round_clock(route, from_m, fw, to_object, WAY_FIRST_LEG_STEPS * step_m)
     }
 
     fn release_target(&mut self, t_s: f64, reason: ReleaseReason) {

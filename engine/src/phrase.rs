@@ -82,7 +82,9 @@ pub enum Phrase {
     /// so they are not told to stop and scan (they keep walking the leg).
     NotIt { object: String, label: String, walking_on: bool },
     /// The target is confirmed and locked. `certain` is false when no LLM double-checked it.
-    Found { object: String, support: Support, clock: u8, steps: u32, certain: bool },
+    /// `way`: where the way there starts, when it leaves more than a quarter turn from the
+    /// object's own direction (round the table it stands on): the turn asked for is that one.
+    Found { object: String, support: Support, clock: u8, steps: u32, certain: bool, way: Option<u8> },
     /// The LLM does not answer: identification goes on without it.
     CheckingUnavailable,
     /// The locked object is no longer where it was.
@@ -234,7 +236,7 @@ impl Phrase {
             Phrase::TurnTo { clock } | Phrase::WrongWay { clock } | Phrase::PassedTurn { clock } => Cue::Turn { clock: hour(*clock) },
             Phrase::TurnAndWalk { clock, steps } | Phrase::OffRoute { clock, steps } | Phrase::Unreachable { clock, steps, .. } => walk(*clock, *steps),
             Phrase::WalkAhead { steps } | Phrase::StepsLeft { steps } => walk(12, *steps),
-            Phrase::Found { clock, steps, .. } => Cue::Found { clock: hour(*clock), steps: said_steps(*steps) },
+            Phrase::Found { clock, steps, way, .. } => Cue::Found { clock: hour(way.unwrap_or(*clock)), steps: said_steps(*steps) },
             Phrase::StopObstacle { .. } => Cue::Stop,
             Phrase::ObstacleAhead { keep, .. } => Cue::Keep { side: *keep },
             Phrase::Arrived { clock, .. } => Cue::Arrived { clock: hour(*clock) },
@@ -330,7 +332,7 @@ impl Phrase {
                 let then = if *walking_on { "" } else { " Keep scanning." };
                 format!("That is {}, not the {}.{then}", en_with_article(label), en_object(object))
             }
-            Phrase::Found { object, support, clock, steps, certain } => {
+            Phrase::Found { object, support, clock, steps, certain, way } => {
                 let mut s = format!("{} found", capitalised(en_object(object)));
                 match support {
                     Support::On(what) if !what.trim().is_empty() => s.push_str(&format!(", on {}", en_with_article(what))),
@@ -339,6 +341,11 @@ impl Phrase {
                     _ => {}
                 }
                 s.push_str(&format!(", {}, about {}.", en_at_clock(*clock), en_steps(*steps)));
+                match way.map(hour) {
+                    Some(12) => s.push_str(" To go round, start straight ahead."),
+                    Some(h) => s.push_str(&format!(" To go round, turn to {h} o'clock.")),
+                    None => {}
+                }
                 if !certain {
                     s.push_str(" I could not double-check it, so this is less certain.");
                 }
@@ -475,7 +482,7 @@ impl Phrase {
                 let then = if *walking_on { "" } else { "请继续扫描。" };
                 format!("那是{}，不是{}。{then}", zh_noun(label), zh_object(object))
             }
-            Phrase::Found { object, support, clock, steps, certain } => {
+            Phrase::Found { object, support, clock, steps, certain, way } => {
                 let place = match support {
                     Support::On(what) if zh_name_known(what) => format!("在{}上，", zh_noun(what)),
                     Support::Floor => "在地上，".into(),
@@ -483,6 +490,11 @@ impl Phrase {
                     _ => String::new(),
                 };
                 let mut s = format!("找到{}了，{}{}，大约{}。", zh_object(object), place, zh_at_clock(*clock), zh_steps(*steps));
+                match way.map(hour) {
+                    Some(12) => s.push_str("绕过去，请先向正前方走。"),
+                    Some(h) => s.push_str(&format!("绕过去，请转到{h}点钟方向。")),
+                    None => {}
+                }
                 if !certain {
                     s.push_str("无法再次确认，结果不太确定。");
                 }
@@ -864,8 +876,13 @@ mod tests {
         let ahead = HandCue { lateral: Some((Side::Left, Amount::Palms(2))), vertical: None, forward: Some((Along::Ahead, Amount::Forearms(1))) };
         assert_eq!(Phrase::HandCue(ahead).text(Language::English), "Two palms to your left, one forearm ahead.");
         assert_eq!(Phrase::TrackingRestored.cue(), None, "status asks for nothing");
-        let json = serde_json::to_string(&Phrase::Found { object: "cup".into(), support: Support::Floor, clock: 2, steps: 9, certain: true }.cue()).unwrap_or_default();
+        let json = serde_json::to_string(&Phrase::Found { object: "cup".into(), support: Support::Floor, clock: 2, steps: 9, certain: true, way: None }.cue()).unwrap_or_default();
         assert_eq!(json, r#"{"kind":"found","clock":2,"steps":9}"#);
+        // Round the table: the object at 10 o'clock, the way from 4 o'clock. The turn asked for is the way's.
+        let round = Phrase::Found { object: "cup".into(), support: Support::On("folding chair".into()), clock: 10, steps: 2, certain: true, way: Some(4) };
+        assert_eq!(round.text(Language::English), "Cup found, on a folding chair, at 10 o'clock, about 2 steps. To go round, turn to 4 o'clock.");
+        assert!(round.text(Language::Mandarin).ends_with("绕过去，请转到4点钟方向。"), "{}", round.text(Language::Mandarin));
+        assert_eq!(round.cue(), Some(Cue::Found { clock: 4, steps: 2 }));
     }
 
     use super::*;

@@ -5,7 +5,7 @@
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
 
-use super::clock::facing;
+use super::clock::{clock_hour, facing, signed_angle_deg};
 use super::walk::{LabelledBearing, Requests, Say, View, WalkGuide};
 use crate::input::{CameraFrame, Detections, TargetBox, TrackingState};
 use crate::map::Mapper;
@@ -17,6 +17,26 @@ use crate::speech::SpeechClass;
 pub const REPLAN_MIN_INTERVAL_S: f64 = 0.2;
 /// Replan at least this often (the user's position moves the start).
 pub const REPLAN_MAX_INTERVAL_S: f64 = 1.0;
+/// "Found" says where the way starts when it leaves more than this from the object's direction.
+const WAY_ROUND_DEG: f32 = 90.0;
+/// A waypoint this close to the user is where the route starts, not where it goes.
+const WAY_START_M: f32 = 0.25;
+
+/// The clock hour (from `facing`) where `route` starts from `from_m` (world x, z), when its
+/// first leg leaves more than `WAY_ROUND_DEG` from `to_object` (the object's offset from
+/// `from_m`): the way goes round what the object stands on. None when the way sets off toward
+/// it, or when the first leg is shorter than `min_leg_m`: a side step of a stride between two
+/// chairs before the way turns toward the object is not "the way round" (the study's closed
+/// loop turned a participant to it and then back).
+pub fn way_round_clock(route: &Route, from_m: Vec2, facing: Vec2, to_object: Vec2, min_leg_m: f32) -> Option<u8> {
+    let first_m = route.waypoints_m.iter().map(|w| Vec2::from_array(*w)).find(|w| w.distance(from_m) >= WAY_START_M)?;
+    let to_way = first_m - from_m;
+    if to_way.length() < min_leg_m {
+        return None;
+    }
+    (signed_angle_deg(to_object, to_way).abs() > WAY_ROUND_DEG).then(|| clock_hour(signed_angle_deg(facing, to_way)))
+}
+
 /// "Looking for a way" is not repeated more often than this while no route exists.
 const NO_ROUTE_REPEAT_S: f64 = 8.0;
 /// Never silent: a user who stands still (moved less than `STILL_MOVE_M`, turned less than
@@ -240,6 +260,13 @@ impl WalkStage {
         }
     }
 
+    /// Plan now, from `from_m` (world x, z), as the next frame would: the route the guide will
+    /// follow, for saying where it starts with the lock itself.
+    pub fn plan_now(&mut self, t_s: f64, mapper: &Mapper, from_m: Vec2, target: &TargetBox) -> Option<&Route> {
+        self.replan(t_s, mapper, from_m, target);
+        self.planner.route()
+    }
+
     fn replan(&mut self, t_s: f64, mapper: &Mapper, from_m: Vec2, target: &TargetBox) {
         self.last_plan_s = Some(t_s);
         self.planned_revision = Some(mapper.grid().revision());
@@ -304,6 +331,28 @@ mod tests {
     use super::*;
     use crate::input::{Intrinsics, Pose};
     use crate::map::{CellClass, TraversabilityGrid};
+
+    #[test]
+    fn the_way_round_is_said_where_it_leaves_the_object_by_more_than_a_quarter_turn() {
+        let route = |pts: &[[f32; 2]]| Route { waypoints_m: pts.to_vec(), length_m: 3.0, reaches_target: true, end_to_target_m: 0.6 };
+        // At (3, 5) facing north (-z); the thermos 1 m away at 10 o'clock (north-west).
+        let (from, north) = (Vec2::new(3.0, 5.0), Vec2::new(0.0, -1.0));
+        let to_object = Vec2::new(-0.87, -0.5);
+        // A way that sets off toward it, or a quarter turn from it: nothing more to say.
+        // (Two steps of 0.6 m at least: a first leg of one step is a side step.)
+        let two_steps_m = 0.9;
+        assert_eq!(way_round_clock(&route(&[[3.0, 5.0], [2.2, 4.4], [2.0, 4.5]]), from, north, to_object, two_steps_m), None);
+        assert_eq!(way_round_clock(&route(&[[3.0, 5.0], [3.4, 4.1], [2.0, 4.0]]), from, north, to_object, two_steps_m), None);
+        // Round the chair: first south-east (4 o'clock), past a waypoint 0.2 m off.
+        let round = route(&[[3.0, 5.0], [3.1, 5.15], [3.9, 5.5], [2.0, 5.6]]);
+        assert_eq!(way_round_clock(&round, from, north, to_object, two_steps_m), Some(4));
+        // Half a metre at 1 o'clock (97 degrees from the thermos), then toward it: a side step,
+        // not a way round; a leg twice as long is.
+        assert_eq!(way_round_clock(&route(&[[3.0, 5.0], [3.3, 4.6], [2.0, 4.2]]), from, north, to_object, two_steps_m), None);
+        assert_eq!(way_round_clock(&route(&[[3.0, 5.0], [3.6, 4.2], [2.0, 4.2]]), from, north, to_object, two_steps_m), Some(1));
+        // With nothing but a waypoint underfoot there is no bearing to give.
+        assert_eq!(way_round_clock(&route(&[[3.0, 5.0], [3.1, 5.1]]), from, north, to_object, two_steps_m), None);
+    }
 
     /// 6 x 6 m of free floor, the cup at its north end.
     fn mapper() -> Mapper {

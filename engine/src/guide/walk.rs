@@ -231,6 +231,9 @@ pub struct WalkGuide {
     /// While a turn asked for is being made: its side, the smallest |angle| to the waypoint so
     /// far, and when it last shrank.
     turn_progress: Option<(f32, f32, f64)>,
+    /// "Found ... To go round, turn to 4 o'clock": the turn the lock asked for, taken as this
+    /// guide's own first turn on its next frame (not asked for again as the user sets off).
+    found_turn: Option<u8>,
     /// The waypoint the user turned toward as asked: while it is the one walked to, the ahead
     /// sector is `TURNED_IN_AHEAD_DEG` wide (until a corner or a correction), so the
     /// over-rotation that ends a turn is walked, not corrected.
@@ -292,6 +295,7 @@ impl WalkGuide {
             was_ahead: false,
             offered_clock: None,
             turn_progress: None,
+            found_turn: None,
             turned_in: None,
             reference: None,
             leg: None,
@@ -343,6 +347,9 @@ impl WalkGuide {
         if let (Phrase::ObstacleAhead { keep, .. }, Some(l)) = (phrase, self.latest) {
             self.keep_side = Some((*keep, l.body_m));
         }
+        if let Phrase::Found { way: Some(clock), .. } = phrase {
+            self.found_turn = Some(*clock);
+        }
         let is_direction = matches!(
             phrase,
             Phrase::TurnTo { .. }
@@ -368,8 +375,11 @@ impl WalkGuide {
                 self.walk_told = None;
             }
             self.rebase();
+            // "Then turn to 6 o'clock" is the next leg's turn, at the corner: the leg walked now
+            // has not been said as behind. (It is said only with the leg ahead, below
+            // TURN_NEEDED_DEG, where turning on the spot is not judged at all.)
             let clock = match phrase {
-                Phrase::ThenTurn { clock } | Phrase::Detour { clock, .. } => Some(*clock),
+                Phrase::Detour { clock, .. } => Some(*clock),
                 other => crate::speech::spoken_direction(other),
             };
             if let Some(r) = self.reference.as_mut() {
@@ -615,7 +625,18 @@ impl WalkGuide {
         // 5. A turn is needed. While the user turns toward it as asked (same side, the angle
         // shrinking), the clock hour passes 2, 1, ... on its own: a new instruction then would
         // only stop them mid-turn, so the one given stands until they overshoot or stop turning.
+        let found_turn = self.found_turn.take();
         if !self.ahead(angle, to) {
+            // The lock's "turn to 4 o'clock" stands as if this guide had said it, while the way
+            // is still within an hour of it: said again 0.2 s into the turn, it stopped the
+            // user, who then turned 4 o'clock from there.
+            if let Some(found) = found_turn.filter(|_| self.offered_clock.is_none()) {
+                let hours = (i32::from(found) - i32::from(clock)).rem_euclid(12);
+                if hours.min(12 - hours) <= 1 {
+                    self.offered_clock = Some(clock);
+                    self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
+                }
+            }
             let turning_as_asked = match self.turn_progress.as_mut() {
                 Some((side, best, since_s)) if angle.signum() == *side => {
                     if angle.abs() < *best - TURN_PROGRESS_DEG {
@@ -645,7 +666,8 @@ impl WalkGuide {
         self.turn_progress = None;
 
         // 6. Ahead: counting down, then the next turn.
-        if !self.was_ahead && self.last_count != Some(steps) {
+        let set_off = !self.was_ahead && self.last_count != Some(steps);
+        if set_off {
             say.push(Say { phrase: Phrase::WalkAhead { steps }, class: SpeechClass::Progress });
             self.last_count = Some(steps);
         } else if self.last_count.is_some_and(|c| steps < c) {
@@ -654,7 +676,9 @@ impl WalkGuide {
         }
         self.was_ahead = true;
         self.offered_clock = Some(12);
-        if steps <= 2 && !self.told_next_turn {
+        // Not with "Straight ahead, 2 steps." itself: one waiting item per class, it replaced
+        // the walk it previews, and the user, told only "Then turn to 9 o'clock.", stood.
+        if steps <= 2 && !self.told_next_turn && !set_off {
             if let Some(&after) = pts.get(self.target_waypoint + 1) {
                 let turn = signed_angle_deg(to - from, after - to);
                 if turn.abs() >= 30.0 {
@@ -1258,6 +1282,39 @@ mod reroute_tests {
     }
 
     #[test]
+    fn a_short_leg_is_said_before_the_turn_after_it() {
+        // Facing north at (3, 5), the corner 0.8 m ahead, then east: "Straight ahead, 1 step."
+        // and "Then turn to 3 o'clock.", never in the same frame (one waiting item per class:
+        // the second would replace the first, and the user would not know to walk).
+        let open = super::tests::grid(false, &[]);
+        let way = route(&[[3.0, 5.0], [3.0, 4.2], [5.0, 4.2]]);
+        let target = TargetBox { label: "cup".into(), min_m: [5.5, 0.8, 4.15], max_m: [5.6, 0.9, 4.25] };
+        let said = said_on(2.0, (0.0, 0.0), &target, |_| (Vec2::new(3.0, 5.0), 0.0), |_, _| (way.clone(), 1, &open));
+        let at = |f: &dyn Fn(&Phrase) -> bool| said.iter().find(|(_, p)| f(p)).map(|(t, _)| *t);
+        let walk = at(&|p| matches!(p, Phrase::WalkAhead { steps: 1 }));
+        let then = at(&|p| matches!(p, Phrase::ThenTurn { clock: 3 }));
+        assert!(matches!((walk, then), (Some(w), Some(t)) if t > w), "{said:?}");
+    }
+
+    #[test]
+    fn the_turn_asked_with_found_is_not_asked_again_as_the_user_makes_it() {
+        // At (3, 5) facing north; the way round starts at 4 o'clock (south-east). "Found ...
+        // To go round, turn to 4 o'clock." The user reacts after 1.5 s and turns right at 60
+        // degrees a second until facing it (123 degrees).
+        let open = super::tests::grid(false, &[]);
+        let way = route(&[[3.0, 5.0], [4.5, 5.95], [5.0, 4.0]]);
+        let target = TargetBox { label: "cup".into(), min_m: [4.9, 0.8, 3.4], max_m: [5.0, 0.9, 3.5] };
+        let pose = |t_s: f64| (Vec2::new(3.0, 5.0), (60.0 * (t_s as f32 - 1.5)).clamp(0.0, 123.0));
+        let found = Phrase::Found { object: "cup".into(), support: crate::phrase::Support::Unknown, clock: 10, steps: 3, certain: true, way: Some(4) };
+        let said: Vec<Phrase> = said_after(Some(&found), 6.0, (0.0, 0.0), &target, pose, |_, _| (way.clone(), 1, &open)).into_iter().map(|(_, p)| p).collect();
+        assert!(!said.iter().any(|p| matches!(p, Phrase::TurnAndWalk { .. } | Phrase::TurnTo { .. })), "{said:?}");
+        assert!(matches!(said.first(), Some(Phrase::WalkAhead { .. })), "once facing it, the steps: {said:?}");
+        // Without it (the lock said only where the object is), the guide asks for the turn.
+        let unasked: Vec<Phrase> = said_after(None, 6.0, (0.0, 0.0), &target, pose, |_, _| (way.clone(), 1, &open)).into_iter().map(|(_, p)| p).collect();
+        assert!(matches!(unasked.first(), Some(Phrase::TurnAndWalk { clock: 4, .. })), "{unasked:?}");
+    }
+
+    #[test]
     fn a_user_told_to_keep_left_who_steps_left_is_not_told_the_wrong_way() {
         // A chair's corner 0.3-0.5 m right of the way, 1.1-1.4 m ahead: "keep left". The user
         // steps off 60 degrees to the left (the over-rotation of a turn and the shift).
@@ -1285,7 +1342,22 @@ mod reroute_tests {
         pose: impl Fn(f64) -> (Vec2, f32),
         world: impl Fn(f64, Vec2) -> (Route, u64, &'a TraversabilityGrid),
     ) -> Vec<(f64, Phrase)> {
+        said_after(None, seconds, busy_s, target, pose, world)
+    }
+
+    /// As `said_on`, with `heard` said (by the engine, not this guide) before the first frame.
+    fn said_after<'a>(
+        heard: Option<&Phrase>,
+        seconds: f64,
+        busy_s: (f64, f64),
+        target: &TargetBox,
+        pose: impl Fn(f64) -> (Vec2, f32),
+        world: impl Fn(f64, Vec2) -> (Route, u64, &'a TraversabilityGrid),
+    ) -> Vec<(f64, Phrase)> {
         let mut guide = WalkGuide::new(1.7);
+        if let Some(p) = heard {
+            guide.on_spoken(p);
+        }
         let (mut said, mut queued) = (Vec::new(), Vec::new());
         for k in 0..(seconds * 60.0) as u32 {
             let t_s = k as f64 / 60.0;

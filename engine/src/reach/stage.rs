@@ -209,12 +209,17 @@ impl ReachStage {
         !(self.returned && self.route_from_llm)
     }
 
-    /// A touch route from the LLM replaces the built-in one (said if the built-in one was not yet).
+    /// A touch route from the LLM replaces the built-in one. Once the context has been said,
+    /// it is said on its own, unless the user has heard its landmarks already: the LLM often
+    /// names the same ones ("the small table edge, then the thermos cup") without the built-in
+    /// route's "about 5 palms in", and in the study's hand stages that repeat (4 s, before any
+    /// hand cue) followed the context in 13 of 28.
     pub fn set_route(&mut self, route: TouchRoute) -> Vec<ReachEvent> {
         let said = self.told_context;
-        self.route = Some(route.clone());
+        let heard = self.route.replace(route.clone()).filter(|_| self.told_route);
         self.route_from_llm = true;
-        if said && self.active() {
+        let nothing_new = heard.is_some_and(|h| same_landmarks(&h.anchors, &route.anchors) && (route.relation.trim().is_empty() || h.relation.trim().eq_ignore_ascii_case(route.relation.trim())));
+        if said && self.active() && !nothing_new {
             return vec![ReachEvent::Say(SpeechClass::Description, Phrase::TouchRoute { anchors: route.anchors, relation: route.relation })];
         }
         Vec::new()
@@ -551,6 +556,11 @@ pub fn tactile_gist(description: &str) -> String {
     out
 }
 
+/// The same touch landmarks, in the same order, as said (case and spacing aside).
+fn same_landmarks(heard: &[String], new: &[String]) -> bool {
+    heard.len() == new.len() && heard.iter().zip(new).all(|(a, b)| a.trim().eq_ignore_ascii_case(b.trim()))
+}
+
 /// Whether the centre of the target box's image is in the camera's image.
 fn in_view(frame: &CameraFrame, target: &TargetBox) -> bool {
     let camera_from_world = frame.world_from_camera.to_affine().inverse();
@@ -640,6 +650,31 @@ mod tests {
             ev.extend(s.on_frame(t, &f, &target(), 1.7, f64::NEG_INFINITY));
         }
         (s, ev)
+    }
+
+    #[test]
+    fn an_llm_route_with_the_landmarks_heard_is_not_said_again() {
+        let (mut s, ev) = entered();
+        assert!(matches!(&said(&ev)[0], Phrase::ReachContext { anchors, .. } if anchors.len() == 2));
+        let route = |anchors: &[&str], relation: &str| TouchRoute {
+            anchors: anchors.iter().map(|a| a.to_string()).collect(),
+            relation: relation.into(),
+            nearby: vec![],
+            description: "Cool metal.".into(),
+            generic: false,
+        };
+        // The same landmarks, differently cased, with no placement: nothing new to hear.
+        assert!(s.set_route(route(&["The table edge", "cup "], "")).is_empty());
+        assert_eq!(s.route().map(|r| r.description.clone()), Some("Cool metal.".to_string()), "the LLM's route is kept all the same");
+        // The same landmarks with a placement the user has not heard: said.
+        let placed = s.set_route(route(&["the table edge", "cup"], "two palms in, left of the mug"));
+        assert!(matches!(&said(&placed)[..], [Phrase::TouchRoute { relation, .. }] if relation.contains("mug")), "{placed:?}");
+        // Other landmarks: said.
+        let other = s.set_route(route(&["the shelf edge", "cup"], ""));
+        assert!(matches!(&said(&other)[..], [Phrase::TouchRoute { .. }]), "{other:?}");
+        // Before the context is said, the route waits for it.
+        let mut quiet = entered_bare();
+        assert!(quiet.set_route(route(&["the shelf edge", "cup"], "")).is_empty());
     }
 
     #[test]

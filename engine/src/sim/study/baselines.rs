@@ -68,8 +68,12 @@ enum Doing {
     Stand {
         until_s: f64,
     },
+    /// `left_rad`: a turn asked for as a clock hour, made the way it was asked (signed,
+    /// positive to the left) even where the over-rotation takes it past 180 degrees; None:
+    /// the shorter way to `to_yaw` (a heading the person chose).
     Turn {
         to_yaw: f32,
+        left_rad: Option<f32>,
     },
     Walk {
         heading_rad: f32,
@@ -147,7 +151,15 @@ impl Common {
                 self.mover.stand();
                 t_s >= until_s
             }
-            Doing::Turn { to_yaw } => self.mover.turn_toward(to_yaw, TURN_RATE_RAD_S, dt, false),
+            Doing::Turn { to_yaw, left_rad: None } => self.mover.turn_toward(to_yaw, TURN_RATE_RAD_S, dt, false),
+            Doing::Turn { to_yaw, left_rad: Some(left_rad) } => {
+                let left_rad = self.mover.turn_by(left_rad, TURN_RATE_RAD_S, dt);
+                let done = left_rad.abs() < 1e-4;
+                if !done {
+                    self.doing = Doing::Turn { to_yaw, left_rad: Some(left_rad) };
+                }
+                done
+            }
             Doing::Walk { heading_rad, left_m, since_s } => {
                 let before = self.mover.pos_m;
                 let (stride, moved) = self.mover.walk(heading_rad, self.person.speed_m_s, self.person.step_m, dt, &self.person, &mut self.rng);
@@ -301,8 +313,9 @@ pub struct DescribeWalker {
     /// The pending answer: when it arrives and what it says (`None`: not in view).
     answer: Option<(f64, Option<Description>)>,
     last: Option<Description>,
-    /// After the reaction time: the heading to turn to and the metres to walk.
-    pending_walk: Option<(f32, f32)>,
+    /// After the reaction time: the heading to turn to, the metres to walk, and the turn as
+    /// asked (see `Doing::Turn`).
+    pending_walk: Option<(f32, f32, Option<f32>)>,
     pub asks: u32,
     /// Answers in a row that did not see it: after a full turn the person walks on.
     unseen: u32,
@@ -412,21 +425,22 @@ impl Walker for DescribeWalker {
                             // Turned all the way round: take a few steps into the room.
                             self.unseen = 0;
                             let heading = open_heading(&self.c.mover);
-                            self.c.doing = Doing::Turn { to_yaw: heading };
-                            self.pending_walk = Some((heading, WALK_ON_M));
+                            self.c.doing = Doing::Turn { to_yaw: heading, left_rad: None };
+                            self.pending_walk = Some((heading, WALK_ON_M, None));
                         } else {
                             let to = wrap_angle(self.c.mover.yaw_rad + ASK_TURN_RAD);
-                            self.c.doing = Doing::Turn { to_yaw: to };
+                            self.c.doing = Doing::Turn { to_yaw: to, left_rad: None };
                         }
                     }
                     Some(d) => {
                         self.unseen = 0;
                         let asked = clock_to_rad(d.clock);
-                        let heading = wrap_angle(self.c.mover.yaw_rad + self.c.person.executed_turn(asked, &mut self.c.rng));
+                        let turn = self.c.person.executed_turn(asked, &mut self.c.rng);
+                        let heading = wrap_angle(self.c.mover.yaw_rad + turn);
                         self.c.doing = Doing::Stand { until_s: t_s + reaction };
                         self.last = Some(d);
                         // After the reaction: turn, then walk to just short of it.
-                        self.pending_walk = Some((heading, (d.distance_m - STOP_SHORT_M).max(0.0)));
+                        self.pending_walk = Some((heading, (d.distance_m - STOP_SHORT_M).max(0.0), Some(turn)));
                     }
                 }
             }
@@ -435,11 +449,11 @@ impl Walker for DescribeWalker {
         self.c.check_touch(t_s);
         if done && self.c.ending.is_none() {
             match (self.pending_walk.take(), &self.c.doing) {
-                (Some((heading, metres)), Doing::Stand { .. }) => {
-                    self.c.doing = Doing::Turn { to_yaw: heading };
-                    self.pending_walk = Some((heading, metres));
+                (Some((heading, metres, turn)), Doing::Stand { .. }) => {
+                    self.c.doing = Doing::Turn { to_yaw: heading, left_rad: turn };
+                    self.pending_walk = Some((heading, metres, None));
                 }
-                (Some((heading, metres)), Doing::Turn { .. }) => self.c.doing = self.c.walk(t_s, heading, metres),
+                (Some((heading, metres, _)), Doing::Turn { .. }) => self.c.doing = self.c.walk(t_s, heading, metres),
                 (pending, _) => {
                     self.pending_walk = pending;
                     self.next(t_s);
@@ -545,7 +559,7 @@ impl UnassistedWalker {
                 let yaw = yaw_of_direction(flat - p);
                 self.search_points.push(point);
                 self.c.doing =
-                    if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 { Doing::Turn { to_yaw: yaw } } else { self.c.walk(t_s, yaw, (d - 0.55).min(1.5)) };
+                    if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 { Doing::Turn { to_yaw: yaw, left_rad: None } } else { self.c.walk(t_s, yaw, (d - 0.55).min(1.5)) };
                 return;
             }
             self.c.mover.yaw_rad = yaw_of_direction(flat - p);
@@ -584,7 +598,7 @@ impl UnassistedWalker {
                 self.detour += 1;
                 let k = self.detour.div_ceil(2) as f32 * if self.detour % 2 == 1 { 1.0 } else { -1.0 };
                 let side = wrap_angle(yaw + k * std::f32::consts::FRAC_PI_4);
-                self.c.doing = Doing::Turn { to_yaw: side };
+                self.c.doing = Doing::Turn { to_yaw: side, left_rad: None };
                 self.pending_detour = Some(side);
                 return;
             }
@@ -594,7 +608,7 @@ impl UnassistedWalker {
             return;
         }
         self.c.doing =
-            if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 { Doing::Turn { to_yaw: yaw } } else { self.c.walk(t_s, yaw, goal.distance(p).min(2.0)) };
+            if wrap_angle(yaw - self.c.mover.yaw_rad).abs() > 0.2 { Doing::Turn { to_yaw: yaw, left_rad: None } } else { self.c.walk(t_s, yaw, goal.distance(p).min(2.0)) };
     }
 
     /// The cane finds things on the floor ahead (a hint "on the floor").
@@ -682,6 +696,35 @@ fn search_waypoints(room: &Room) -> Vec<Vec2> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_turn_asked_as_a_clock_hour_is_made_the_way_asked_past_180_degrees() {
+        let room = Room::from_json(include_str!("../../../../fixtures/rooms/L1.json")).expect("L1 parses");
+        let target = room.targets[0].clone();
+        let person = Person::draw(super::super::person::Swept::default(), &mut Rng::new(3));
+        let body = crate::sim::BodyModel::new(person.height_m, &crate::sim::options::SimOptions::default().camera, &mut Rng::new(1));
+        let mut c = Common::new(&room, &target, person, Mover::new(&room, body), Rng::new(5));
+        let yaw0 = c.mover.yaw_rad;
+        // "At 5 o'clock" turned 40 degrees past: 190 degrees to the right, never to the left.
+        let turn = -190f32.to_radians();
+        c.doing = Doing::Turn { to_yaw: wrap_angle(yaw0 + turn), left_rad: Some(turn) };
+        let (dt, mut t, mut turned) = (1.0 / 60.0, 0.0, 0.0f32);
+        let mut done = false;
+        while t < 10.0 && !done {
+            let before = c.mover.yaw_rad;
+            done = c.advance(t, dt as f32);
+            let step = wrap_angle(c.mover.yaw_rad - before);
+            assert!(step <= 1e-6, "a moment to the left at {t:.2} s");
+            turned += step;
+            t += dt;
+        }
+        assert!(done && (turned.to_degrees() + 190.0).abs() < 0.5, "{}", turned.to_degrees());
+        // A heading the person chose is turned to the shorter way.
+        c.doing = Doing::Turn { to_yaw: wrap_angle(c.mover.yaw_rad - 200f32.to_radians()), left_rad: None };
+        let before = c.mover.yaw_rad;
+        c.advance(t, dt as f32);
+        assert!(wrap_angle(c.mover.yaw_rad - before) > 0.0, "160 degrees to the left");
+    }
 
     #[test]
     fn lognormal_latency_has_the_papers_median() {

@@ -72,7 +72,11 @@ impl Inbox {
 enum Task {
     Idle,
     Scan { turned_rad: f32 },
-    Turn { to_yaw: f32, then: Box<Task> },
+    /// `left_rad`: the turn still to make, signed (positive to the left). A person told to
+    /// turn right turns right, past the asked angle if they over-rotate: turning to the
+    /// final heading by the shorter way would turn an over-rotated 5 o'clock (150 degrees
+    /// asked, 200 turned) to the left.
+    Turn { left_rad: f32, then: Box<Task> },
     /// `resume`: the heading and distance walked after this one (a side shift, then on).
     Walk { heading_rad: f32, left_m: f32, blocked_since_s: Option<f64>, resume: Option<(f32, f32)> },
     Hand,
@@ -122,7 +126,7 @@ impl GuidedWalker {
             return then;
         }
         let turn = self.person.executed_turn(asked, &mut self.rng);
-        Task::Turn { to_yaw: wrap_angle(self.mover.yaw_rad + turn), then: Box::new(then) }
+        Task::Turn { left_rad: turn, then: Box::new(then) }
     }
 
     /// A walk of `steps` of the person's own steps.
@@ -168,10 +172,9 @@ impl GuidedWalker {
                     return;
                 }
                 let asked = clock_to_rad(clock);
-                let heading =
-                    if asked.abs() < 1e-3 { self.mover.yaw_rad } else { wrap_angle(self.mover.yaw_rad + self.person.executed_turn(asked, &mut self.rng)) };
-                let walk = self.walk_task(steps, heading);
-                self.task = if asked.abs() < 1e-3 { walk } else { Task::Turn { to_yaw: heading, then: Box::new(walk) } };
+                let turn = if asked.abs() < 1e-3 { 0.0 } else { self.person.executed_turn(asked, &mut self.rng) };
+                let walk = self.walk_task(steps, wrap_angle(self.mover.yaw_rad + turn));
+                self.task = if asked.abs() < 1e-3 { walk } else { Task::Turn { left_rad: turn, then: Box::new(walk) } };
             }
             Cue::Stop => self.task = Task::Idle,
             Cue::Keep { side } => {
@@ -191,7 +194,7 @@ impl GuidedWalker {
             }
             Cue::ReachTurn { side } => {
                 let turn = if side == Side::Left { 0.35 } else { -0.35 };
-                self.task = Task::Turn { to_yaw: wrap_angle(self.mover.yaw_rad + turn), then: Box::new(Task::Hand) };
+                self.task = Task::Turn { left_rad: turn, then: Box::new(Task::Hand) };
                 self.hand_cue_s = t_s;
             }
             Cue::Posture { zone, posture } => {
@@ -277,10 +280,9 @@ impl GuidedWalker {
                 self.mover.turn_toward(self.mover.yaw_rad + 1.0, rate, dt, true);
                 self.task = Task::Scan { turned_rad: turned_rad + rate * dt };
             }
-            Task::Turn { to_yaw, then } => {
-                if self.mover.turn_toward(to_yaw, TURN_RATE_RAD_S, dt, false) {
-                    self.task = *then;
-                }
+            Task::Turn { left_rad, then } => {
+                let left_rad = self.mover.turn_by(left_rad, TURN_RATE_RAD_S, dt);
+                self.task = if left_rad.abs() < 1e-4 { *then } else { Task::Turn { left_rad, then } };
             }
             Task::Walk { heading_rad, left_m, blocked_since_s, resume } => {
                 let speed = self.person.speed_m_s;
@@ -306,7 +308,7 @@ impl GuidedWalker {
                             // Feel along the obstacle: half a metre to the clearer side.
                             let side = self.open_heading();
                             let walk = Task::Walk { heading_rad: side, left_m: 0.5, blocked_since_s: Some(t_s), resume: None };
-                            Task::Turn { to_yaw: side, then: Box::new(walk) }
+                            Task::Turn { left_rad: wrap_angle(side - self.mover.yaw_rad), then: Box::new(walk) }
                         } else {
                             Task::Walk { heading_rad: heading, left_m: left, blocked_since_s: Some(since), resume }
                         }
@@ -473,6 +475,34 @@ mod tests {
         assert!((0.15..0.35).contains(&aside_m), "a quarter metre to the left: {aside_m} (moved {moved})");
         assert!(moved.dot(forward) > 1.5, "and on ahead: {moved}");
         assert!(wrap_angle(w.mover.yaw_rad - yaw0).abs() < 0.05, "facing the way it was going: {}", w.mover.yaw_rad - yaw0);
+    }
+
+    #[test]
+    fn an_over_rotated_turn_past_6_o_clock_keeps_turning_the_way_asked() {
+        let room = crate::sim::room::Room::from_json(include_str!("../../../../fixtures/rooms/L1.json")).expect("L1 parses");
+        let target = room.targets[0].clone();
+        let opts = crate::sim::options::SimOptions::default();
+        let swept = super::super::person::Swept { clock_turn_sd_deg: 0.0, ..Default::default() };
+        let mut person = Person::draw(swept, &mut Rng::new(3));
+        // "Turn to 5 o'clock" (150 degrees right) turned 40 degrees too far: 190 degrees.
+        person.over_rotation_rad = 40f32.to_radians();
+        let body = crate::sim::BodyModel::new(person.height_m, &opts.camera, &mut Rng::new(1));
+        let mut w = GuidedWalker::new(person, Mover::new(&room, body), Touchables::new(&room, &target), Vec::new(), Rng::new(5));
+        let yaw0 = w.mover.yaw_rad;
+        w.act_on(0.0, Cue::Turn { clock: 5 });
+        let (dt, mut t, mut turned, mut leftward) = (1.0 / 60.0, 0.0, 0.0f32, false);
+        while t < 10.0 && !matches!(w.task, Task::Idle) {
+            let before = w.mover.yaw_rad;
+            w.step(t, dt as f32);
+            let step = wrap_angle(w.mover.yaw_rad - before);
+            leftward |= step > 1e-6;
+            turned += step;
+            t += dt;
+        }
+        assert!(matches!(w.task, Task::Idle), "the turn ended: {:?}", w.task);
+        assert!(!leftward, "never a moment to the left (positive yaw)");
+        assert!((turned.to_degrees() + 190.0).abs() < 0.5, "190 degrees to the right: {}", turned.to_degrees());
+        assert!((wrap_angle(w.mover.yaw_rad - yaw0).to_degrees() - 170.0).abs() < 0.5, "which faces 170 degrees to the left of the start");
     }
 
     #[test]

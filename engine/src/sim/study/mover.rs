@@ -116,6 +116,14 @@ impl Mover {
         (err - step).abs() < 1e-3
     }
 
+    /// Turn on by what is left of a turn asked for, `left_rad` (signed, positive to the left),
+    /// at `rate_rad_s` for `dt_s`, the way it was asked even past 180 degrees: what is left.
+    pub fn turn_by(&mut self, left_rad: f32, rate_rad_s: f32, dt_s: f32) -> f32 {
+        let step = left_rad.clamp(-rate_rad_s * dt_s, rate_rad_s * dt_s);
+        self.turn_toward(self.yaw_rad + step, rate_rad_s, dt_s, false);
+        left_rad - step
+    }
+
     /// Walk along `heading_rad` for `dt_s` at `speed`, with the cane ahead. Returns what
     /// happened and the distance moved.
     pub fn walk(&mut self, heading_rad: f32, speed_m_s: f32, step_m: f32, dt_s: f32, person: &Person, rng: &mut Rng) -> (Stride, f32) {
