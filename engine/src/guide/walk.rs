@@ -231,8 +231,9 @@ pub struct WalkGuide {
     /// While a turn asked for is being made: its side, the smallest |angle| to the waypoint so
     /// far, and when it last shrank.
     turn_progress: Option<(f32, f32, f64)>,
-    /// "Found ... To go round, turn to 4 o'clock": the turn the lock asked for, taken as this
-    /// guide's own first turn on its next frame (not asked for again as the user sets off).
+    /// The turn the lock asked for ("found, at 11 o'clock", or "To go round, turn to 4
+    /// o'clock"), taken as this guide's own first turn on its next frame while the way is
+    /// within an hour of it (not asked for again as the user makes it).
     found_turn: Option<u8>,
     /// The waypoint the user turned toward as asked: while it is the one walked to, the ahead
     /// sector is `TURNED_IN_AHEAD_DEG` wide (until a corner or a correction), so the
@@ -347,8 +348,8 @@ impl WalkGuide {
         if let (Phrase::ObstacleAhead { keep, .. }, Some(l)) = (phrase, self.latest) {
             self.keep_side = Some((*keep, l.body_m));
         }
-        if let Phrase::Found { way: Some(clock), .. } = phrase {
-            self.found_turn = Some(*clock);
+        if let Phrase::Found { clock, way, .. } = phrase {
+            self.found_turn = Some(way.unwrap_or(*clock));
         }
         let is_direction = matches!(
             phrase,
@@ -627,9 +628,10 @@ impl WalkGuide {
         // only stop them mid-turn, so the one given stands until they overshoot or stop turning.
         let found_turn = self.found_turn.take();
         if !self.ahead(angle, to) {
-            // The lock's "turn to 4 o'clock" stands as if this guide had said it, while the way
-            // is still within an hour of it: said again 0.2 s into the turn, it stopped the
-            // user, who then turned 4 o'clock from there.
+            // The lock's "at 11 o'clock" (or "turn to 4 o'clock") stands as if this guide had
+            // said it, while the way is within an hour of it: "Turn to 11 o'clock. Walk 8
+            // steps." said 0.2 s into the turn stopped the user, who then turned 11 o'clock
+            // again from there (and was told "Turn to 2 o'clock").
             if let Some(found) = found_turn.filter(|_| self.offered_clock.is_none()) {
                 let hours = (i32::from(found) - i32::from(clock)).rem_euclid(12);
                 if hours.min(12 - hours) <= 1 {
@@ -1309,9 +1311,17 @@ mod reroute_tests {
         let said: Vec<Phrase> = said_after(Some(&found), 6.0, (0.0, 0.0), &target, pose, |_, _| (way.clone(), 1, &open)).into_iter().map(|(_, p)| p).collect();
         assert!(!said.iter().any(|p| matches!(p, Phrase::TurnAndWalk { .. } | Phrase::TurnTo { .. })), "{said:?}");
         assert!(matches!(said.first(), Some(Phrase::WalkAhead { .. })), "once facing it, the steps: {said:?}");
-        // Without it (the lock said only where the object is), the guide asks for the turn.
-        let unasked: Vec<Phrase> = said_after(None, 6.0, (0.0, 0.0), &target, pose, |_, _| (way.clone(), 1, &open)).into_iter().map(|(_, p)| p).collect();
-        assert!(matches!(unasked.first(), Some(Phrase::TurnAndWalk { clock: 4, .. })), "{unasked:?}");
+        // So with the object itself at 4 o'clock and the way there.
+        let at_4 = Phrase::Found { object: "cup".into(), support: crate::phrase::Support::Unknown, clock: 4, steps: 3, certain: true, way: None };
+        let said: Vec<Phrase> = said_after(Some(&at_4), 6.0, (0.0, 0.0), &target, pose, |_, _| (way.clone(), 1, &open)).into_iter().map(|(_, p)| p).collect();
+        assert!(matches!(said.first(), Some(Phrase::WalkAhead { .. })), "{said:?}");
+        // With the object at 1 o'clock and the way at 4 (not said), or nothing heard, the
+        // guide asks for the turn.
+        let at_1 = Phrase::Found { object: "cup".into(), support: crate::phrase::Support::Unknown, clock: 1, steps: 3, certain: true, way: None };
+        for heard in [Some(&at_1), None] {
+            let unasked: Vec<Phrase> = said_after(heard, 6.0, (0.0, 0.0), &target, pose, |_, _| (way.clone(), 1, &open)).into_iter().map(|(_, p)| p).collect();
+            assert!(matches!(unasked.first(), Some(Phrase::TurnAndWalk { clock: 4, .. })), "{unasked:?}");
+        }
     }
 
     #[test]

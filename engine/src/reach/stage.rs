@@ -556,9 +556,14 @@ pub fn tactile_gist(description: &str) -> String {
     out
 }
 
-/// The same touch landmarks, in the same order, as said (case and spacing aside).
+/// The same touch landmarks, in the same order, as said: case, spacing and a leading article
+/// aside ("small table edge" is said as "the small table edge", as the LLM names it).
 fn same_landmarks(heard: &[String], new: &[String]) -> bool {
-    heard.len() == new.len() && heard.iter().zip(new).all(|(a, b)| a.trim().eq_ignore_ascii_case(b.trim()))
+    fn bare(a: &str) -> String {
+        let a = a.trim().to_lowercase();
+        ["the ", "a ", "an "].iter().find_map(|p| a.strip_prefix(p)).map_or(a.clone(), |rest| rest.trim_start().to_string())
+    }
+    heard.len() == new.len() && heard.iter().zip(new).all(|(a, b)| bare(a) == bare(b))
 }
 
 /// Whether the centre of the target box's image is in the camera's image.
@@ -663,8 +668,9 @@ mod tests {
             description: "Cool metal.".into(),
             generic: false,
         };
-        // The same landmarks, differently cased, with no placement: nothing new to hear.
-        assert!(s.set_route(route(&["The table edge", "cup "], "")).is_empty());
+        // The same landmarks, differently cased or with an article, with no placement: nothing
+        // new to hear (both are said "Find the table edge, then the cup").
+        assert!(s.set_route(route(&["The table edge", "the cup "], "")).is_empty());
         assert_eq!(s.route().map(|r| r.description.clone()), Some("Cool metal.".to_string()), "the LLM's route is kept all the same");
         // The same landmarks with a placement the user has not heard: said.
         let placed = s.set_route(route(&["the table edge", "cup"], "two palms in, left of the mug"));
