@@ -633,8 +633,7 @@ impl WalkGuide {
             // steps." said 0.2 s into the turn stopped the user, who then turned 11 o'clock
             // again from there (and was told "Turn to 2 o'clock").
             if let Some(found) = found_turn.filter(|_| self.offered_clock.is_none()) {
-                let hours = (i32::from(found) - i32::from(clock)).rem_euclid(12);
-                if hours.min(12 - hours) <= 1 {
+                if crate::speech::sector_distance(found, clock) <= 1 {
                     self.offered_clock = Some(clock);
                     self.turn_progress = Some((angle.signum(), angle.abs(), v.t_s));
                 }

@@ -54,7 +54,7 @@ impl DirectionHysteresis {
 }
 
 /// Sectors between two clock hours the short way round (12 and 1 are one apart).
-fn sector_distance(a: u8, b: u8) -> u8 {
+pub(crate) fn sector_distance(a: u8, b: u8) -> u8 {
     let d = (i16::from(a) - i16::from(b)).rem_euclid(12) as u8;
     d.min(12 - d)
 }

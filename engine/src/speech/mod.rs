@@ -28,6 +28,7 @@ mod tests;
 
 pub use class::{SpeechClass, SpeechItem};
 pub(crate) use class::spoken_direction;
+pub(crate) use hysteresis::sector_distance;
 pub use duration::{estimate_speech_duration_s, ENGLISH_WORDS_PER_S, MANDARIN_UNITS_PER_S};
 pub use hysteresis::DIRECTION_DWELL_S;
 pub use memory::MAX_REMEMBERED_CONTENTS;

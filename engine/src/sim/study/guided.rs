@@ -443,16 +443,20 @@ impl Walker for GuidedWalker {
 mod tests {
     use super::*;
 
-    #[test]
-    fn keep_left_shifts_the_walk_aside_and_carries_on_the_way_it_was_going() {
+    /// A walker at L1's door for the person drawn with `swept`, changed by `adjust`.
+    fn walker_at_the_door(swept: super::super::person::Swept, adjust: impl FnOnce(&mut Person)) -> GuidedWalker {
         let room = crate::sim::room::Room::from_json(include_str!("../../../../fixtures/rooms/L1.json")).expect("L1 parses");
         let target = room.targets[0].clone();
         let opts = crate::sim::options::SimOptions::default();
-        let swept = super::super::person::Swept { veer_scale: 0.0, ..Default::default() };
-        let person = Person::draw(swept, &mut Rng::new(3));
+        let mut person = Person::draw(swept, &mut Rng::new(3));
+        adjust(&mut person);
         let body = crate::sim::BodyModel::new(person.height_m, &opts.camera, &mut Rng::new(1));
-        let mover = Mover::new(&room, body);
-        let mut w = GuidedWalker::new(person, mover, Touchables::new(&room, &target), Vec::new(), Rng::new(5));
+        GuidedWalker::new(person, Mover::new(&room, body), Touchables::new(&room, &target), Vec::new(), Rng::new(5))
+    }
+
+    #[test]
+    fn keep_left_shifts_the_walk_aside_and_carries_on_the_way_it_was_going() {
+        let mut w = walker_at_the_door(super::super::person::Swept { veer_scale: 0.0, ..Default::default() }, |_| {});
         // At the door, facing north (-z): 6 steps ahead, then "keep left" after a stride.
         let (start, yaw0) = (w.mover.pos_m, w.mover.yaw_rad);
         let forward = glam::Vec2::new(-yaw0.sin(), -yaw0.cos());
@@ -479,15 +483,9 @@ mod tests {
 
     #[test]
     fn an_over_rotated_turn_past_6_o_clock_keeps_turning_the_way_asked() {
-        let room = crate::sim::room::Room::from_json(include_str!("../../../../fixtures/rooms/L1.json")).expect("L1 parses");
-        let target = room.targets[0].clone();
-        let opts = crate::sim::options::SimOptions::default();
-        let swept = super::super::person::Swept { clock_turn_sd_deg: 0.0, ..Default::default() };
-        let mut person = Person::draw(swept, &mut Rng::new(3));
         // "Turn to 5 o'clock" (150 degrees right) turned 40 degrees too far: 190 degrees.
-        person.over_rotation_rad = 40f32.to_radians();
-        let body = crate::sim::BodyModel::new(person.height_m, &opts.camera, &mut Rng::new(1));
-        let mut w = GuidedWalker::new(person, Mover::new(&room, body), Touchables::new(&room, &target), Vec::new(), Rng::new(5));
+        let swept = super::super::person::Swept { clock_turn_sd_deg: 0.0, ..Default::default() };
+        let mut w = walker_at_the_door(swept, |p| p.over_rotation_rad = 40f32.to_radians());
         let yaw0 = w.mover.yaw_rad;
         w.act_on(0.0, Cue::Turn { clock: 5 });
         let (dt, mut t, mut turned, mut leftward) = (1.0 / 60.0, 0.0, 0.0f32, false);
