@@ -83,6 +83,8 @@ pub struct Engine {
     /// Where the user scanned, and the exploration leg being walked (start, length, when said).
     explorer: crate::guide::explore::Explorer,
     explore_leg: Option<ExploreLeg>,
+    /// The leg's instruction while it waits to be said (`UnsaidLeg`).
+    unsaid_leg: Option<crate::guide::leg::UnsaidLeg>,
     /// Plans the search tour's routes (apart from the walking stage's planner, whose route to
     /// the target it must not disturb).
     tour_planner: crate::plan::route::RoutePlanner,
@@ -157,6 +159,7 @@ impl Engine {
             search_said_s: 0.0,
             explorer: crate::guide::explore::Explorer::default(),
             explore_leg: None,
+            unsaid_leg: None,
             tour_planner: crate::plan::route::RoutePlanner::default(),
             scanned_at_reminder_rad: 0.0,
             told_checking: false,
@@ -349,6 +352,12 @@ impl Engine {
         &self.ground
     }
 
+    /// The search leg being walked, if any: where it ends and the scan spot or glimpse its tour
+    /// goes on to (world x, z). For the study's trace.
+    pub(crate) fn search_leg_m(&self) -> Option<(glam::Vec2, Option<glam::Vec2>)> {
+        self.explore_leg.as_ref().map(|leg| (leg.end_m(), self.explorer.goal_m()))
+    }
+
     pub(crate) fn frames(&self) -> &FrameStore {
         &self.frames
     }
@@ -466,6 +475,12 @@ impl Engine {
         let camera = frame.world_from_camera.translation();
         let body = crate::guide::walk::WalkGuide::body_m(glam::Vec2::new(camera.x, camera.z), fw);
         self.explorer.on_pose(body, fw);
+        // A leg's instruction still waiting is kept to the way the user faces now.
+        if self.explore_leg.is_some() {
+            if let Some(phrase) = self.unsaid_leg.as_mut().and_then(|u| u.reaimed(fw)) {
+                self.say(t_s, phrase);
+            }
+        }
         // At the end of a leg (close to its end, or time for it passed): scan here. On the way,
         // a user who heads elsewhere (they were still turning while the leg was said, or veered)
         // is turned back toward its end.
@@ -508,7 +523,10 @@ impl Engine {
                 LegStep::Correct { clock, to_end_m } => {
                     let steps = self.walk.steps_for(to_end_m);
                     let then_scan = self.explorer.goal_m().is_none();
-                    self.say(t_s, Phrase::Explore { clock, steps, then_scan });
+                    let direction = (leg.end_m() - body).try_normalize().unwrap_or(fw);
+                    let unsaid = crate::guide::leg::UnsaidLeg { direction, clock, steps, then_scan, detour: false };
+                    self.unsaid_leg = Some(unsaid);
+                    self.say(t_s, unsaid.phrase());
                 }
                 LegStep::OnCourse => {}
             }
@@ -562,8 +580,9 @@ impl Engine {
         let end_m = body + leg.direction * leg.distance_m;
         self.explore_leg = Some(ExploreLeg::new(end_m, leg.distance_m, body, t_s));
         self.search_said_s = t_s;
-        let then_scan = leg.then_scan;
-        self.say(t_s, if detour { Phrase::Detour { clock, steps, then_scan } } else { Phrase::Explore { clock, steps, then_scan } });
+        let unsaid = crate::guide::leg::UnsaidLeg { direction: leg.direction, clock, steps, then_scan: leg.then_scan, detour };
+        self.unsaid_leg = Some(unsaid);
+        self.say(t_s, unsaid.phrase());
     }
 
     fn on_ground_events(&mut self, t_s: f64, events: Vec<GroundEvent>) {
@@ -940,6 +959,9 @@ impl Engine {
             let Some((phrase, u)) = self.speech.poll_spoken(t_s, self.config.language) else {
                 break;
             };
+            if matches!(phrase, Phrase::Explore { .. } | Phrase::Detour { .. }) {
+                self.unsaid_leg = None;
+            }
             self.walk.on_spoken(&phrase);
             self.reach.on_spoken(&phrase, self.speech.speaking_until_s());
             self.emit(t_s, Output::Utterance(u));
@@ -1183,4 +1205,67 @@ fn free_floor_ahead_m(grid: &crate::map::TraversabilityGrid, from_m: glam::Vec2,
 fn same_object(label: &str, object: &str) -> bool {
     let (l, o) = (label.to_lowercase(), object.to_lowercase());
     l.contains(&o) || o.contains(&l)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::guide::explore::Leg;
+    use crate::input::{Intrinsics, Pose};
+    use glam::Vec2;
+
+    /// The camera at (x, 1.3, z), turned `yaw_deg` to the right of north (-z).
+    fn frame(t_s: f64, x: f32, z: f32, yaw_deg: f32) -> CameraFrame {
+        let q = glam::Quat::from_rotation_y(-yaw_deg.to_radians());
+        CameraFrame {
+            timestamp_s: t_s,
+            world_from_camera: Pose { position_m: [x, 1.3, z], orientation_xyzw: q.to_array() },
+            intrinsics: Intrinsics { fx: 1400.0, fy: 1400.0, cx: 960.0, cy: 720.0, width_px: 1920, height_px: 1440 },
+            tracking: TrackingState::Normal,
+            depth_size: None,
+            depth_m: Vec::new(),
+            confidence: Vec::new(),
+        }
+    }
+
+    fn said(e: &mut Engine) -> Vec<String> {
+        std::iter::from_fn(|| e.poll_output())
+            .filter_map(|o| match o.output {
+                Output::Utterance(u) => Some(u.text),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// A search leg due north is offered while "That is a coffee mug" is being said, the user
+    /// facing north; until it is said they face `yaw_deg`. What they hear.
+    fn leg_heard_facing(yaw_deg: f32) -> Vec<String> {
+        let mut e = Engine::new(Config::default());
+        e.stage = Stage::Searching;
+        e.say(10.0, Phrase::NotIt { object: "thermos cup".into(), label: "coffee mug".into(), walking_on: false });
+        e.flush_speech(10.0);
+        assert_eq!(said(&mut e), vec!["That is a coffee mug, not the thermos cup. Keep scanning.".to_string()]);
+        let north = Vec2::new(0.0, -1.0);
+        e.start_leg(10.5, Vec2::ZERO, north, Leg { direction: north, distance_m: 2.0, then_scan: true }, false);
+        let mut heard = Vec::new();
+        for k in 0..80 {
+            let t_s = 10.6 + k as f64 * 0.1;
+            e.remind_search(t_s, &frame(t_s, 0.0, 0.0, yaw_deg));
+            e.flush_speech(t_s);
+            heard.extend(said(&mut e));
+        }
+        heard
+    }
+
+    #[test]
+    fn a_leg_said_after_other_speech_takes_its_clock_hour_from_where_the_user_faces_then() {
+        // Facing north throughout: straight ahead, as offered.
+        let straight = leg_heard_facing(0.0);
+        assert_eq!(straight.len(), 1, "{straight:?}");
+        assert!(straight[0].contains("straight ahead"), "{straight:?}");
+        // Turned to face east meanwhile (a sidestep): north is at 9 o'clock now.
+        let turned = leg_heard_facing(90.0);
+        assert_eq!(turned.len(), 1, "said once: {turned:?}");
+        assert!(turned[0].starts_with("Turn to 9 o'clock."), "{turned:?}");
+    }
 }

@@ -253,7 +253,22 @@ fn i_cannot_feel_it_after_that_is_the_thermos_cup_guides_the_hand_on() {
         }
     }
     // The recording ends as the touch is said: the answer is said once that has been heard.
-    let end_s = sim.inputs.last().map_or(0.0, |(t, _)| *t) + 10.0;
+    // The camera goes on (its last frame again, 10 a second), or the engine's "The camera has
+    // stopped" would take the answer's place whenever the touch came a little later.
+    let last_s = sim.inputs.last().map_or(0.0, |(t, _)| *t);
+    let last_frame = sim.inputs.iter().rev().find_map(|(t, i)| if let Input::Frame(f) = i { Some((*t, f.clone())) } else { None });
+    if let Some((frame_t_s, frame)) = last_frame {
+        for k in 1..=50 {
+            let t = last_s + 0.1 * k as f64;
+            while let Some(d) = engine.next_timeout().filter(|d| *d <= t) {
+                engine.handle_timeout(d);
+            }
+            let mut f = frame.clone();
+            f.timestamp_s += t - frame_t_s;
+            let _ = engine.handle_input(t, Input::Frame(f));
+        }
+    }
+    let end_s = last_s + 10.0;
     while let Some(d) = engine.next_timeout().filter(|d| *d <= end_s) {
         engine.handle_timeout(d);
     }
@@ -261,6 +276,9 @@ fn i_cannot_feel_it_after_that_is_the_thermos_cup_guides_the_hand_on() {
         out.push(e);
     }
     let spoken: Vec<(f64, String)> = out.iter().filter_map(|e| if let Output::Utterance(u) = &e.output { Some((e.t_s, u.text.clone())) } else { None }).collect();
+    for (t, s) in &spoken { eprintln!("SPOKEN {t:.2} {s}"); }
+    for e in &out { if let Output::StageChanged { .. } | Output::TargetLocked(_) = &e.output { eprintln!("EV {:.2} {:?}", e.t_s, e.output); } }
+    eprintln!("AT {:?}", asked_after_reached_s);
     assert!(spoken.iter().any(|(_, s)| s == "I have not found anything yet."), "nothing to feel while searching: {spoken:#?}");
     let at = asked_after_reached_s.expect("the scripted walker reaches the thermos");
     // Still the thermos (no new search), guided on from where the hand is.

@@ -152,6 +152,13 @@ impl Entity {
     }
 
     /// A detector box matched to this entity, with its view for the vote.
+    /// Forget the measurements so far and start again from `m` (the box had grown over two
+    /// objects).
+    pub fn restart_measurements(&mut self, m: &BoxMeasurement) {
+        self.measurements.clear();
+        self.add_measurement(m);
+    }
+
     pub fn observe(&mut self, t_s: f64, label_key: &str, score: f32, range_m: Option<f32>, view: View) {
         self.hits += 1;
         self.misses = self.misses.saturating_sub(1);

@@ -20,9 +20,15 @@ use crate::input::{Detection, Intrinsics, Pose};
 /// Boxes that must agree before a lead is walked to: one or two are often the detector's false
 /// positives, which do not repeat in one place.
 pub const MIN_LEAD_HITS: u32 = 3;
-/// A lead not seen again for this long is forgotten (the view changed, or it was a look-alike
-/// that has since been placed and checked).
-const LEAD_MEMORY_S: f64 = 60.0;
+/// A lead in view this long (counted over the frames it was in view) without a box is
+/// forgotten: there was nothing, or the object moved. Time looking elsewhere does not count:
+/// the study's search walked to nearer look-alikes for a minute while the thermos on a chair
+/// seat was a lead behind the user, and forgot it on the way (docs/study.md).
+const LEAD_IN_VIEW_MEMORY_S: f64 = 30.0;
+/// ...and one not seen for this long is forgotten anyway: the room has changed since.
+const LEAD_MEMORY_S: f64 = 180.0;
+/// A frame counts at most this much time in view (frames far apart say little in between).
+const MAX_IN_VIEW_STEP_S: f64 = 0.5;
 /// Leads kept at most (the stalest goes first), and rays per lead (the oldest go first).
 const MAX_LEADS: usize = 16;
 const MAX_RAYS: usize = 24;
@@ -69,6 +75,10 @@ pub struct Lead {
     pub hits: u32,
     pub first_s: f64,
     pub last_s: f64,
+    /// Time in view since the last box (see [`LEAD_IN_VIEW_MEMORY_S`]), and when a frame last
+    /// counted.
+    in_view_unseen_s: f64,
+    checked_s: f64,
     rays: Vec<Ray>,
     /// Entities the depth placed in a frame that also gave this lead a box: another object
     /// than the lead's, since a detector gives one object one box. One of them on the lead's
@@ -79,7 +89,7 @@ pub struct Lead {
 
 impl Lead {
     fn new(ray: Ray) -> Lead {
-        Lead { point_m: ray.guess_m(), hits: 1, first_s: ray.t_s, last_s: ray.t_s, rays: vec![ray], beside: Vec::new() }
+        Lead { point_m: ray.guess_m(), hits: 1, first_s: ray.t_s, last_s: ray.t_s, in_view_unseen_s: 0.0, checked_s: ray.t_s, rays: vec![ray], beside: Vec::new() }
     }
 
     fn note_beside(&mut self, entity_ids: &[u32]) {
@@ -100,6 +110,7 @@ impl Lead {
         self.rays.push(ray);
         self.hits = self.hits.saturating_add(1);
         self.last_s = self.last_s.max(ray.t_s);
+        self.in_view_unseen_s = 0.0;
         if let Some(p) = nearest_point(&self.rays) {
             self.point_m = p;
         }
@@ -213,11 +224,19 @@ impl FarSightings {
         }
     }
 
-    /// Forget leads not seen for a while, and those within `reached_m` of `position_m`: from
-    /// there the depth can place the object, so the usual entity takes over (or there was
-    /// nothing).
-    pub fn prune(&mut self, t_s: f64, position_m: Vec2, reached_m: f32) {
-        self.leads.retain(|l| t_s - l.last_s <= LEAD_MEMORY_S && l.point_m.distance(position_m) > reached_m);
+    /// On a detector frame at `t_s`, before its boxes: forget leads in view (`in_view` of the
+    /// lead's point) too long without a box or not seen for very long, and those within
+    /// `reached_m` of `position_m`: from there the depth can place the object, so the usual
+    /// entity takes over (or there was nothing).
+    pub fn prune(&mut self, t_s: f64, position_m: Vec2, reached_m: f32, in_view: impl Fn(Vec2) -> bool) {
+        for l in &mut self.leads {
+            let step_s = (t_s - l.checked_s).clamp(0.0, MAX_IN_VIEW_STEP_S);
+            l.checked_s = l.checked_s.max(t_s);
+            if in_view(l.point_m) {
+                l.in_view_unseen_s += step_s;
+            }
+        }
+        self.leads.retain(|l| l.in_view_unseen_s <= LEAD_IN_VIEW_MEMORY_S && t_s - l.last_s <= LEAD_MEMORY_S && l.point_m.distance(position_m) > reached_m);
     }
 
     /// Forget leads an entity now accounts for: an object placed (and judged by the usual
@@ -278,8 +297,46 @@ mod tests {
         assert_eq!(far.leads().len(), 2);
         assert_eq!(far.agreed().len(), 1, "one box is not a lead");
         assert!(far.agreed()[0].distance(Vec2::new(4.0, -6.0)) < 1.0);
-        far.prune(100.0, Vec2::ZERO, 2.0);
-        assert!(far.leads().is_empty(), "leads not seen for a minute are forgotten");
+        far.prune(200.0, Vec2::ZERO, 2.0, |_| false);
+        assert!(far.leads().is_empty(), "leads not seen for three minutes are forgotten");
+    }
+
+    #[test]
+    fn a_lead_is_forgotten_after_half_a_minute_in_view_without_a_box_not_while_out_of_view() {
+        let object = Vec2::new(4.0, -6.0);
+        let mut far = FarSightings::default();
+        for k in 0..3 {
+            far.add(ray((0.0, 0.0), (4.0, -6.0), 7.2, k as f64 * 0.1), &[]);
+        }
+        // Two minutes of frames looking the other way (the user walked to a nearer look-alike):
+        // still a lead.
+        let mut t_s = 0.3;
+        while t_s < 120.0 {
+            far.prune(t_s, Vec2::ZERO, 2.0, |p| p.x < 0.0);
+            t_s += 0.2;
+        }
+        assert_eq!(far.agreed().len(), 1, "out of view is not looked at");
+        assert!(far.agreed()[0].distance(object) < 1.0);
+        // Looked at, without a box, for 25 s: kept; past 30 s: gone.
+        let start_s = t_s;
+        while t_s < start_s + 25.0 {
+            far.prune(t_s, Vec2::ZERO, 2.0, |_| true);
+            t_s += 0.2;
+        }
+        assert_eq!(far.agreed().len(), 1, "a detector misses small far boxes now and then");
+        // A box again starts the count over.
+        far.add(ray((0.5, 0.0), (4.0, -6.0), 7.0, t_s), &[]);
+        let seen_s = t_s;
+        while t_s < seen_s + 25.0 {
+            far.prune(t_s, Vec2::ZERO, 2.0, |_| true);
+            t_s += 0.2;
+        }
+        assert_eq!(far.agreed().len(), 1, "counted from the last box");
+        while t_s < seen_s + 31.0 {
+            far.prune(t_s, Vec2::ZERO, 2.0, |_| true);
+            t_s += 0.2;
+        }
+        assert!(far.agreed().is_empty(), "half a minute looked at without a box");
     }
 
     #[test]
@@ -318,9 +375,9 @@ mod tests {
         for k in 0..3 {
             far.add(ray((0.0, 0.0), (0.0, -6.0), 6.0, k as f64), &[]);
         }
-        far.prune(3.0, Vec2::new(0.0, -3.0), 2.0);
+        far.prune(3.0, Vec2::new(0.0, -3.0), 2.0, |_| true);
         assert_eq!(far.agreed().len(), 1);
-        far.prune(3.0, Vec2::new(0.0, -4.5), 2.0);
+        far.prune(3.0, Vec2::new(0.0, -4.5), 2.0, |_| true);
         assert!(far.agreed().is_empty());
     }
 

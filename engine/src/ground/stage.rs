@@ -23,7 +23,7 @@
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
 
-use super::associate::{assign, footprints_compatible, match_score, overlap_3d, project_box};
+use super::associate::{assign, footprints_compatible, iou, match_score, overlap_3d, project_box};
 use super::entity::{Entity, EntityStatus, Opinion};
 use super::extract::{measure_box, BoxMeasurement};
 use super::llm::{identify_prompt, parse_report, LlmPurpose, LlmRequest, Neighbour, ViewRef, LLM_ATTEMPT_TIMEOUT_S, LLM_DEADLINE_S, OBJECT_SCHEMA_NAME};
@@ -41,6 +41,9 @@ const POSE_MATCH_S: f64 = 0.02;
 pub const MAX_ENTITIES: usize = 256;
 /// A box whose placed centre is this close to an existing entity's box is that entity.
 const SAME_OBJECT_MARGIN_M: f32 = 0.04;
+/// Two boxes of one frame overlapping this much (intersection over union) are one object boxed
+/// twice (under two labels); less, two objects.
+const DUPLICATE_BOX_IOU: f32 = 0.3;
 /// Two entities are in one place when this much of the smaller box lies inside the other.
 const SAME_PLACE_OVERLAP: f32 = 0.5;
 /// A look-alike already ruled out here: a rejected entity this close, centre to centre
@@ -91,6 +94,10 @@ const PROMPT_NEIGHBOURS: usize = 5;
 const NEIGHBOUR_RADIUS_M: f32 = 1.5;
 /// A far sighting is dropped once the camera is this close to it: the depth places it there.
 const FAR_LEAD_REACHED_M: f32 = 2.0;
+/// A far lead in the picture counts as looked at (and its boxes as missed) only this close:
+/// farther, the detector boxes a thermos-sized thing now and then at best (the study's thermos
+/// on a chair seat 8 m off gave no box over a whole scan, and many from 6 m).
+const LEAD_LOOKED_AT_WITHIN_M: f32 = 6.0;
 /// Measured from this near, an entity's size is known well enough to rule it out as a lead.
 const SIZE_KNOWN_WITHIN_M: f32 = 2.5;
 /// A request whose largest view box is smaller than this (of the image side: a 20 cm thermos
@@ -225,6 +232,23 @@ pub struct GroundStage {
     /// Boxes of what may be the wanted object that the depth could not place (`sighting.rs`).
     far: FarSightings,
     counts: GroundCounts,
+    /// What became of each box of the last detection set (for the study's trace).
+    box_fates: Vec<BoxFate>,
+}
+
+/// What one detector box went to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoxFate {
+    /// An entity took it (by overlap, or its placed centre lay inside the entity).
+    Entity(u32),
+    /// It started this entity.
+    New(u32),
+    /// Placed inside an entity another box of the frame had taken: neither.
+    Inside(u32),
+    /// The depth could not place it (a far sighting, if of the wanted kind).
+    Unplaced,
+    /// The frame's pose was missing or untrustworthy.
+    NoPose,
 }
 
 impl GroundStage {
@@ -333,6 +357,7 @@ impl GroundStage {
         self.counts.detection_sets += 1;
         self.counts.boxes += dets.items.len() as u64;
         let mut events = Vec::new();
+        self.box_fates = vec![BoxFate::NoPose; dets.items.len()];
         let Some(frame) = frames.pose_at(dets.frame_timestamp_s, POSE_MATCH_S) else {
             return events;
         };
@@ -363,6 +388,8 @@ impl GroundStage {
         // Unmatched boxes: the same object as an entity whose projection missed (its box was
         // off), or a new entity.
         let mut new_entities = Vec::new();
+        // Entities whose box has grown over two objects, seen apart in this frame.
+        let mut over_two = Vec::new();
         for (d, m) in measured.iter().enumerate() {
             if matched_det[d].is_some() {
                 continue;
@@ -373,8 +400,22 @@ impl GroundStage {
                 if !matched_entity[e] {
                     matched_entity[e] = true;
                     matched_det[d] = Some(e);
+                    continue;
                 }
-                continue;
+                // Another box of this frame took the entity. The detector boxes one object
+                // once, or twice under two labels with boxes that overlap: a box apart from
+                // that one is a second object that the entity's box has grown over. Dropped,
+                // the study's thermos 0.28 m from a steel water bottle on a sofa seat was never
+                // an entity: its boxes fell inside the bottle's, ruled out (docs/study.md).
+                let taken_by = matched_det.iter().position(|m| *m == Some(e));
+                let duplicate = taken_by.and_then(|t| dets.items.get(t)).is_none_or(|t| iou(dets.items[d].box_norm, t.box_norm) >= DUPLICATE_BOX_IOU);
+                if duplicate {
+                    if let (Some(fate), Some(entity)) = (self.box_fates.get_mut(d), self.entities.get(e)) {
+                        *fate = BoxFate::Inside(entity.id);
+                    }
+                    continue;
+                }
+                over_two.push(e);
             }
             new_entities.push(d);
         }
@@ -387,11 +428,22 @@ impl GroundStage {
             // picture and its top alone would make it a cap).
             match &measured[d] {
                 Some(m) if m.truncated => entity.seen_cut = true,
+                // Grown over two objects: it keeps the box of the one that took it, or the
+                // other's entity, inside it, is taken for the same object placed twice
+                // (`contradicted_in_place`) and neither is locked.
+                Some(m) if over_two.contains(&e) => entity.restart_measurements(m),
                 Some(m) => entity.add_measurement(m),
                 None => {}
             }
             let view = make_view(dets.frame_timestamp_s, det, measured[d].as_ref(), entity.centre_m, camera_m, angular_speed);
             entity.observe(t_s, &label_key(&det.label), det.score, measured[d].map(|m| m.range_m), view);
+        }
+        for (d, fate) in self.box_fates.iter_mut().enumerate() {
+            match (matched_det[d].and_then(|e| self.entities.get(e)), &measured[d]) {
+                (Some(e), _) => *fate = BoxFate::Entity(e.id),
+                (None, None) => *fate = BoxFate::Unplaced,
+                (None, Some(_)) => {}
+            }
         }
         self.far_sightings(t_s, dets, frame, &measured, &matched_det);
         for d in new_entities {
@@ -400,6 +452,9 @@ impl GroundStage {
             };
             let id = self.next_entity_id;
             self.next_entity_id = self.next_entity_id.wrapping_add(1);
+            if let Some(fate) = self.box_fates.get_mut(d) {
+                *fate = BoxFate::New(id);
+            }
             let mut entity = Entity::new(id, t_s, m);
             let view = make_view(dets.frame_timestamp_s, det, Some(m), entity.centre_m, camera_m, angular_speed);
             entity.observe(t_s, &label_key(&det.label), det.score, Some(m.range_m), view);
@@ -421,7 +476,9 @@ impl GroundStage {
             return;
         };
         let camera_m = frame.world_from_camera.translation();
-        self.far.prune(t_s, Vec2::new(camera_m.x, camera_m.z), FAR_LEAD_REACHED_M);
+        let camera_from_world = frame.world_from_camera.to_affine().inverse();
+        let in_view = |lead_m: Vec2| lead_in_view(&camera_from_world, &frame.intrinsics, camera_m.y, lead_m);
+        self.far.prune(t_s, Vec2::new(camera_m.x, camera_m.z), FAR_LEAD_REACHED_M, in_view);
         // Entities of the wanted kind (or its stand-ins): the ones that may account for a lead.
         let of_kind = |e: &Entity| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy);
         // Placed objects of that kind are judged as entities; a lead toward one of them adds
@@ -932,6 +989,16 @@ impl GroundStage {
         self.far.agreed()
     }
 
+    /// What became of each box of the last detection set, in its order.
+    pub fn box_fates(&self) -> &[BoxFate] {
+        &self.box_fates
+    }
+
+    /// The entity with this id, if still kept.
+    pub fn entity(&self, id: u32) -> Option<&Entity> {
+        self.entities.iter().find(|e| e.id == id)
+    }
+
     /// Entities worth naming around `position_m` (world x, z), nearest first.
     pub fn nearby(&self, position_m: Vec2, limit: usize) -> Vec<(String, Vec3)> {
         let mut list: Vec<(f32, String, Vec3)> = self
@@ -973,6 +1040,19 @@ impl GroundStage {
 /// weight) matches the wanted thing: a chair once boxed as a "cup" is no cup.
 fn detector_level(local: &[super::vote::Fused], wanted: &Wanted) -> Match {
     local.iter().take(2).filter(|f| f.score >= 0.2).map(|f| wanted.matches(&f.key)).max().unwrap_or(Match::None)
+}
+
+/// Whether a far lead at `lead_m` (world x, z; its height unknown) is in the picture of the
+/// camera at `camera_from_world`, `camera_y_m` high, within [`LEAD_LOOKED_AT_WITHIN_M`]: on
+/// the floor, at table height or on a shelf below the camera. The detector could have boxed it
+/// there (unless something hides it).
+fn lead_in_view(camera_from_world: &glam::Affine3A, intrinsics: &crate::input::Intrinsics, camera_y_m: f32, lead_m: Vec2) -> bool {
+    const BELOW_CAMERA_M: [f32; 3] = [0.3, 0.7, 1.1];
+    let (w, h) = (intrinsics.width_px as f32, intrinsics.height_px as f32);
+    BELOW_CAMERA_M.iter().any(|below_m| {
+        let p = camera_from_world.transform_point3(Vec3::new(lead_m.x, camera_y_m - below_m, lead_m.y));
+        p.length() <= LEAD_LOOKED_AT_WITHIN_M && intrinsics.project(p).is_some_and(|px| (0.0..=w).contains(&px.x) && (0.0..=h).contains(&px.y))
+    })
 }
 
 /// Whether the entity has unsent views enough for a request: `FIRST_REQUEST_VIEWS` for the

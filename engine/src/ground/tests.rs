@@ -106,6 +106,39 @@ fn both() -> Vec<(Vec3, Vec3)> {
 }
 
 #[test]
+fn a_second_object_inside_an_entity_grown_over_both_becomes_its_own_entity() {
+    // A steel water bottle 0.25 m right of the thermos, and an entity whose measured box has
+    // grown over both (here: measured on one wider thing first). Then each gets its own box.
+    // The study's thermos beside a steel water bottle on a sofa seat never became an entity:
+    // its boxes fell inside the bottle's, which another box had taken, and were dropped.
+    const BOTTLE: (Vec3, Vec3) = (Vec3::new(0.05, -0.35, -2.5), Vec3::new(0.035, 0.105, 0.035));
+    let over_both = (Vec3::new(-0.06, -0.35, -2.5), Vec3::new(0.12, 0.105, 0.04));
+    let mut rig = Rig::new(false);
+    for _ in 0..15 {
+        rig.frame(&[over_both], &[("bottle", 0.6, over_both)]);
+    }
+    assert_eq!(rig.engine.ground().entities().len(), 1);
+    for _ in 0..7 {
+        rig.frame(&[THERMOS, BOTTLE], &[("bottle", 0.8, BOTTLE), ("cup", 0.7, THERMOS)]);
+    }
+    let entities = rig.engine.ground().entities();
+    assert_eq!(entities.len(), 2, "{entities:?}");
+    let own = entities.iter().filter(|e| e.hits == 7 && (e.centre_m.x - THERMOS.0.x).abs() < 0.05 || e.hits == 7 && (e.centre_m.x - BOTTLE.0.x).abs() < 0.05).count();
+    assert_eq!(own, 1, "one of the two has its own entity from its first box: {entities:?}");
+    // And the entity grown over both keeps the other's box only: the two do not overlap (else
+    // each would be taken for the other placed twice, and neither locked).
+    assert!(entities.iter().all(|e| e.size_m().0 < 0.12), "{entities:?}");
+    assert!(crate::ground::associate::overlap_3d(&entities[0], &entities[1]) < 0.01, "{entities:?}");
+    // One object boxed twice under two labels (the boxes overlap) is still one entity.
+    let mut rig = Rig::new(false);
+    for k in 0..15 {
+        let twice = [("cup", 0.8, THERMOS), ("bottle", 0.5, (THERMOS.0, THERMOS.1 * 1.1))];
+        rig.frame(&[THERMOS], &twice[..if k < 5 { 1 } else { 2 }]);
+    }
+    assert_eq!(rig.engine.ground().entities().len(), 1, "{:?}", rig.engine.ground().entities());
+}
+
+#[test]
 fn two_cups_side_by_side_are_two_entities() {
     let mut rig = Rig::new(false);
     for _ in 0..10 {

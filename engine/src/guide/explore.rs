@@ -261,7 +261,7 @@ impl Explorer {
     /// The first leg toward the first of `leads` there is a way to: along a planned route, else
     /// a straight one where the map is open.
     fn toward_lead(&mut self, grid: &TraversabilityGrid, planner: &mut RoutePlanner, position_m: Vec2, body_radius_m: f32, user_height_m: f32, leads: &[Vec2]) -> Option<Leg> {
-        self.lead_route_leg(grid, planner, position_m, user_height_m, leads).or_else(|| self.lead_leg(grid, position_m, body_radius_m, leads))
+        self.lead_route_leg(grid, planner, position_m, body_radius_m, user_height_m, leads).or_else(|| self.lead_leg(grid, position_m, body_radius_m, leads))
     }
 
     /// Whether a scan is done; if so, remember where and start the turn count over.
@@ -279,10 +279,16 @@ impl Explorer {
     }
 
     /// Toward the first of `leads` (at most [`LEADS_PLANNED`]) the planner finds a way to, leg
-    /// by leg without a scan at the route's turns (`continue_tour` goes on to its end).
-    fn lead_route_leg(&mut self, grid: &TraversabilityGrid, planner: &mut RoutePlanner, position_m: Vec2, user_height_m: f32, leads: &[Vec2]) -> Option<Leg> {
+    /// by leg without a scan at the route's turns (`continue_tour` goes on to its end). One
+    /// nearer than a route would end is walked to straight where the map is open, in its turn:
+    /// the nearest first.
+    fn lead_route_leg(&mut self, grid: &TraversabilityGrid, planner: &mut RoutePlanner, position_m: Vec2, body_radius_m: f32, user_height_m: f32, leads: &[Vec2]) -> Option<Leg> {
         for lead in leads.iter().take(LEADS_PLANNED) {
             if lead.distance(position_m) < tour::LEAD_ROUTE_END_M {
+                if let Some(leg) = self.lead_leg(grid, position_m, body_radius_m, std::slice::from_ref(lead)) {
+                    self.goal_m = None;
+                    return Some(leg);
+                }
                 continue;
             }
             let Some(waypoints) = tour::route_toward(planner, grid, position_m, *lead, user_height_m) else {
@@ -297,12 +303,19 @@ impl Explorer {
         None
     }
 
+    /// A straight leg toward the first of `leads` the map leaves open, ending
+    /// `LEAD_STANDOFF_M` short of it. A lead nearer than that leg's least length (and not yet
+    /// reached, see `FAR_LEAD_REACHED_M`) gets a short one to `LOOK_CLOSER_STANDOFF_M`: no
+    /// longer leg reaches it and no box of it came from here, so it is out of view, and the
+    /// study's search toured away from a thermos 2.4 m behind the user's scan.
     fn lead_leg(&self, grid: &TraversabilityGrid, position_m: Vec2, body_radius_m: f32, leads: &[Vec2]) -> Option<Leg> {
         leads.iter().find_map(|lead| {
             let to = *lead - position_m;
             let dir = to.try_normalize()?;
-            let distance_m = (to.length() - LEAD_STANDOFF_M).min(walkable_m(grid, position_m, dir, body_radius_m) - STOP_SHORT_M).min(MAX_LEAD_LEG_M);
-            (distance_m >= MIN_LEG_M).then_some(Leg { direction: dir, distance_m, then_scan: true })
+            let near = to.length() - LEAD_STANDOFF_M < MIN_LEG_M;
+            let (standoff_m, min_leg_m) = if near { (LOOK_CLOSER_STANDOFF_M, MIN_LOOK_CLOSER_LEG_M) } else { (LEAD_STANDOFF_M, MIN_LEG_M) };
+            let distance_m = (to.length() - standoff_m).min(walkable_m(grid, position_m, dir, body_radius_m) - STOP_SHORT_M).min(MAX_LEAD_LEG_M);
+            (distance_m >= min_leg_m).then_some(Leg { direction: dir, distance_m, then_scan: true })
         })
     }
 
@@ -516,6 +529,29 @@ pub(crate) mod tests {
         scan(&mut e, near_wall);
         let other = e.next_leg(&grid, near_wall, 0.3, &[Vec2::new(5.0, 1.0)]).expect("a leg");
         assert!(other.direction.x < 0.9, "not into the wall: {other:?}");
+    }
+
+    #[test]
+    fn a_lead_nearer_than_a_lead_leg_but_not_reached_gets_a_short_leg_before_farther_ones() {
+        // The study's thermos on a corner shelf, a far lead 2.4 m behind the scan that had just
+        // ruled out the water bottle beside it: too near for the 1.5 m standoff and a 1 m leg,
+        // too far for the depth to have placed it unseen. It was left for a tour elsewhere.
+        let grid = room_grid(|_, _| false);
+        let mut planner = RoutePlanner::default();
+        let mut e = Explorer::default();
+        let at = Vec2::new(2.0, 2.0);
+        scan(&mut e, at);
+        let near = Vec2::new(2.0, 4.4);
+        let farther = Vec2::new(7.0, 2.0);
+        let leg = e.next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[near, farther]).expect("a leg");
+        assert!(leg.direction.y > 0.99 && leg.then_scan, "straight toward the near lead, a scan there: {leg:?}");
+        assert!((leg.distance_m - 1.4).abs() < 1e-3, "to 1 m from it: {leg:?}");
+        assert!(e.goal_m().is_none(), "no tour goes on from it");
+        // 1.4 m from it, a leg to 1 m would be under half a metre: on to the next lead.
+        let close = Vec2::new(2.0, 3.0);
+        scan(&mut e, close);
+        let next = e.next_tour_leg(&grid, &mut planner, close, 0.3, 1.70, &[near, farther]).expect("a leg");
+        assert!(next.direction.x > 0.5, "on to the farther lead: {next:?}");
     }
 
     #[test]

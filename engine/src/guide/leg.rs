@@ -128,6 +128,44 @@ impl ExploreLeg {
     }
 }
 
+/// A leg's instruction offered and not yet said (it waits while something else is said). The
+/// clock hour is the way relative to where the user faced when it was offered; one who turns
+/// meanwhile (a sidestep round what stopped them, the end of an earlier turn) would take it
+/// from where they face once they hear it. The study's participant sidestepped while "Turn to
+/// 11 o'clock" waited behind "That is a coffee mug, not the thermos cup.", then heard it facing
+/// 135 degrees away from where it was meant, and walked off the other way.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UnsaidLeg {
+    /// The way to walk (world, unit).
+    pub direction: Vec2,
+    pub clock: u8,
+    pub steps: u32,
+    pub then_scan: bool,
+    /// Said as a way round what stopped the user.
+    pub detour: bool,
+}
+
+impl UnsaidLeg {
+    pub fn phrase(&self) -> crate::phrase::Phrase {
+        let UnsaidLeg { clock, steps, then_scan, .. } = *self;
+        if self.detour {
+            crate::phrase::Phrase::Detour { clock, steps, then_scan }
+        } else {
+            crate::phrase::Phrase::Explore { clock, steps, then_scan }
+        }
+    }
+
+    /// The instruction again, its clock hour from `facing` (world, unit), if that hour differs
+    /// from the one waiting.
+    pub fn reaimed(&mut self, facing: Vec2) -> Option<crate::phrase::Phrase> {
+        let clock = clock_hour(signed_angle_deg(facing, self.direction));
+        (clock != self.clock).then(|| {
+            self.clock = clock;
+            self.phrase()
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

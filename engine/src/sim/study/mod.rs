@@ -29,6 +29,7 @@ use super::oracle::{LlmOracle, OracleOptions};
 use super::room::Room;
 use super::run::Simulator;
 use super::{BodyModel, SimError, Walker};
+use crate::ground::stage::BoxFate;
 use crate::input::{Input, SettingsPatch};
 use crate::output::{Cue, Output};
 use crate::rng::Rng;
@@ -288,6 +289,8 @@ fn run_engine(
     // And the placed look-alikes still in question (where, hits, LLM answers), whenever one
     // is added, moves or is answered about.
     let mut traced_placed: Vec<(u32, [i32; 2], usize)> = Vec::new();
+    // And each search leg as it starts: where it ends and where its tour goes on to.
+    let mut traced_leg: Option<[i32; 4]> = None;
     while let Some((t_s, input)) = sim.next() {
         if let Some(t) = trace.as_deref_mut() {
             let leads = engine.ground().far_leads();
@@ -311,6 +314,18 @@ fn run_engine(
                 t.push(format!("  {t_s:7.3}   engine placed leads: [{}]", shown.join("; ")));
                 traced_placed = placed;
             }
+            let leg = engine.search_leg_m();
+            let cells = leg.map(|(end, goal)| {
+                let goal = goal.unwrap_or(glam::Vec2::splat(-99.0));
+                [(end.x * 2.0).round() as i32, (end.y * 2.0).round() as i32, (goal.x * 2.0).round() as i32, (goal.y * 2.0).round() as i32]
+            });
+            if cells != traced_leg {
+                if let Some((end, goal)) = leg {
+                    let goal = goal.map_or_else(|| "a scan there".to_string(), |g| format!("on to ({:.1}, {:.1})", g.x, g.y));
+                    t.push(format!("  {t_s:7.3}   engine search leg to ({:.1}, {:.1}), {goal}", end.x, end.y));
+                }
+                traced_leg = cells;
+            }
             if let Some(route) = engine.walk().snapshot().route {
                 let turns: Vec<[i32; 2]> = route.waypoints_m.iter().skip(1).map(|p| [(p[0] * 10.0).round() as i32, (p[1] * 10.0).round() as i32]).collect();
                 if turns != traced_turns {
@@ -328,7 +343,28 @@ fn run_engine(
             drain(&mut engine, sim, &mut oracle, inbox, &mut voice, trace.as_deref_mut());
         }
         let hand = matches!(input, Input::HandPose(_));
+        // The target's boxes in a detection set, to trace what the engine made of them.
+        let target_boxes: Vec<usize> = match (&input, trace.is_some()) {
+            (Input::Detections(d), true) => {
+                d.items.iter().enumerate().filter(|(_, b)| sim.detection_owner(d.frame_timestamp_s, b.box_norm) == Some(crate::sim::scene::Owner::Target)).map(|(i, _)| i).collect()
+            }
+            _ => Vec::new(),
+        };
         let _ = engine.handle_input(t_s, input);
+        if let Some(t) = trace.as_deref_mut() {
+            for i in target_boxes {
+                let fate = engine.ground().box_fates().get(i).copied();
+                let status = |id: u32| engine.ground().entity(id).map_or_else(|| "forgotten".to_string(), |e| format!("{:?} {}", e.status, crate::ground::stage::display_label(e)));
+                let said = match fate {
+                    Some(BoxFate::Entity(id)) => format!("to #{id} ({})", status(id)),
+                    Some(BoxFate::New(id)) => format!("started #{id}"),
+                    Some(BoxFate::Inside(id)) => format!("dropped inside #{id} ({})", status(id)),
+                    Some(BoxFate::Unplaced) => "not placed".to_string(),
+                    Some(BoxFate::NoPose) | None => "no pose".to_string(),
+                };
+                t.push(format!("  {t_s:7.3}   target box {said}"));
+            }
+        }
         if hand {
             if let Some(t) = trace.as_deref_mut() {
                 let truth = sim.truth().last().and_then(|f| f.palm_center_room_m);
