@@ -1211,22 +1211,9 @@ fn same_object(label: &str, object: &str) -> bool {
 mod tests {
     use super::*;
     use crate::guide::explore::Leg;
-    use crate::input::{Intrinsics, Pose};
+    // The camera at (x, 1.3, z), turned `yaw_deg` to the right of north (-z).
+    use crate::guide::stage::tests::frame;
     use glam::Vec2;
-
-    /// The camera at (x, 1.3, z), turned `yaw_deg` to the right of north (-z).
-    fn frame(t_s: f64, x: f32, z: f32, yaw_deg: f32) -> CameraFrame {
-        let q = glam::Quat::from_rotation_y(-yaw_deg.to_radians());
-        CameraFrame {
-            timestamp_s: t_s,
-            world_from_camera: Pose { position_m: [x, 1.3, z], orientation_xyzw: q.to_array() },
-            intrinsics: Intrinsics { fx: 1400.0, fy: 1400.0, cx: 960.0, cy: 720.0, width_px: 1920, height_px: 1440 },
-            tracking: TrackingState::Normal,
-            depth_size: None,
-            depth_m: Vec::new(),
-            confidence: Vec::new(),
-        }
-    }
 
     fn said(e: &mut Engine) -> Vec<String> {
         std::iter::from_fn(|| e.poll_output())

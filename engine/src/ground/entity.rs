@@ -151,7 +151,6 @@ impl Entity {
         self.closest_m = self.closest_m.min(m.range_m);
     }
 
-    /// A detector box matched to this entity, with its view for the vote.
     /// Forget the measurements so far and start again from `m` (the box had grown over two
     /// objects).
     pub fn restart_measurements(&mut self, m: &BoxMeasurement) {
@@ -159,6 +158,7 @@ impl Entity {
         self.add_measurement(m);
     }
 
+    /// A detector box matched to this entity, with its view for the vote.
     pub fn observe(&mut self, t_s: f64, label_key: &str, score: f32, range_m: Option<f32>, view: View) {
         self.hits += 1;
         self.misses = self.misses.saturating_sub(1);

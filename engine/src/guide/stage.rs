@@ -327,7 +327,7 @@ pub fn labelled_bearings(frame: &CameraFrame, detections: Option<&Detections>) -
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::input::{Intrinsics, Pose};
     use crate::map::{CellClass, TraversabilityGrid};
@@ -365,7 +365,7 @@ mod tests {
     }
 
     /// The camera at (x, 1.3, z), turned `yaw_deg` to the right of north (-z).
-    fn frame(t_s: f64, x: f32, z: f32, yaw_deg: f32) -> CameraFrame {
+    pub(crate) fn frame(t_s: f64, x: f32, z: f32, yaw_deg: f32) -> CameraFrame {
         let q = glam::Quat::from_rotation_y(-yaw_deg.to_radians());
         CameraFrame {
             timestamp_s: t_s,
