@@ -357,7 +357,9 @@ impl GroundStage {
         self.counts.detection_sets += 1;
         self.counts.boxes += dets.items.len() as u64;
         let mut events = Vec::new();
-        self.box_fates = vec![BoxFate::NoPose; dets.items.len()];
+        // (Refilled in place: this runs on every detection set.)
+        self.box_fates.clear();
+        self.box_fates.resize(dets.items.len(), BoxFate::NoPose);
         let Some(frame) = frames.pose_at(dets.frame_timestamp_s, POSE_MATCH_S) else {
             return events;
         };
@@ -445,7 +447,7 @@ impl GroundStage {
                 (None, Some(_)) => {}
             }
         }
-        self.far_sightings(t_s, dets, frame, &measured, &matched_det);
+        self.far_sightings(t_s, dets, frame, &camera_from_world, &measured, &matched_det);
         for d in new_entities {
             let (Some(m), det) = (&measured[d], &dets.items[d]) else {
                 continue;
@@ -471,13 +473,12 @@ impl GroundStage {
 
     /// Boxes no entity took and the depth could not place, of a class that is or stands in for
     /// the wanted object: far sightings, to walk toward (`sighting.rs`).
-    fn far_sightings(&mut self, t_s: f64, dets: &Detections, frame: &CameraFrame, measured: &[Option<BoxMeasurement>], matched: &[Option<usize>]) {
+    fn far_sightings(&mut self, t_s: f64, dets: &Detections, frame: &CameraFrame, camera_from_world: &glam::Affine3A, measured: &[Option<BoxMeasurement>], matched: &[Option<usize>]) {
         let Some(wanted) = self.wanted.as_ref() else {
             return;
         };
         let camera_m = frame.world_from_camera.translation();
-        let camera_from_world = frame.world_from_camera.to_affine().inverse();
-        let in_view = |lead_m: Vec2| lead_in_view(&camera_from_world, &frame.intrinsics, camera_m.y, lead_m);
+        let in_view = |lead_m: Vec2| lead_in_view(camera_from_world, &frame.intrinsics, camera_m.y, lead_m);
         self.far.prune(t_s, Vec2::new(camera_m.x, camera_m.z), FAR_LEAD_REACHED_M, in_view);
         // Entities of the wanted kind (or its stand-ins): the ones that may account for a lead.
         let of_kind = |e: &Entity| e.labels.iter().any(|l| wanted.matches(&l.key) >= Match::Proxy);
@@ -992,11 +993,6 @@ impl GroundStage {
     /// What became of each box of the last detection set, in its order.
     pub fn box_fates(&self) -> &[BoxFate] {
         &self.box_fates
-    }
-
-    /// The entity with this id, if still kept.
-    pub fn entity(&self, id: u32) -> Option<&Entity> {
-        self.entities.iter().find(|e| e.id == id)
     }
 
     /// Entities worth naming around `position_m` (world x, z), nearest first.

@@ -354,7 +354,7 @@ fn run_engine(
         if let Some(t) = trace.as_deref_mut() {
             for i in target_boxes {
                 let fate = engine.ground().box_fates().get(i).copied();
-                let status = |id: u32| engine.ground().entity(id).map_or_else(|| "forgotten".to_string(), |e| format!("{:?} {}", e.status, crate::ground::stage::display_label(e)));
+                let status = |id: u32| engine.ground().entities().iter().find(|e| e.id == id).map_or_else(|| "forgotten".to_string(), |e| format!("{:?} {}", e.status, crate::ground::stage::display_label(e)));
                 let said = match fate {
                     Some(BoxFate::Entity(id)) => format!("to #{id} ({})", status(id)),
                     Some(BoxFate::New(id)) => format!("started #{id}"),
