@@ -556,14 +556,12 @@ pub fn tactile_gist(description: &str) -> String {
     out
 }
 
-/// The same touch landmarks, in the same order, as said: case, spacing and a leading article
-/// aside ("small table edge" is said as "the small table edge", as the LLM names it).
+/// The same touch landmarks, in the same order, as said: case, spacing, a leading article and
+/// end punctuation aside, as labels are compared (`vocab::normalise`; "small table edge" is
+/// said as "the small table edge", as the LLM names it).
 fn same_landmarks(heard: &[String], new: &[String]) -> bool {
-    fn bare(a: &str) -> String {
-        let a = a.trim().to_lowercase();
-        ["the ", "a ", "an "].iter().find_map(|p| a.strip_prefix(p)).map_or(a.clone(), |rest| rest.trim_start().to_string())
-    }
-    heard.len() == new.len() && heard.iter().zip(new).all(|(a, b)| bare(a) == bare(b))
+    use crate::ground::vocab::normalise;
+    heard.len() == new.len() && heard.iter().zip(new).all(|(a, b)| normalise(a) == normalise(b))
 }
 
 /// Whether the centre of the target box's image is in the camera's image.
