@@ -203,6 +203,33 @@ pub fn identify_prompt(entity: &Entity, wanted: Option<&Wanted>, floor_y_m: Opti
     (SYSTEM_PROMPT.to_string(), lines.join("\n"))
 }
 
+const FAR_SYSTEM_PROMPT: &str = "You help a blind person find an object. You are shown small crops of camera frames \
+from a phone worn on the chest, each centred on a detector box of the same thing, too far away for the phone's depth \
+sensor to measure. Say what the object most likely is, even if it is not what the person is looking for. The crops are \
+small: when you cannot tell similar objects apart (a steel bottle from a thermos), say your best guess with a low \
+confidence. Answer with only the JSON object the schema asks for.";
+
+/// The system and user texts for a glimpse of far lead `lead_id` (`sighting.rs`): boxed `hits`
+/// times, roughly `range_m` away by its box size, nothing measured.
+pub fn far_prompt(lead_id: u32, hits: u32, range_m: f32, wanted: Option<&Wanted>, views: &[View]) -> (String, String) {
+    let mut lines = vec![format!("Object #{lead_id}, seen only from afar: the depth sensor could not measure it.")];
+    let mut labels: Vec<(&str, usize)> = Vec::new();
+    for v in views {
+        match labels.iter_mut().find(|(l, _)| *l == v.label) {
+            Some((_, n)) => *n += 1,
+            None => labels.push((&v.label, 1)),
+        }
+    }
+    let called: Vec<String> = labels.iter().map(|(l, n)| format!("\"{l}\" in {n}")).collect();
+    lines.push(format!("The phone's object detector boxed it {hits} times; in these crops it called it {}.", called.join(", ")));
+    lines.push(format!("Its box size puts it roughly {range_m:.0} m from the camera."));
+    if let Some(w) = wanted {
+        lines.push(format!("The user is looking for: {}. Say what the object really is, even if it is not that.", w.concept.map_or(w.spoken.as_str(), |c| c.key)));
+    }
+    lines.push(format!("Views: {} crops.", views.len()));
+    (FAR_SYSTEM_PROMPT.to_string(), lines.join("\n"))
+}
+
 fn azimuths(views: &[View]) -> String {
     views.iter().map(|v| format!("{:.0}", v.azimuth_deg)).collect::<Vec<_>>().join(", ")
 }

@@ -10,11 +10,13 @@
 //! held to the size guesses along rays that are nearly parallel. The search walks toward a lead
 //! that a few boxes agree on (`guide/explore.rs`), until the depth can place the object and the
 //! usual checks (candidate, LLM, lock) take over. A lead is never a lock: it only says where to
-//! look from closer. World frame, horizontal (x, z) metres.
+//! look from closer. Its boxes are kept as views, so the LLM can be asked what it shows, for a
+//! glimpse that orders the leads (`GroundStage`). World frame, horizontal (x, z) metres.
 
 use glam::{Vec2, Vec3};
 
 use super::vocab::Wanted;
+use super::vote::{View, ViewBins};
 use crate::input::{Detection, Intrinsics, Pose};
 
 /// Boxes that must agree before a lead is walked to: one or two are often the detector's false
@@ -71,6 +73,8 @@ impl Ray {
 /// Where a few far boxes agree the object may be.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lead {
+    /// Drawn from the entities' ids (`GroundStage`): a request about it names one object.
+    pub id: u32,
     pub point_m: Vec2,
     pub hits: u32,
     pub first_s: f64,
@@ -85,11 +89,48 @@ pub struct Lead {
     /// ray does not account for it (the study's thermos on a chair, a paper cup on the next
     /// chair 0.7 m nearer: the cup, placed and ruled out, hid the thermos for two minutes).
     beside: Vec<u32>,
+    /// Its boxes as views for the LLM, the best of each direction.
+    views: ViewBins,
+    /// What the LLM said the lead's views show (label keys), one per answer, and the requests
+    /// sent about it (answered or not).
+    pub glimpses: Vec<String>,
+    pub asked: usize,
 }
 
 impl Lead {
-    fn new(ray: Ray) -> Lead {
-        Lead { point_m: ray.guess_m(), hits: 1, first_s: ray.t_s, last_s: ray.t_s, in_view_unseen_s: 0.0, checked_s: ray.t_s, rays: vec![ray], beside: Vec::new() }
+    fn new(id: u32, ray: Ray, view: View) -> Lead {
+        let mut views = ViewBins::default();
+        views.insert(view);
+        Lead {
+            id,
+            point_m: ray.guess_m(),
+            hits: 1,
+            first_s: ray.t_s,
+            last_s: ray.t_s,
+            in_view_unseen_s: 0.0,
+            checked_s: ray.t_s,
+            rays: vec![ray],
+            beside: Vec::new(),
+            views,
+            glimpses: Vec::new(),
+            asked: 0,
+        }
+    }
+
+    /// The largest box side (fraction of the image side) among the `k` views a request would take.
+    pub fn unsent_box_side(&self, k: usize) -> Option<f32> {
+        self.views.unsent_box_side(k)
+    }
+
+    /// The `k` best views not sent yet, marked sent, for a request about it.
+    pub fn take_unsent(&mut self, k: usize) -> Vec<View> {
+        self.asked += 1;
+        self.views.take_unsent(k)
+    }
+
+    /// The distance from the camera of its latest box, as far as the lead's point.
+    pub fn range_m(&self) -> f32 {
+        self.rays.last().map_or(0.0, |r| r.origin_m.distance(self.point_m))
     }
 
     fn note_beside(&mut self, entity_ids: &[u32]) {
@@ -103,11 +144,12 @@ impl Lead {
         }
     }
 
-    fn add(&mut self, ray: Ray) {
+    fn add(&mut self, ray: Ray, view: View) {
         if self.rays.len() >= MAX_RAYS {
             self.rays.remove(0);
         }
         self.rays.push(ray);
+        self.views.insert(view);
         self.hits = self.hits.saturating_add(1);
         self.last_s = self.last_s.max(ray.t_s);
         self.in_view_unseen_s = 0.0;
@@ -191,9 +233,14 @@ impl FarSightings {
         &self.leads
     }
 
-    /// A box's ray: joins the lead it passes closest to (within the gate), or starts one.
-    /// `beside`: the entities placed in the same frame (see [`Lead::beside`]).
-    pub fn add(&mut self, ray: Ray, beside: &[u32]) {
+    pub fn lead_mut(&mut self, id: u32) -> Option<&mut Lead> {
+        self.leads.iter_mut().find(|l| l.id == id)
+    }
+
+    /// A box's ray and view: joins the lead it passes closest to (within the gate), or starts
+    /// one with `new_id` (then true). `beside`: the entities placed in the same frame (see
+    /// [`Lead::beside`]).
+    pub fn add(&mut self, ray: Ray, view: View, beside: &[u32], new_id: u32) -> bool {
         let joined = self
             .leads
             .iter_mut()
@@ -208,8 +255,9 @@ impl FarSightings {
             .min_by(|a, b| a.0.total_cmp(&b.0));
         match joined {
             Some((_, lead)) => {
-                lead.add(ray);
+                lead.add(ray, view);
                 lead.note_beside(beside);
+                false
             }
             None => {
                 if self.leads.len() >= MAX_LEADS {
@@ -217,9 +265,10 @@ impl FarSightings {
                         self.leads.remove(stalest);
                     }
                 }
-                let mut lead = Lead::new(ray);
+                let mut lead = Lead::new(new_id, ray, view);
                 lead.note_beside(beside);
                 self.leads.push(lead);
+                true
             }
         }
     }
@@ -256,11 +305,16 @@ impl FarSightings {
         });
     }
 
-    /// Lead points enough boxes agree on, most boxes first.
-    pub fn agreed(&self) -> Vec<Vec2> {
+    /// Leads enough boxes agree on, most boxes first.
+    pub fn agreed_leads(&self) -> Vec<&Lead> {
         let mut list: Vec<&Lead> = self.leads.iter().filter(|l| l.hits >= MIN_LEAD_HITS).collect();
         list.sort_by(|a, b| b.hits.cmp(&a.hits).then(a.first_s.total_cmp(&b.first_s)));
-        list.into_iter().map(|l| l.point_m).collect()
+        list
+    }
+
+    /// Their points.
+    pub fn agreed(&self) -> Vec<Vec2> {
+        self.agreed_leads().into_iter().map(|l| l.point_m).collect()
     }
 }
 
@@ -268,6 +322,16 @@ impl FarSightings {
 mod tests {
     use super::*;
     use glam::Quat;
+
+    fn view(t_s: f64, box_side: f32) -> View {
+        View { frame_timestamp_s: t_s, box_norm: [0.5, 0.5, 0.5 + 0.4 * box_side, 0.5 + box_side], label: "cup".into(), score: 0.5, azimuth_deg: 0.0, quality: 0.5, sent: false }
+    }
+
+    /// A box of 2 % of the image side; a new lead takes the next id.
+    fn add(far: &mut FarSightings, ray: Ray, beside: &[u32]) {
+        let id = far.leads().iter().map(|l| l.id + 1).max().unwrap_or(1);
+        far.add(ray, view(ray.t_s, 0.02), beside, id);
+    }
 
     fn ray(origin: (f32, f32), towards: (f32, f32), range_m: f32, t_s: f64) -> Ray {
         let o = Vec2::new(origin.0, origin.1);
@@ -291,9 +355,9 @@ mod tests {
         let mut far = FarSightings::default();
         for k in 0..4 {
             // Walking toward it while it stays in view.
-            far.add(ray((0.2 * k as f32, 0.0), (4.0, -6.0), 7.0 - 0.2 * k as f32, k as f64 * 0.1), &[]);
+            add(&mut far, ray((0.2 * k as f32, 0.0), (4.0, -6.0), 7.0 - 0.2 * k as f32, k as f64 * 0.1), &[]);
         }
-        far.add(ray((0.0, 0.0), (-5.0, 2.0), 5.0, 0.5), &[]); // a false positive elsewhere
+        add(&mut far, ray((0.0, 0.0), (-5.0, 2.0), 5.0, 0.5), &[]); // a false positive elsewhere
         assert_eq!(far.leads().len(), 2);
         assert_eq!(far.agreed().len(), 1, "one box is not a lead");
         assert!(far.agreed()[0].distance(Vec2::new(4.0, -6.0)) < 1.0);
@@ -306,7 +370,7 @@ mod tests {
         let object = Vec2::new(4.0, -6.0);
         let mut far = FarSightings::default();
         for k in 0..3 {
-            far.add(ray((0.0, 0.0), (4.0, -6.0), 7.2, k as f64 * 0.1), &[]);
+            add(&mut far, ray((0.0, 0.0), (4.0, -6.0), 7.2, k as f64 * 0.1), &[]);
         }
         // Two minutes of frames looking the other way (the user walked to a nearer look-alike):
         // still a lead.
@@ -325,7 +389,7 @@ mod tests {
         }
         assert_eq!(far.agreed().len(), 1, "a detector misses small far boxes now and then");
         // A box again starts the count over.
-        far.add(ray((0.5, 0.0), (4.0, -6.0), 7.0, t_s), &[]);
+        add(&mut far, ray((0.5, 0.0), (4.0, -6.0), 7.0, t_s), &[]);
         let seen_s = t_s;
         while t_s < seen_s + 25.0 {
             far.prune(t_s, Vec2::ZERO, 2.0, |_| true);
@@ -343,7 +407,7 @@ mod tests {
     fn a_lead_an_entity_accounts_for_is_dropped() {
         let mut far = FarSightings::default();
         for k in 0..3 {
-            far.add(ray((0.0, 0.0), (0.0, -8.0), 8.0, k as f64), &[]);
+            add(&mut far, ray((0.0, 0.0), (0.0, -8.0), 8.0, k as f64), &[]);
         }
         far.covered_by(&[(1, Vec2::new(3.0, -5.0))]);
         assert_eq!(far.agreed().len(), 1, "an object off the ray is another one");
@@ -358,7 +422,7 @@ mod tests {
         // the depth places the cup (entity 7) in the frames whose far box is the thermos.
         let mut far = FarSightings::default();
         for k in 0..3 {
-            far.add(ray((0.0, 0.0), (0.0, -6.0), 6.0, k as f64), &[7]);
+            add(&mut far, ray((0.0, 0.0), (0.0, -6.0), 6.0, k as f64), &[7]);
         }
         let cup = Vec2::new(0.1, -5.3);
         far.covered_by(&[(7, cup)]);
@@ -373,7 +437,7 @@ mod tests {
     fn a_lead_reached_is_dropped() {
         let mut far = FarSightings::default();
         for k in 0..3 {
-            far.add(ray((0.0, 0.0), (0.0, -6.0), 6.0, k as f64), &[]);
+            add(&mut far, ray((0.0, 0.0), (0.0, -6.0), 6.0, k as f64), &[]);
         }
         far.prune(3.0, Vec2::new(0.0, -3.0), 2.0, |_| true);
         assert_eq!(far.agreed().len(), 1);

@@ -26,8 +26,8 @@ use serde::{Deserialize, Serialize};
 use super::associate::{assign, footprints_compatible, iou, match_score, overlap_3d, project_box};
 use super::entity::{Entity, EntityStatus, Opinion};
 use super::extract::{measure_box, BoxMeasurement};
-use super::llm::{identify_prompt, parse_report, LlmPurpose, LlmRequest, Neighbour, ViewRef, LLM_ATTEMPT_TIMEOUT_S, LLM_DEADLINE_S, OBJECT_SCHEMA_NAME};
-use super::sighting::{ray_of, FarSightings};
+use super::llm::{far_prompt, identify_prompt, parse_report, LlmPurpose, LlmRequest, Neighbour, ViewRef, LLM_ATTEMPT_TIMEOUT_S, LLM_DEADLINE_S, OBJECT_SCHEMA_NAME};
+use super::sighting::{ray_of, FarSightings, Lead};
 use super::verify::{judge, LockCheck};
 use super::vocab::{label_key, Match, Wanted};
 use super::vote::{bin_of, centre_proximity, fuse, view_quality, View, ViewTerms};
@@ -110,6 +110,17 @@ const GLIMPSE_CROP_SIDE: f32 = 0.025;
 /// Glimpse requests per entity, one at a time: enough to rank a far lead; the look from closer
 /// decides.
 const MAX_GLIMPSES: usize = 2;
+/// A far lead (`sighting.rs`) is glimpsed once its boxes are this large (of the image side: a
+/// 20 cm thermos about 5 m away, the simulated model's answers wrong about a third of the
+/// time). In 42 of 48 of the study's searches the thermos was boxed this large from beyond the
+/// depth's reach a median of 36 s before the depth placed it, while the search walked to
+/// nearer look-alikes first (docs/study.md); smaller crops are closer to a coin toss.
+const FAR_GLIMPSE_MIN_SIDE: f32 = 0.02;
+/// The box a far lead's request gives hosts that show what is being checked: it has no
+/// measured box, so this square round its point, from the floor up this high (where it stands
+/// on the way up is not known).
+const FAR_BOX_HALF_M: f32 = 0.1;
+const FAR_BOX_HEIGHT_M: f32 = 1.2;
 /// A locked box is this much larger than the entity's box (its measurement error).
 const LOCK_MARGIN_M: f32 = 0.01;
 
@@ -175,6 +186,8 @@ struct Pending {
     deadline_s: f64,
     /// Asked from crops too small to decide (`GLIMPSE_CROP_SIDE`).
     glimpse: bool,
+    /// About a far lead (`entity_id` is the lead's id), always a glimpse.
+    far: bool,
 }
 
 /// Counters for the snapshot and the evaluation.
@@ -447,7 +460,7 @@ impl GroundStage {
                 (None, Some(_)) => {}
             }
         }
-        self.far_sightings(t_s, dets, frame, &camera_from_world, &measured, &matched_det);
+        self.far_sightings(t_s, dets, frame, &camera_from_world, angular_speed, &measured, &matched_det);
         for d in new_entities {
             let (Some(m), det) = (&measured[d], &dets.items[d]) else {
                 continue;
@@ -473,7 +486,7 @@ impl GroundStage {
 
     /// Boxes no entity took and the depth could not place, of a class that is or stands in for
     /// the wanted object: far sightings, to walk toward (`sighting.rs`).
-    fn far_sightings(&mut self, t_s: f64, dets: &Detections, frame: &CameraFrame, camera_from_world: &glam::Affine3A, measured: &[Option<BoxMeasurement>], matched: &[Option<usize>]) {
+    fn far_sightings(&mut self, t_s: f64, dets: &Detections, frame: &CameraFrame, camera_from_world: &glam::Affine3A, angular_speed: f32, measured: &[Option<BoxMeasurement>], matched: &[Option<usize>]) {
         let Some(wanted) = self.wanted.as_ref() else {
             return;
         };
@@ -502,7 +515,12 @@ impl GroundStage {
                     && !measured.get(*d).is_some_and(|m| m.is_some())
                     && wanted.matches(&label_key(&det.label)) >= Match::Proxy
             })
-            .filter_map(|(_, det)| ray_of(det, &frame.world_from_camera, &frame.intrinsics, wanted, t_s))
+            .filter_map(|(_, det)| {
+                let ray = ray_of(det, &frame.world_from_camera, &frame.intrinsics, wanted, t_s)?;
+                let guess = ray.guess_m();
+                let view = make_view(dets.frame_timestamp_s, det, None, Vec3::new(guess.x, camera_m.y, guess.y), camera_m, angular_speed);
+                Some((ray, view))
+            })
             .collect();
         if rays.is_empty() {
             return;
@@ -510,8 +528,11 @@ impl GroundStage {
         // The entities this frame's boxes went to that could cover a lead: each is another
         // object than a far box's.
         let seen_now: Vec<u32> = matched.iter().flatten().filter_map(|i| self.entities.get(*i)).filter(|e| of_kind(e)).map(|e| e.id).collect();
-        for ray in rays {
-            self.far.add(ray, &seen_now);
+        for (ray, view) in rays {
+            // Leads take their ids from the entities' count: a request names one thing.
+            if self.far.add(ray, view, &seen_now, self.next_entity_id) {
+                self.next_entity_id = self.next_entity_id.wrapping_add(1);
+            }
             self.counts.far_sightings += 1;
         }
     }
@@ -652,6 +673,40 @@ impl GroundStage {
                 events.extend(self.maybe_request(i, t_s, &wanted, floor_y_m));
             }
         }
+        if llm {
+            events.extend(self.far_glimpses(t_s, &wanted, floor_y_m));
+        }
+        events
+    }
+
+    /// Ask about the far leads whose boxes are large enough for a guess (`FAR_GLIMPSE_MIN_SIDE`),
+    /// one request in flight each, `MAX_GLIMPSES` requests each (a failed one counts: new
+    /// views would not mend the host): a glimpse, as for an entity seen only small, quiet and
+    /// deciding nothing; its answers order the leads (`leads`).
+    fn far_glimpses(&mut self, t_s: f64, wanted: &Wanted, floor_y_m: Option<f32>) -> Vec<GroundEvent> {
+        let ready: Vec<u32> = self
+            .far
+            .agreed_leads()
+            .into_iter()
+            .filter(|l| l.asked < MAX_GLIMPSES && l.unsent_box_side(VIEWS_PER_REQUEST).is_some_and(|side| side >= FAR_GLIMPSE_MIN_SIDE))
+            .map(|l| l.id)
+            .collect();
+        let mut events = Vec::new();
+        for id in ready {
+            if self.pending.len() >= MAX_IN_FLIGHT {
+                break;
+            }
+            if self.pending.iter().any(|p| p.far && p.entity_id == id) {
+                continue;
+            }
+            let Some(lead) = self.far.lead_mut(id) else { continue };
+            let views = lead.take_unsent(VIEWS_PER_REQUEST);
+            let (system, prompt) = far_prompt(id, lead.hits, lead.range_m(), Some(wanted), &views);
+            let (floor_m, p, half) = (floor_y_m.unwrap_or(0.0), lead.point_m, FAR_BOX_HALF_M);
+            let box_m = ([p.x - half, floor_m, p.y - half], [p.x + half, floor_m + FAR_BOX_HEIGHT_M, p.y + half]);
+            let asked = Pending { id: 0, entity_id: id, deadline_s: t_s + LLM_DEADLINE_S, glimpse: true, far: true };
+            events.push(self.identify_request(asked, box_m, system, prompt, &views));
+        }
         events
     }
 
@@ -726,15 +781,24 @@ impl GroundStage {
         let e = &mut self.entities[i];
         let views = e.views.take_unsent(VIEWS_PER_REQUEST);
         let (system, prompt) = identify_prompt(e, Some(wanted), floor_y_m, &neighbours, &views);
+        let asked = Pending { id: 0, entity_id: e.id, deadline_s: t_s + LLM_DEADLINE_S, glimpse, far: false };
+        let box_m = (e.min_m().to_array(), e.max_m().to_array());
+        self.identify_request(asked, box_m, system, prompt, &views)
+    }
+
+    /// An identification request as `asked` says (its id is given here), awaited until it is
+    /// answered, fails or times out.
+    fn identify_request(&mut self, asked: Pending, (min_m, max_m): ([f32; 3], [f32; 3]), system: String, prompt: String, views: &[View]) -> GroundEvent {
         let request_id = self.next_request_id;
         self.next_request_id += 1;
-        self.pending.push(Pending { id: request_id, entity_id: e.id, deadline_s: t_s + LLM_DEADLINE_S, glimpse });
+        let entity_id = asked.entity_id;
+        self.pending.push(Pending { id: request_id, ..asked });
         self.counts.llm_requests += 1;
         GroundEvent::LlmRequest(LlmRequest {
             id: request_id,
-            entity_id: e.id,
-            entity_min_m: e.min_m().to_array(),
-            entity_max_m: e.max_m().to_array(),
+            entity_id,
+            entity_min_m: min_m,
+            entity_max_m: max_m,
             purpose: LlmPurpose::Identify,
             schema_name: OBJECT_SCHEMA_NAME.to_string(),
             system,
@@ -819,7 +883,11 @@ impl GroundStage {
                 self.counts.llm_replies += 1;
                 self.consecutive_failures = 0;
                 self.llm_unavailable_until_s = None;
-                if let Some(e) = self.entities.iter_mut().find(|e| e.id == p.entity_id) {
+                if p.far {
+                    if let Some(lead) = self.far.lead_mut(p.entity_id) {
+                        lead.glimpses.push(label_key(&report.label));
+                    }
+                } else if let Some(e) = self.entities.iter_mut().find(|e| e.id == p.entity_id) {
                     let opinion = Opinion { key: label_key(&report.label), confidence: report.confidence, report };
                     if p.glimpse { e.glimpses.push(opinion) } else { e.opinions.push(opinion) }
                 }
@@ -923,7 +991,7 @@ impl GroundStage {
     /// one the LLM has answered against so far comes after every other, and one it has named
     /// the wanted thing but that is not locked (another entity in its place was named something
     /// else, see `contradicted_in_place`) before every other: a look from closer tells the two
-    /// apart.
+    /// apart. A far sighting ranks by its glimpses the same way (`far_glimpses`).
     pub fn leads(&self, position_m: Vec2, min_range_m: f32) -> Vec<Vec2> {
         let Some(wanted) = self.wanted.as_ref() else {
             return Vec::new();
@@ -938,7 +1006,7 @@ impl GroundStage {
                 (llm_rank(e, wanted), at.distance(position_m), at)
             })
             .collect();
-        list.extend(self.far_leads().into_iter().map(|p| (1, p.distance(position_m), p)));
+        list.extend(self.far.agreed_leads().into_iter().map(|l| (far_rank(l, wanted), l.point_m.distance(position_m), l.point_m)));
         list.retain(|(_, d, _)| *d >= min_range_m);
         list.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
         list.into_iter().map(|(_, _, at)| at).collect()
@@ -988,6 +1056,14 @@ impl GroundStage {
             return Vec::new();
         }
         self.far.agreed()
+    }
+
+    /// The same leads, with what the LLM said of each (for the study's trace).
+    pub fn far_lead_details(&self) -> Vec<&Lead> {
+        if self.wanted.is_none() {
+            return Vec::new();
+        }
+        self.far.agreed_leads()
     }
 
     /// What became of each box of the last detection set, in its order.
@@ -1095,8 +1171,23 @@ fn make_view(frame_timestamp_s: f64, det: &crate::input::Detection, m: Option<&B
 /// not, 1 undecided or unanswered, 2 answered against more often than not.
 fn llm_rank(e: &Entity, wanted: &Wanted) -> u8 {
     let said = if e.opinions.is_empty() { &e.glimpses } else { &e.opinions };
-    let agree = said.iter().filter(|o| wanted.matches(&o.key) == Match::Exact).count();
-    let dissent = said.len() - agree;
+    rank_of(said.iter().map(|o| o.key.as_str()), wanted)
+}
+
+/// The same for a far lead's glimpses.
+fn far_rank(l: &Lead, wanted: &Wanted) -> u8 {
+    rank_of(l.glimpses.iter().map(String::as_str), wanted)
+}
+
+fn rank_of<'a>(said: impl Iterator<Item = &'a str>, wanted: &Wanted) -> u8 {
+    let (mut agree, mut dissent) = (0usize, 0usize);
+    for key in said {
+        if wanted.matches(key) == Match::Exact {
+            agree += 1;
+        } else {
+            dissent += 1;
+        }
+    }
     if agree > dissent {
         0
     } else if dissent > agree {

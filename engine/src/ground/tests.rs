@@ -400,7 +400,17 @@ fn a_thermos_beyond_the_depths_range_becomes_a_far_lead_not_an_entity() {
     assert!((lead.x / lead.y - (-1.0 / -9.0)).abs() < 0.02, "on the bearing: {lead}");
     assert!((5.0..13.0).contains(&-lead.y), "a range guess of the right order: {lead}");
     assert!(rig.engine.ground().entities().is_empty(), "nothing placed");
-    assert!(rig.requests().is_empty() && rig.locks().is_empty(), "a lead is never checked or locked from afar");
+    // Its boxes are large enough for a glimpse: asked about quietly, once at a time, the
+    // request naming it as seen from afar; an answer naming the thermos locks nothing.
+    let [glimpse] = &rig.requests()[..] else {
+        panic!("one glimpse request: {:?}", rig.requests());
+    };
+    assert!(glimpse.prompt.contains("seen only from afar"), "{}", glimpse.prompt);
+    assert!(!glimpse.views.is_empty() && glimpse.views.len() <= 3);
+    assert!(!rig.engine.ground().checking(), "a glimpse does not hold the user");
+    rig.answer(glimpse.id, "thermos cup", 0.9);
+    assert!(rig.locks().is_empty(), "a lead is never locked from afar");
+    assert!(rig.engine.ground().entities().is_empty());
     assert!(rig.engine.ground().leads(glam::Vec2::ZERO, 2.0).contains(&lead), "the search walks toward it");
     // A chair there is not what was asked for, and a new request forgets the lead.
     rig.say("find my keys");
@@ -409,6 +419,65 @@ fn a_thermos_beyond_the_depths_range_becomes_a_far_lead_not_an_entity() {
         rig.frame_in(12.0, &[far], &[("chair", 0.5, far)]);
     }
     assert!(rig.engine.ground().far_leads().is_empty());
+}
+
+#[test]
+fn a_far_lead_is_glimpsed_once_its_boxes_are_large_enough_and_the_answers_only_order_the_leads() {
+    // Two thermos-sized things beyond the depth's reach: 9 m ahead on the right (boxes 2.2 %
+    // of the image side) and 12 m ahead on the left (1.7 %: too small for a guess).
+    let near: (Vec3, Vec3) = (Vec3::new(1.5, -0.3, -9.0), Vec3::new(0.037, 0.10, 0.037));
+    let small: (Vec3, Vec3) = (Vec3::new(-1.5, -0.3, -12.0), Vec3::new(0.037, 0.10, 0.037));
+    let (scene, boxes) = ([near, small], [("bottle", 0.5, near), ("bottle", 0.5, small)]);
+    let mut rig = Rig::new(true);
+    rig.say("find my thermos");
+    for _ in 0..6 {
+        rig.frame_in(14.0, &scene, &boxes);
+    }
+    assert_eq!(rig.engine.ground().far_leads().len(), 2, "{:?}", rig.engine.ground().far_leads());
+    // Which side each lead is on, in the order the search would walk to them.
+    let order = |rig: &Rig| -> Vec<bool> { rig.engine.ground().leads(glam::Vec2::ZERO, 0.0).iter().map(|p| p.x > 0.0).collect() };
+    let asked = rig.requests();
+    assert_eq!(asked.len(), 1, "one glimpse, of the lead whose boxes are large enough: {asked:?}");
+    assert!(asked[0].entity_min_m[0] > 0.0 && asked[0].prompt.contains("seen only from afar"), "{:?}", asked[0]);
+    assert_eq!(order(&rig), vec![true, false], "nearest first");
+    rig.answer(asked[0].id, "paper cup", 0.9);
+    assert_eq!(order(&rig), vec![false, true], "named something else: walked to last");
+    // A second glimpse from new views; then no more.
+    for _ in 0..10 {
+        rig.frame_in(14.0, &scene, &boxes);
+    }
+    let all = rig.requests();
+    assert_eq!(all.len(), 2, "{all:?}");
+    assert!(all[1].views.iter().all(|v| !asked[0].views.contains(v)), "new views");
+    rig.answer(all[1].id, "thermos cup", 0.9);
+    assert_eq!(order(&rig), vec![true, false], "one answer each way: nearest first again");
+    for _ in 0..20 {
+        rig.frame_in(14.0, &scene, &boxes);
+    }
+    assert_eq!(rig.requests().len(), 2, "two glimpses a lead");
+    assert!(rig.locks().is_empty() && rig.engine.ground().entities().is_empty());
+    let said = rig.spoken();
+    assert!(said.iter().all(|s| !s.contains("Checking") && !s.contains("not the thermos")), "the user hears nothing of glimpses: {said:?}");
+}
+
+#[test]
+fn a_far_lead_whose_glimpses_fail_is_asked_twice_in_all() {
+    let far: (Vec3, Vec3) = (Vec3::new(1.5, -0.3, -9.0), Vec3::new(0.037, 0.10, 0.037));
+    let mut rig = Rig::new(true);
+    rig.say("find my thermos");
+    for round in 0..3 {
+        for _ in 0..10 {
+            rig.frame_in(14.0, &[far], &[("bottle", 0.5, far)]);
+        }
+        let asked = rig.requests();
+        assert_eq!(asked.len(), (round + 1).min(2), "round {round}: {asked:?}");
+        if let Some(last) = asked.last().filter(|_| round < 2) {
+            let err = LlmError { id: last.id, kind: LlmErrorKind::Timeout, message: "timed out".into() };
+            let _ = rig.engine.handle_input(rig.t_s, Input::LlmError(err));
+            rig.drain();
+        }
+    }
+    assert_eq!(rig.engine.ground().far_leads().len(), 1, "still a lead, walked to as an unanswered one");
 }
 
 #[test]
@@ -450,7 +519,9 @@ fn leads_come_nearest_first_and_what_the_llm_or_a_close_look_ruled_out_comes_las
     assert_eq!(ground.leads(glam::Vec2::ZERO, 0.0), vec![cup, steel, glimpse], "nearest first; no mug");
     // The LLM calls the bottle a water bottle: it is still a lead (one answer may be wrong),
     // but the last one.
-    let bottle_request = rig.requests().into_iter().find(|r| (r.entity_min_m[2] + r.entity_max_m[2]) / 2.0 < -3.2).expect("the bottle is checked");
+    // (The far thermos is glimpsed too: its requests are told apart by where they are.)
+    let at_bottle = |r: &crate::ground::LlmRequest| (-3.8..-3.2).contains(&((r.entity_min_m[2] + r.entity_max_m[2]) / 2.0));
+    let bottle_request = rig.requests().into_iter().find(|r| at_bottle(r)).expect("the bottle is checked");
     rig.answer(bottle_request.id, "steel water bottle", 0.9);
     assert_eq!(rig.engine.ground().leads(glam::Vec2::ZERO, 0.0), vec![cup, glimpse, steel]);
     // Leads nearer than asked for are left out.
@@ -461,7 +532,7 @@ fn leads_come_nearest_first_and_what_the_llm_or_a_close_look_ruled_out_comes_las
         rig.frame_in(12.0, &scene, &boxes);
     }
     let answered = bottle_request.id;
-    let more: Vec<u64> = rig.requests().iter().filter(|r| r.id != answered && (r.entity_min_m[2] + r.entity_max_m[2]) / 2.0 < -3.2).map(|r| r.id).collect();
+    let more: Vec<u64> = rig.requests().iter().filter(|r| r.id != answered && at_bottle(r)).map(|r| r.id).collect();
     assert!(more.len() >= 2, "the bottle's other requests: {more:?}");
     for id in more.iter().take(2) {
         rig.answer(*id, "thermos cup", 0.9);
@@ -474,7 +545,7 @@ fn leads_come_nearest_first_and_what_the_llm_or_a_close_look_ruled_out_comes_las
     assert!(rig.engine.ground().checking(), "a fourth answer is asked for");
     assert_eq!(rig.engine.ground().named_undecided(glam::Vec2::ZERO, 1.6, 6.0), None, "an answer is awaited");
     let answered = [answered, more[0], more[1]];
-    let outstanding: Vec<u64> = rig.requests().iter().filter(|r| !answered.contains(&r.id) && (r.entity_min_m[2] + r.entity_max_m[2]) / 2.0 < -3.2).map(|r| r.id).collect();
+    let outstanding: Vec<u64> = rig.requests().iter().filter(|r| !answered.contains(&r.id) && at_bottle(r)).map(|r| r.id).collect();
     for id in &outstanding {
         rig.answer(*id, "thermos cup", 0.9);
     }

@@ -285,7 +285,7 @@ fn run_engine(
     // the depth points, too much for every input.)
     let mut traced_turns: Vec<[i32; 2]> = Vec::new();
     // And the far sightings the search may walk toward, whenever they move (50 cm).
-    let mut traced_leads: Vec<[i32; 2]> = Vec::new();
+    let mut traced_leads: Vec<[i32; 3]> = Vec::new();
     // And the placed look-alikes still in question (where, hits, LLM answers), whenever one
     // is added, moves or is answered about.
     let mut traced_placed: Vec<(u32, [i32; 2], usize)> = Vec::new();
@@ -293,10 +293,16 @@ fn run_engine(
     let mut traced_leg: Option<[i32; 4]> = None;
     while let Some((t_s, input)) = sim.next() {
         if let Some(t) = trace.as_deref_mut() {
-            let leads = engine.ground().far_leads();
-            let cells: Vec<[i32; 2]> = leads.iter().map(|p| [(p.x * 2.0).round() as i32, (p.y * 2.0).round() as i32]).collect();
+            let leads = engine.ground().far_lead_details();
+            let cells: Vec<[i32; 3]> = leads.iter().map(|l| [(l.point_m.x * 2.0).round() as i32, (l.point_m.y * 2.0).round() as i32, l.glimpses.len() as i32]).collect();
             if cells != traced_leads {
-                let shown: Vec<String> = leads.iter().map(|p| format!("({:.1}, {:.1})", p.x, p.y)).collect();
+                let shown: Vec<String> = leads
+                    .iter()
+                    .map(|l| match l.glimpses.is_empty() {
+                        true => format!("({:.1}, {:.1})", l.point_m.x, l.point_m.y),
+                        false => format!("(#{} {:.1}, {:.1} said {})", l.id, l.point_m.x, l.point_m.y, l.glimpses.join("/")),
+                    })
+                    .collect();
                 t.push(format!("  {t_s:7.3}   engine far sightings: [{}]", shown.join(" ")));
                 traced_leads = cells;
             }
