@@ -48,8 +48,11 @@ pub struct ViewRef {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LlmRequest {
     pub id: u64,
+    /// The entity asked about, or a far sighting (`sighting.rs`) with an id from the same count
+    /// that no snapshot lists.
     pub entity_id: u32,
-    /// The entity's world-frame box (gravity +y), for hosts that show what is being checked.
+    /// The entity's world-frame box (gravity +y), for hosts that show what is being checked;
+    /// for a far sighting, 0.2 m square round its guessed place, from the floor up 1.2 m.
     pub entity_min_m: [f32; 3],
     pub entity_max_m: [f32; 3],
     pub purpose: LlmPurpose,
@@ -194,10 +197,7 @@ pub fn identify_prompt(entity: &Entity, wanted: Option<&Wanted>, floor_y_m: Opti
         lines.push(format!("Other objects seen near it: {}.", n.join(", ")));
     }
     if let Some(w) = wanted {
-        lines.push(format!(
-            "The user is looking for: {}. Say what the object really is, even if it is not that.",
-            w.concept.map_or(w.spoken.as_str(), |c| c.key)
-        ));
+        lines.push(looking_for(w));
     }
     lines.push(format!("Views: {} crops, from azimuths {} degrees around the object.", views.len(), azimuths(views)));
     (SYSTEM_PROMPT.to_string(), lines.join("\n"))
@@ -209,8 +209,12 @@ sensor to measure. Say what the object most likely is, even if it is not what th
 small: when you cannot tell similar objects apart (a steel bottle from a thermos), say your best guess with a low \
 confidence. Answer with only the JSON object the schema asks for.";
 
+fn looking_for(w: &Wanted) -> String {
+    format!("The user is looking for: {}. Say what the object really is, even if it is not that.", w.concept.map_or(w.spoken.as_str(), |c| c.key))
+}
+
 /// The system and user texts for a glimpse of far lead `lead_id` (`sighting.rs`): boxed `hits`
-/// times, roughly `range_m` away by its box size, nothing measured.
+/// times, roughly `range_m` away (its box size and bearings), nothing measured.
 pub fn far_prompt(lead_id: u32, hits: u32, range_m: f32, wanted: Option<&Wanted>, views: &[View]) -> (String, String) {
     let mut lines = vec![format!("Object #{lead_id}, seen only from afar: the depth sensor could not measure it.")];
     let mut labels: Vec<(&str, usize)> = Vec::new();
@@ -222,9 +226,9 @@ pub fn far_prompt(lead_id: u32, hits: u32, range_m: f32, wanted: Option<&Wanted>
     }
     let called: Vec<String> = labels.iter().map(|(l, n)| format!("\"{l}\" in {n}")).collect();
     lines.push(format!("The phone's object detector boxed it {hits} times; in these crops it called it {}.", called.join(", ")));
-    lines.push(format!("Its box size puts it roughly {range_m:.0} m from the camera."));
+    lines.push(format!("It is roughly {range_m:.0} m from the camera (a guess from its box size and bearings)."));
     if let Some(w) = wanted {
-        lines.push(format!("The user is looking for: {}. Say what the object really is, even if it is not that.", w.concept.map_or(w.spoken.as_str(), |c| c.key)));
+        lines.push(looking_for(w));
     }
     lines.push(format!("Views: {} crops.", views.len()));
     (FAR_SYSTEM_PROMPT.to_string(), lines.join("\n"))

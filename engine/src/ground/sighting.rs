@@ -91,10 +91,10 @@ pub struct Lead {
     beside: Vec<u32>,
     /// Its boxes as views for the LLM, the best of each direction.
     views: ViewBins,
-    /// What the LLM said the lead's views show (label keys), one per answer, and the requests
-    /// sent about it (answered or not).
+    /// What the LLM said the lead's views show (label keys), one per answer.
     pub glimpses: Vec<String>,
-    pub asked: usize,
+    /// Requests sent about it, answered or not.
+    asked: usize,
 }
 
 impl Lead {
@@ -122,13 +122,18 @@ impl Lead {
         self.views.unsent_box_side(k)
     }
 
-    /// The `k` best views not sent yet, marked sent, for a request about it.
-    pub fn take_unsent(&mut self, k: usize) -> Vec<View> {
+    /// The `k` best views not sent yet, marked sent, for a request about it (counted in `asked`).
+    pub fn views_for_request(&mut self, k: usize) -> Vec<View> {
         self.asked += 1;
         self.views.take_unsent(k)
     }
 
-    /// The distance from the camera of its latest box, as far as the lead's point.
+    /// Requests sent about it (`views_for_request`), answered or not.
+    pub fn asked(&self) -> usize {
+        self.asked
+    }
+
+    /// How far the lead's point is from where its latest box was seen.
     pub fn range_m(&self) -> f32 {
         self.rays.last().map_or(0.0, |r| r.origin_m.distance(self.point_m))
     }
@@ -222,11 +227,32 @@ pub fn ray_of(det: &Detection, world_from_camera: &Pose, intrinsics: &Intrinsics
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FarSightings {
     leads: Vec<Lead>,
+    /// Ids of the leads dropped since the last `take_dropped`.
+    dropped: Vec<u32>,
 }
 
 impl FarSightings {
     pub fn clear(&mut self) {
         self.leads.clear();
+        self.dropped.clear();
+    }
+
+    /// The ids of the leads dropped (reached, explained, forgotten, crowded out) since the last
+    /// call: a request about one of them would order nothing.
+    pub fn take_dropped(&mut self) -> Vec<u32> {
+        std::mem::take(&mut self.dropped)
+    }
+
+    /// Keeps the leads `keep` says, noting the others' ids.
+    fn retain_noting(&mut self, mut keep: impl FnMut(&Lead) -> bool) {
+        let dropped = &mut self.dropped;
+        self.leads.retain(|l| {
+            let kept = keep(l);
+            if !kept {
+                dropped.push(l.id);
+            }
+            kept
+        });
     }
 
     pub fn leads(&self) -> &[Lead] {
@@ -262,7 +288,8 @@ impl FarSightings {
             None => {
                 if self.leads.len() >= MAX_LEADS {
                     if let Some(stalest) = self.leads.iter().enumerate().min_by(|a, b| a.1.last_s.total_cmp(&b.1.last_s)).map(|(i, _)| i) {
-                        self.leads.remove(stalest);
+                        let gone = self.leads.remove(stalest);
+                        self.dropped.push(gone.id);
                     }
                 }
                 let mut lead = Lead::new(new_id, ray, view);
@@ -285,14 +312,14 @@ impl FarSightings {
                 l.in_view_unseen_s += step_s;
             }
         }
-        self.leads.retain(|l| l.in_view_unseen_s <= LEAD_IN_VIEW_MEMORY_S && t_s - l.last_s <= LEAD_MEMORY_S && l.point_m.distance(position_m) > reached_m);
+        self.retain_noting(|l| l.in_view_unseen_s <= LEAD_IN_VIEW_MEMORY_S && t_s - l.last_s <= LEAD_MEMORY_S && l.point_m.distance(position_m) > reached_m);
     }
 
     /// Forget leads an entity now accounts for: an object placed (and judged by the usual
     /// checks) on the latest ray's gate near the lead's point, unless it was seen beside the
     /// lead. `placed`: entity ids and where they are.
     pub fn covered_by(&mut self, placed: &[(u32, Vec2)]) {
-        self.leads.retain(|l| {
+        self.retain_noting(|l| {
             let Some(last) = l.rays.last() else {
                 return false;
             };
@@ -313,6 +340,7 @@ impl FarSightings {
     }
 
     /// Their points.
+    #[cfg(test)]
     pub fn agreed(&self) -> Vec<Vec2> {
         self.agreed_leads().into_iter().map(|l| l.point_m).collect()
     }

@@ -461,6 +461,11 @@ impl GroundStage {
             }
         }
         self.far_sightings(t_s, dets, frame, &camera_from_world, angular_speed, &measured, &matched_det);
+        // A request about a lead that is gone would order nothing and holds a slot in flight.
+        let dropped = self.far.take_dropped();
+        if !dropped.is_empty() {
+            events.extend(self.cancel_where(|p| p.far && dropped.contains(&p.entity_id)));
+        }
         for d in new_entities {
             let (Some(m), det) = (&measured[d], &dets.items[d]) else {
                 continue;
@@ -574,15 +579,7 @@ impl GroundStage {
         self.entities.retain(|e| !gone.contains(&e.id));
         self.requests_sent.retain(|(id, _)| !gone.contains(id));
         self.counts.entities_forgotten += gone.len() as u64;
-        let mut events = Vec::new();
-        self.pending.retain(|p| {
-            let keep = !gone.contains(&p.entity_id);
-            if !keep {
-                events.push(GroundEvent::LlmCancel { id: p.id });
-            }
-            keep
-        });
-        events
+        self.cancel_where(|p| !p.far && gone.contains(&p.entity_id))
     }
 
     fn llm_active(&self, t_s: f64) -> bool {
@@ -688,7 +685,7 @@ impl GroundStage {
             .far
             .agreed_leads()
             .into_iter()
-            .filter(|l| l.asked < MAX_GLIMPSES && l.unsent_box_side(VIEWS_PER_REQUEST).is_some_and(|side| side >= FAR_GLIMPSE_MIN_SIDE))
+            .filter(|l| l.asked() < MAX_GLIMPSES && l.unsent_box_side(VIEWS_PER_REQUEST).is_some_and(|side| side >= FAR_GLIMPSE_MIN_SIDE))
             .map(|l| l.id)
             .collect();
         let mut events = Vec::new();
@@ -700,8 +697,10 @@ impl GroundStage {
                 continue;
             }
             let Some(lead) = self.far.lead_mut(id) else { continue };
-            let views = lead.take_unsent(VIEWS_PER_REQUEST);
+            let views = lead.views_for_request(VIEWS_PER_REQUEST);
             let (system, prompt) = far_prompt(id, lead.hits, lead.range_m(), Some(wanted), &views);
+            // Before the floor is found it starts at y = 0, the phone's height at the start: the
+            // box is for display, and a model asked sees the views.
             let (floor_m, p, half) = (floor_y_m.unwrap_or(0.0), lead.point_m, FAR_BOX_HALF_M);
             let box_m = ([p.x - half, floor_m, p.y - half], [p.x + half, floor_m + FAR_BOX_HEIGHT_M, p.y + half]);
             let asked = Pending { id: 0, entity_id: id, deadline_s: t_s + LLM_DEADLINE_S, glimpse: true, far: true };
@@ -823,9 +822,14 @@ impl GroundStage {
     }
 
     fn cancel_for(&mut self, entity_id: u32) -> Vec<GroundEvent> {
+        self.cancel_where(|p| !p.far && p.entity_id == entity_id)
+    }
+
+    /// Cancels the pending requests `gone` says, at the host too.
+    fn cancel_where(&mut self, gone: impl Fn(&Pending) -> bool) -> Vec<GroundEvent> {
         let mut events = Vec::new();
         self.pending.retain(|p| {
-            let keep = p.entity_id != entity_id;
+            let keep = !gone(p);
             if !keep {
                 events.push(GroundEvent::LlmCancel { id: p.id });
             }
@@ -1052,10 +1056,7 @@ impl GroundStage {
 
     /// Far sightings a few boxes agree on (world x, z), most boxes first.
     pub fn far_leads(&self) -> Vec<Vec2> {
-        if self.wanted.is_none() {
-            return Vec::new();
-        }
-        self.far.agreed()
+        self.far_lead_details().into_iter().map(|l| l.point_m).collect()
     }
 
     /// The same leads, with what the LLM said of each (for the study's trace).

@@ -481,6 +481,29 @@ fn a_far_lead_whose_glimpses_fail_is_asked_twice_in_all() {
 }
 
 #[test]
+fn a_far_leads_request_in_flight_is_cancelled_when_an_entity_placed_on_its_ray_takes_over() {
+    let size = Vec3::new(0.037, 0.10, 0.037);
+    // 7.5 m ahead, beyond the depth's 6 m.
+    let far: (Vec3, Vec3) = (Vec3::new(1.25, -0.3, -7.5), size);
+    let mut rig = Rig::new(true);
+    rig.say("find my thermos");
+    for _ in 0..6 {
+        rig.frame_in(14.0, &[far], &[("bottle", 0.5, far)]);
+    }
+    let [asked] = &rig.requests()[..] else {
+        panic!("one glimpse request: {:?}", rig.requests());
+    };
+    assert!(rig.cancelled().is_empty());
+    // On the same bearing, 5.7 m away: the depth places it, and the entity explains the lead.
+    let placed: (Vec3, Vec3) = (Vec3::new(0.95, -0.3, -5.7), size);
+    for _ in 0..6 {
+        rig.frame_in(14.0, &[placed], &[("bottle", 0.5, placed)]);
+    }
+    assert!(rig.engine.ground().far_leads().is_empty(), "{:?}", rig.engine.ground().far_leads());
+    assert_eq!(rig.cancelled(), vec![asked.id], "the lead's request, and only it");
+}
+
+#[test]
 fn a_box_the_depth_places_is_an_entity_and_no_far_lead() {
     let mut rig = Rig::new(true);
     rig.say("find my thermos");

@@ -298,9 +298,12 @@ fn run_engine(
             if cells != traced_leads {
                 let shown: Vec<String> = leads
                     .iter()
-                    .map(|l| match l.glimpses.is_empty() {
-                        true => format!("({:.1}, {:.1})", l.point_m.x, l.point_m.y),
-                        false => format!("(#{} {:.1}, {:.1} said {})", l.id, l.point_m.x, l.point_m.y, l.glimpses.join("/")),
+                    .map(|l| {
+                        if l.glimpses.is_empty() {
+                            format!("({:.1}, {:.1})", l.point_m.x, l.point_m.y)
+                        } else {
+                            format!("(#{} {:.1}, {:.1} said {})", l.id, l.point_m.x, l.point_m.y, l.glimpses.join("/"))
+                        }
                     })
                     .collect();
                 t.push(format!("  {t_s:7.3}   engine far sightings: [{}]", shown.join(" ")));
