@@ -681,6 +681,10 @@ impl GroundStage {
     /// views would not mend the host): a glimpse, as for an entity seen only small, quiet and
     /// deciding nothing; its answers order the leads (`leads`).
     fn far_glimpses(&mut self, t_s: f64, wanted: &Wanted, floor_y_m: Option<f32>) -> Vec<GroundEvent> {
+        // (This runs on every detection set: no sorting of the leads while no request can go.)
+        if self.pending.len() >= MAX_IN_FLIGHT || self.far.leads().is_empty() {
+            return Vec::new();
+        }
         let ready: Vec<u32> = self
             .far
             .agreed_leads()
