@@ -58,6 +58,9 @@ pub const SURROUNDINGS_ITEMS: usize = 4;
 
 /// "Found" tells the way round only where its first leg would be said as 2 steps or more.
 const WAY_FIRST_LEG_STEPS: f32 = 1.5;
+/// A named far lead nearer than this is not walked toward: the leads' own range
+/// (`GroundStage::leads`), within which the depth would place it.
+const NAMED_LEAD_BEYOND_M: f32 = 2.0;
 
 /// Timers the engine can ask to be woken for (a closed set, as in quinn-proto).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -481,6 +484,13 @@ impl Engine {
                 self.say(t_s, phrase);
             }
         }
+        // A far lead the LLM has just named the wanted thing comes before the leg under way.
+        if let Some(leg_end) = self.explore_leg.as_ref().map(ExploreLeg::end_m) {
+            if let Some(leg) = self.named_lead_leg(body, leg_end) {
+                self.start_leg(t_s, body, fw, leg, false);
+                return;
+            }
+        }
         // At the end of a leg (close to its end, or time for it passed): scan here. On the way,
         // a user who heads elsewhere (they were still turning while the leg was said, or veered)
         // is turned back toward its end.
@@ -570,6 +580,19 @@ impl Engine {
         let height_m = self.config.user_height_m;
         let radius_m = crate::map::body_radius_m(height_m);
         self.explorer.look_closer(self.mapper.grid(), &mut self.tour_planner, body, radius_m, height_m, at)
+    }
+
+    /// A leg toward a far lead the LLM has named the wanted thing, once for each such lead, in
+    /// place of the leg under way, which ends at `leg_end` (`Explorer::toward_named`). Not
+    /// while a candidate is checked: the user stays for that answer.
+    fn named_lead_leg(&mut self, body: glam::Vec2, leg_end: glam::Vec2) -> Option<crate::guide::explore::Leg> {
+        if self.ground.checking() {
+            return None;
+        }
+        let (id, at) = self.ground.named_far_lead(body, NAMED_LEAD_BEYOND_M)?;
+        let height_m = self.config.user_height_m;
+        let radius_m = crate::map::body_radius_m(height_m);
+        self.explorer.toward_named(self.mapper.grid(), &mut self.tour_planner, body, radius_m, height_m, leg_end, id, at)
     }
 
     /// Say a search leg from where the body stands and follow it; `detour`: it goes around

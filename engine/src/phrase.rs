@@ -99,10 +99,12 @@ pub enum Phrase {
     // Reaching (hand envelope).
     /// Small body turn so the torso faces the target.
     ReachTurn { side: Side },
-    /// Facing it, on entering the hand stage: its height zone, the posture that brings the hand
-    /// there, and the touch route.
-    /// there, the touch route and the tactile description (one utterance: said before any hand cue).
-    ReachContext { zone: Option<HeightZone>, posture: Option<Posture>, anchors: Vec<String>, relation: String, tactile: Option<(String, bool)> },
+    /// Facing it, on entering the hand stage: its height zone and the posture that brings the
+    /// hand there, said alone so that the user gets into it at once.
+    ReachContext { zone: Option<HeightZone>, posture: Option<Posture> },
+    /// The touch route and the gist of how it feels, said after the first hand cue
+    /// (`ReachStage`): "At waist height, two palms to your left. Smooth metal cylinder."
+    ReachFeel { anchors: Vec<String>, relation: String, tactile: Option<(String, bool)> },
     /// Large to small tactile anchors, and where the object is relative to the last large one.
     TouchRoute { anchors: Vec<String>, relation: String },
     /// How the object feels; `generic` when from the built-in knowledge base.
@@ -364,10 +366,11 @@ impl Phrase {
             }
             Phrase::NothingAround => "I have not recognised anything yet. Turn slowly so I can look around.".into(),
             Phrase::ReachTurn { side } => format!("Turn a little to your {}.", en_side(*side)),
-            Phrase::ReachContext { zone, posture, anchors, relation, tactile } => {
+            Phrase::ReachContext { zone, posture } => {
                 // Said once the user faces it, after "within reach, straight ahead": the height
-                // is what is new. Every word here is heard before the hand may move (the study's
-                // hand stages began with 13 s of this sentence: docs/study.md).
+                // is what is new. Every word here is heard before the hand may move, so it is
+                // this and no more (the study's hand stages began with 13 s of height, route and
+                // feel in one sentence: docs/study.md).
                 let mut s = match zone {
                     Some(HeightZone::AboveHead) => "Above your head.".to_string(),
                     Some(z) => format!("At {}.", z.english()),
@@ -379,13 +382,14 @@ impl Phrase {
                     Some(Posture::ReachUp) => s.push_str(" Reach up."),
                     None => {}
                 }
-                let route = en_touch_route(anchors, relation);
-                if !route.is_empty() {
-                    s.push(' ');
-                    s.push_str(&route);
-                }
+                s
+            }
+            Phrase::ReachFeel { anchors, relation, tactile } => {
+                let mut s = en_touch_route(anchors, relation);
                 if let Some((description, generic)) = tactile {
-                    s.push(' ');
+                    if !s.is_empty() {
+                        s.push(' ');
+                    }
                     s.push_str(&capitalised(&Phrase::Tactile { description: description.clone(), generic: *generic }.english()));
                     if !s.ends_with(['.', '!', '?']) {
                         s.push('.');
@@ -511,7 +515,7 @@ impl Phrase {
             }
             Phrase::NothingAround => "还没有认出任何东西。请慢慢转身让我看看周围。".into(),
             Phrase::ReachTurn { side } => format!("向{}转一点。", zh_side(*side)),
-            Phrase::ReachContext { zone, posture, anchors, relation, tactile } => {
+            Phrase::ReachContext { zone, posture } => {
                 let mut s = match zone {
                     Some(z) => format!("在{}。", z.mandarin()),
                     None => "它就在您前面。".to_string(),
@@ -522,7 +526,10 @@ impl Phrase {
                     Some(Posture::ReachUp) => s.push_str("请把手举高。"),
                     None => {}
                 }
-                s.push_str(&Phrase::TouchRoute { anchors: anchors.clone(), relation: relation.clone() }.mandarin());
+                s
+            }
+            Phrase::ReachFeel { anchors, relation, tactile } => {
+                let mut s = Phrase::TouchRoute { anchors: anchors.clone(), relation: relation.clone() }.mandarin();
                 if let Some((description, generic)) = tactile {
                     s.push_str(&Phrase::Tactile { description: description.clone(), generic: *generic }.mandarin());
                 }
@@ -1068,20 +1075,23 @@ mod tests {
     }
 
     #[test]
-    fn the_hand_stage_context_says_the_height_the_route_and_the_feel_in_few_words() {
-        let context = |zone, posture| Phrase::ReachContext {
-            zone,
-            posture,
-            anchors: vec!["table edge".into(), "the thermos cup".into()],
-            relation: "about 2 palms in from the edge".into(),
-            tactile: Some(("cool smooth metal".into(), false)),
+    fn the_hand_stage_says_the_height_alone_then_the_route_and_the_feel_in_few_words() {
+        let context = |zone, posture| Phrase::ReachContext { zone, posture };
+        assert_eq!(en(context(Some(HeightZone::Waist), None)), "At waist height.");
+        assert_eq!(en(context(Some(HeightZone::Knee), Some(Posture::Squat))), "At knee height. Squat down.");
+        assert_eq!(en(context(Some(HeightZone::AboveHead), Some(Posture::ReachUp))), "Above your head. Reach up.");
+        assert_eq!(en(context(None, None)), "It is in front of you.");
+        assert_eq!(zh(context(Some(HeightZone::Knee), Some(Posture::Squat))), "在膝盖高度。请蹲下。");
+        let feel = |anchors: &[&str], tactile: Option<&str>| Phrase::ReachFeel {
+            anchors: anchors.iter().map(|a| a.to_string()).collect(),
+            relation: if anchors.is_empty() { String::new() } else { "about 2 palms in from the edge".into() },
+            tactile: tactile.map(|t| (t.to_string(), false)),
         };
         assert_eq!(
-            en(context(Some(HeightZone::Waist), None)),
-            "At waist height. Find the table edge, then the thermos cup, about 2 palms in from the edge. Cool smooth metal."
+            en(feel(&["table edge", "the thermos cup"], Some("cool smooth metal"))),
+            "Find the table edge, then the thermos cup, about 2 palms in from the edge. Cool smooth metal."
         );
-        assert!(en(context(Some(HeightZone::AboveHead), Some(Posture::ReachUp))).starts_with("Above your head. Reach up. Find"));
-        assert!(en(context(None, None)).starts_with("It is in front of you. Find"));
-        assert!(zh(context(Some(HeightZone::Waist), None)).starts_with("在腰部高度。"));
+        assert_eq!(en(feel(&[], Some("cool smooth metal"))), "Cool smooth metal.", "the route heard already: the feel alone");
+        assert!(zh(feel(&["table edge", "the thermos cup"], Some("cool smooth metal"))).starts_with("先摸到"));
     }
 }

@@ -177,6 +177,11 @@ fn with_the_llm_the_touch_route_is_asked_for_on_entry_and_its_answer_is_said() {
     let r = room("L1");
     let mut opts = SimOptions { seed: 3, ..SimOptions::default() };
     opts.walk.hold_s = 3.0;
+    // The route and the feel follow the first hand cue or "show me your hand", or come a few
+    // seconds after the height (`reach::stage`): this person stands facing it a while before
+    // raising the hand, as one waiting for them would (with the default 0.4 s, the hand is on
+    // the thermos before either).
+    opts.walk.look_s = 14.0;
     let sim = simulate(&r, 3, &opts).expect("simulates");
     let mut engine = Engine::new(Config { user_height_m: sim.meta.config.user_height_m, seed: 3, ..Config::default() });
     let settings = Input::Settings(touvigation::input::SettingsPatch { llm_enabled: Some(true), ..Default::default() });

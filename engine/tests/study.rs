@@ -51,6 +51,66 @@ fn the_touvigation_participant_acts_on_the_engines_cues() {
     assert_eq!(o.distance_m, again.distance_m, "deterministic with the engine in the loop");
 }
 
+/// The points `(x, z)` written as "(x, z)" in a trace line, in order.
+fn points(line: &str) -> Vec<(f32, f32)> {
+    line.split('(')
+        .skip(1)
+        .filter_map(|part| {
+            let inner = part.split(')').next()?;
+            let mut xz = inner.split(", ");
+            let x = xz.next()?.parse().ok()?;
+            let z = xz.next()?.parse().ok()?;
+            Some((x, z))
+        })
+        .collect()
+}
+
+/// A far lead the LLM has named the thermos by most answers, in a "far sightings" trace line:
+/// where it is.
+fn named_far_lead(line: &str) -> Option<(f32, f32)> {
+    line.split("(#").skip(1).find_map(|lead| {
+        let lead = lead.split(')').next()?;
+        let (at, said) = lead.split_once(" said ")?;
+        let answers: Vec<&str> = said.split('/').collect();
+        let thermos = answers.iter().filter(|a| a.contains("thermos")).count();
+        if 2 * thermos <= answers.len() {
+            return None;
+        }
+        let mut parts = at.split(' ').skip(1);
+        let x = parts.next()?.trim_end_matches(',').parse().ok()?;
+        let z = parts.next()?.parse().ok()?;
+        Some((x, z))
+    })
+}
+
+#[test]
+fn a_far_lead_the_llm_names_the_thermos_takes_over_the_leg_under_way() {
+    // L1, target 5 (the storage rack), participant 1: a tour leg is under way when an answer
+    // about a far lead names it the thermos. The next leg heads there at once; before the
+    // twentieth stop the tour went on to its spot.
+    let r = room("L1");
+    let settings = StudySettings { cap_s: 27.0, trace: true, ..StudySettings::default() };
+    let o = run_trial(&r, 5, 1, Condition::Touvigation, &settings).expect("trial");
+    let time = |l: &str| l.split_whitespace().next().and_then(|t| t.parse::<f64>().ok());
+    let legs: Vec<(f64, Vec<(f32, f32)>)> =
+        o.trace.iter().filter(|l| l.contains("engine search leg to")).filter_map(|l| Some((time(l)?, points(l)))).collect();
+    let (named_s, lead) = o
+        .trace
+        .iter()
+        .filter(|l| l.contains("engine far sightings"))
+        .find_map(|l| {
+            let t = time(l)?;
+            // Named while a leg is under way: one said before it.
+            (legs.iter().any(|(s, _)| *s < t)).then_some(())?;
+            Some((t, named_far_lead(l)?))
+        })
+        .unwrap_or_else(|| panic!("no far lead named the thermos with a leg under way in this trial; pick another: {:#?}", o.trace));
+    let (leg_s, ends) = legs.iter().find(|(s, _)| *s >= named_s).unwrap_or_else(|| panic!("no leg after the naming at {named_s} s: {legs:?}"));
+    assert!(leg_s - named_s < 0.2, "a leg {:.2} s after the naming at {named_s} s", leg_s - named_s);
+    let near = |p: &(f32, f32)| ((p.0 - lead.0).powi(2) + (p.1 - lead.1).powi(2)).sqrt() < 2.5;
+    assert!(ends.iter().any(near), "toward the lead at {lead:?}: {ends:?}");
+}
+
 fn outcome(condition: Condition, seed: u64, ending: Ending, time_s: f64) -> TrialOutcome {
     TrialOutcome {
         condition,

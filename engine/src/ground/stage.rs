@@ -1037,6 +1037,21 @@ impl GroundStage {
             .min_by(|a, b| a.distance(position_m).total_cmp(&b.distance(position_m)))
     }
 
+    /// A far sighting the LLM has named the wanted thing more often than anything else
+    /// (`far_glimpses`), farther than `beyond_m` from `position_m`: its id and where (world x,
+    /// z), the nearest first. The search heads there at once (`Explorer::toward_named`).
+    pub fn named_far_lead(&self, position_m: Vec2, beyond_m: f32) -> Option<(u32, Vec2)> {
+        let wanted = self.wanted.as_ref()?;
+        self.far
+            .agreed_leads()
+            .into_iter()
+            .filter(|l| far_rank(l, wanted) == 0)
+            .map(|l| (l.id, l.point_m, l.point_m.distance(position_m)))
+            .filter(|(_, _, d)| *d > beyond_m)
+            .min_by(|a, b| a.2.total_cmp(&b.2))
+            .map(|(id, at, _)| (id, at))
+    }
+
     /// The entities among [`Self::leads`]: what may be the wanted thing and is not ruled out.
     pub fn placed_leads(&self) -> Vec<&Entity> {
         let Some(wanted) = self.wanted.as_ref() else {

@@ -41,6 +41,9 @@ pub const LOOK_CLOSER_WITHIN_M: f32 = 6.0;
 /// What was looked at from closer is not walked to again (an entity's centre moves a little
 /// as views add up).
 const LOOKED_AT_SAME_M: f32 = 0.3;
+/// A way under way that ends this close to a named far lead already heads for it: its point
+/// is a guess from bearings (`sighting.rs`), and a route toward a lead ends short of it.
+const NAMED_ON_THE_WAY_M: f32 = 2.5;
 /// Glimpses tried with the route planner per decision (each is a plan).
 const LEADS_PLANNED: usize = 3;
 /// The leg stops short of what blocks it by this much.
@@ -80,6 +83,8 @@ pub struct Explorer {
     skipped_scan: bool,
     /// Where `look_closer` sent the user to look: once each.
     looked_at_m: Vec<Vec2>,
+    /// Far leads `toward_named` headed for (ids): once each.
+    headed_for: Vec<u32>,
 }
 
 /// One leg: a direction (world, unit) and a distance; `then_scan`: the user scans at its end
@@ -233,6 +238,43 @@ impl Explorer {
         }
         self.looked_at_m.push(at_m);
         Some(leg)
+    }
+
+    /// A far lead the LLM has just named the wanted thing (`GroundStage::named_far_lead`, world
+    /// x, z): a leg toward it (as toward any lead) in place of the leg under way, whose end is
+    /// `leg_end_m`, and of the tour it belongs to. A look from closer is what tells a far lead
+    /// apart, and the study's searches walked on to a tour's spot or another lead for a median
+    /// 25 s after such an answer (docs/study.md, twentieth stop). Once for each lead (`id`),
+    /// whether a leg is found or not, so that a lead no leg reaches is not planned for on every
+    /// frame; `None` too when the way under way already ends within `NAMED_ON_THE_WAY_M` of it.
+    #[allow(clippy::too_many_arguments)]
+    pub fn toward_named(
+        &mut self,
+        grid: &TraversabilityGrid,
+        planner: &mut RoutePlanner,
+        position_m: Vec2,
+        body_radius_m: f32,
+        user_height_m: f32,
+        leg_end_m: Vec2,
+        id: u32,
+        at_m: Vec2,
+    ) -> Option<Leg> {
+        if self.headed_for.contains(&id) {
+            return None;
+        }
+        if self.headed_for.len() >= MAX_VISITED {
+            self.headed_for.remove(0);
+        }
+        self.headed_for.push(id);
+        if std::iter::once(leg_end_m).chain(self.goal_m).any(|p| p.distance(at_m) < NAMED_ON_THE_WAY_M) {
+            return None;
+        }
+        let goal = self.goal_m.take();
+        let leg = self.toward_lead(grid, planner, position_m, body_radius_m, user_height_m, std::slice::from_ref(&at_m));
+        if leg.is_none() {
+            self.goal_m = goal;
+        }
+        leg
     }
 
     /// A leg ended with no tour to go on with: toward the next of `leads` at once, without the
@@ -655,6 +697,45 @@ pub(crate) mod tests {
         scan(&mut e, at);
         let next = e.next_tour_leg(&grid, &mut planner, at, 0.3, 1.70, &[lead]);
         assert!(next.is_none_or(|l| (at + l.direction * l.distance_m).distance(lead) > 1.0), "not a walk onto it: {next:?}");
+    }
+
+    #[test]
+    fn a_far_lead_named_the_wanted_thing_takes_over_a_tour_once_unless_the_tour_heads_there() {
+        // The block-and-shelf room: a tour under way from the south-west toward a spot north of
+        // the block; the LLM names a far lead east of the start the wanted thing.
+        let grid = block_and_shelf_grid();
+        let mut planner = RoutePlanner::default();
+        let mut e = Explorer::default();
+        for at in [Vec2::new(1.5, 6.5), Vec2::new(4.5, 6.5)] {
+            scan(&mut e, at);
+            let _ = e.next_leg(&grid, at, 0.3, &[]);
+        }
+        let start = Vec2::new(2.0, 8.5);
+        scan(&mut e, start);
+        let first = e.next_tour_leg(&grid, &mut planner, start, 0.3, 1.70, &[]).expect("a leg");
+        let spot = e.goal_m().expect("a tour's spot");
+        let leg_end = start + first.direction * first.distance_m;
+        let lead = Vec2::new(6.5, 8.5);
+        assert!(spot.distance(lead) > NAMED_ON_THE_WAY_M && leg_end.distance(lead) > NAMED_ON_THE_WAY_M, "the tour heads elsewhere: {spot} {leg_end}");
+        let leg = e.toward_named(&grid, &mut planner, start, 0.3, 1.70, leg_end, 7, lead).expect("a leg toward the lead");
+        assert!(leg.direction.x > 0.99 && leg.then_scan, "straight toward it, a scan there: {leg:?}");
+        let short_m = (start + leg.direction * leg.distance_m).distance(lead);
+        assert!((0.3..=LEAD_STANDOFF_M + 1e-3).contains(&short_m), "ending short of it as any lead's leg: {leg:?}");
+        assert!(e.goal_m().is_none(), "the tour is given up");
+        // Once for each lead: the same lead named again is not headed for again.
+        assert!(e.toward_named(&grid, &mut planner, start, 0.3, 1.70, leg_end, 7, lead).is_none());
+        // A tour whose spot is near a named lead goes on as it was.
+        let mut e = Explorer::default();
+        for at in [Vec2::new(1.5, 6.5), Vec2::new(4.5, 6.5)] {
+            scan(&mut e, at);
+            let _ = e.next_leg(&grid, at, 0.3, &[]);
+        }
+        scan(&mut e, start);
+        let first = e.next_tour_leg(&grid, &mut planner, start, 0.3, 1.70, &[]).expect("a leg");
+        let spot = e.goal_m().expect("a tour's spot");
+        let near_spot = spot + Vec2::new(1.0, 0.0);
+        assert!(e.toward_named(&grid, &mut planner, start, 0.3, 1.70, start + first.direction * first.distance_m, 8, near_spot).is_none());
+        assert_eq!(e.goal_m(), Some(spot), "the tour goes on");
     }
 
     #[test]

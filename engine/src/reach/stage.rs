@@ -4,9 +4,9 @@
 //! stage then brings the user back and the stage is entered afresh.
 //!
 //! On entry: a local re-orientation (small body turns until the torso faces the target), then
-//! the height zone and posture ("It is at knee height. Squat down."), the touch route and the
-//! tactile description; then hand cues about once a second, until the palm centre is within
-//! [`REACHED_M`] of the target box: "That is the thermos cup."
+//! the height zone and posture ("At knee height. Squat down."); then hand cues about once a
+//! second, the first followed by the touch route and the gist of the tactile description,
+//! until the palm centre is within [`REACHED_M`] of the target box: "That is the thermos cup."
 
 use glam::{Vec2, Vec3};
 use serde::{Deserialize, Serialize};
@@ -82,6 +82,9 @@ const MISSED_SPOTS: usize = 4;
 /// "Feel around it" is said again at most this often (the hand sweeping by touch there is
 /// doing what it asks).
 const FEEL_AROUND_REPEAT_S: f64 = 10.0;
+/// The touch route and the feel follow the first hand cue, or come this long after the height
+/// was heard when no cue has been said by then (the hand not seen yet).
+const FEEL_WAIT_S: f64 = 6.0;
 /// Entered again for an object this close to the one whose touch route and feel were said (a
 /// retry, or a return after walking away), the user has heard them: only the height is said.
 const SAME_OBJECT_M: f32 = 0.3;
@@ -122,8 +125,15 @@ pub struct ReachStage {
     /// When the facing last changed by `ORIENT_TURNING_DEG`, and the facing then.
     facing_changed: Option<(f64, Vec2)>,
     told_context: bool,
-    /// The touch route ("find the table edge first ...") was said: with a hand out of view.
+    /// The touch route ("find the table edge first ...") was said: after the first cue, or
+    /// with a hand out of view.
     told_route: bool,
+    /// The route and the feel are still to be said (`feel`), at `feel_after_s`: once the first
+    /// hand cue (or "show me your hand") has been heard out, or `FEEL_WAIT_S` after the height.
+    feel_due: bool,
+    feel_after_s: f64,
+    /// Until when anything said so far is heard (any stage's).
+    quiet_from_s: f64,
     filter: Option<OneEuro>,
     last_hand_s: Option<f64>,
     jumps: u32,
@@ -215,7 +225,8 @@ impl ReachStage {
     /// route's "about 5 palms in", and in the study's hand stages that repeat (4 s, before any
     /// hand cue) followed the context in 13 of 28.
     pub fn set_route(&mut self, route: TouchRoute) -> Vec<ReachEvent> {
-        let said = self.told_context;
+        // Before the feel, the route is said with it (the new one, then).
+        let said = self.told_context && !self.feel_due;
         let heard = self.route.replace(route.clone()).filter(|_| self.told_route);
         self.route_from_llm = true;
         let nothing_new = heard.is_some_and(|h| same_landmarks(&h.anchors, &route.anchors) && (route.relation.trim().is_empty() || h.relation.trim().eq_ignore_ascii_case(route.relation.trim())));
@@ -267,11 +278,24 @@ impl ReachStage {
 
     /// A phrase was spoken until `until_s`: this stage's own sentences are heard out then.
     pub fn on_spoken(&mut self, phrase: &Phrase, until_s: f64) {
+        self.quiet_from_s = self.quiet_from_s.max(until_s);
         match phrase {
-            Phrase::ReachContext { .. } | Phrase::ReachTurn { .. } | Phrase::HandCue(_) => self.spoken_until(until_s, true),
+            Phrase::ReachContext { .. } => {
+                self.spoken_until(until_s, true);
+                if self.feel_due {
+                    self.feel_after_s = until_s + FEEL_WAIT_S;
+                }
+            }
+            Phrase::ReachTurn { .. } => self.spoken_until(until_s, true),
+            Phrase::HandCue(_) => {
+                self.spoken_until(until_s, true);
+                self.feel_after_s = self.feel_after_s.min(until_s);
+            }
             // "Find the table edge first": said again, it sends the hand nowhere new; nor does
             // "hold your hand still" or "feel around it".
-            Phrase::TouchRoute { .. } | Phrase::NotFelt | Phrase::FeelAround => self.spoken_until(until_s, false),
+            Phrase::TouchRoute { .. } | Phrase::ReachFeel { .. } | Phrase::NotFelt | Phrase::FeelAround => self.spoken_until(until_s, false),
+            // Not seen, the hand cannot be cued: the route and the feel are what helps now.
+            Phrase::ShowHand | Phrase::HandOutOfView => self.feel_after_s = self.feel_after_s.min(until_s),
             _ => {}
         }
     }
@@ -305,6 +329,10 @@ impl ReachStage {
         let mut out = Vec::new();
         if !self.active() || frame.tracking != TrackingState::Normal {
             return out;
+        }
+        // Offered once what came before is heard out: a correction cuts off what is being said.
+        if self.feel_due && t_s >= self.feel_after_s.max(self.quiet_from_s) {
+            out.extend(self.feel());
         }
         let p = frame.world_from_camera.translation();
         let camera_m = Vec2::new(p.x, p.z);
@@ -398,31 +426,44 @@ impl ReachStage {
         out
     }
 
-    /// Height, posture, touch route and the gist of the tactile description: said once, on facing the target.
+    /// Height and posture: said once, on facing the target. The touch route and the gist of
+    /// the feel follow the first hand cue (`feel`): said first, in one sentence with the
+    /// height, they kept the hand still for about 10 s (the first cue came a median 18 s after
+    /// "within reach" in the study's traces, docs/study.md), and the study's participants act
+    /// on a sentence once they have heard it out.
     fn context(&mut self) -> Vec<ReachEvent> {
         self.told_context = true;
-        let mut out = Vec::new();
         let posture = self.zone.and_then(|zone| match zone {
             HeightZone::Ankle | HeightZone::Knee => Some(Posture::Squat),
             HeightZone::AboveHead => Some(Posture::ReachUp),
             _ => None,
         });
-        // One utterance: the scheduler keeps one waiting item per class, and these belong together.
-        // (Said without the touch route, the context is 5 s shorter, but the hand stages of the
-        // simulated study took longer on average, 55 s against 50 s: docs/study.md.)
         // Back at the object after a retry or a walk away, the route and the feel were heard
         // (the height and posture are needed again: the user may have stood up).
-        let told = self.route.as_ref().filter(|_| !self.returned);
-        let (anchors, relation) = told.map_or((Vec::new(), String::new()), |r| (r.anchors.clone(), r.relation.clone()));
-        self.told_route = self.returned || !anchors.is_empty();
-        // The gist of how it feels: this is said while the user is about to reach, so it must be
-        // short; "describe it" gives the whole description.
-        let tactile = told.filter(|r| !r.description.is_empty()).map(|r| (tactile_gist(&r.description), r.generic));
-        self.heard = Some((self.object.clone(), self.centre_m));
+        self.told_route = self.returned;
+        self.feel_due = !self.returned;
+        self.feel_after_s = f64::INFINITY;
         // Correction class: said before any hand cue (one waiting item per class would let the
         // first cue replace it), and it is what the user needs first at this scale.
-        out.push(ReachEvent::Say(SpeechClass::Correction, Phrase::ReachContext { zone: self.zone, posture, anchors, relation, tactile }));
-        out
+        vec![ReachEvent::Say(SpeechClass::Correction, Phrase::ReachContext { zone: self.zone, posture })]
+    }
+
+    /// The touch route (unless said already, to a hand out of view) and the gist of how the
+    /// object feels, once: the route as it is now, which may be the LLM's by then.
+    fn feel(&mut self) -> Option<ReachEvent> {
+        self.feel_due = false;
+        self.heard = Some((self.object.clone(), self.centre_m));
+        let route = self.route.as_ref()?;
+        let (anchors, relation) = if self.told_route { (Vec::new(), String::new()) } else { (route.anchors.clone(), route.relation.clone()) };
+        self.told_route |= !anchors.is_empty();
+        // The gist: this is said while the user is reaching, so it must be short; "describe
+        // it" gives the whole description.
+        let tactile = (!route.description.is_empty()).then(|| (tactile_gist(&route.description), route.generic));
+        if anchors.is_empty() && tactile.is_none() {
+            return None;
+        }
+        // Correction class, as the height: said next, before the next hand cue.
+        Some(ReachEvent::Say(SpeechClass::Correction, Phrase::ReachFeel { anchors, relation, tactile }))
     }
 
     /// A hand pose while reaching, with the depth frame it was seen in.
@@ -655,10 +696,20 @@ mod tests {
         (s, ev)
     }
 
+    /// A hand cue heard out at `t` (the context's said before): what the stage says on the
+    /// next frame.
+    fn after_a_cue(s: &mut ReachStage, t: f64) -> Vec<Phrase> {
+        let cue = HandCue { lateral: Some((Side::Left, Amount::Palms(1))), vertical: None, forward: None };
+        s.on_spoken(&Phrase::HandCue(cue), t);
+        let (f, _) = scene(t + 0.05, None);
+        said(&s.on_frame(t + 0.05, &f, &target(), 1.7, f64::NEG_INFINITY))
+    }
+
     #[test]
     fn an_llm_route_with_the_landmarks_heard_is_not_said_again() {
         let (mut s, ev) = entered();
-        assert!(matches!(&said(&ev)[0], Phrase::ReachContext { anchors, .. } if anchors.len() == 2));
+        assert!(matches!(&said(&ev)[..], [Phrase::ReachContext { .. }]));
+        assert!(matches!(&after_a_cue(&mut s, 0.5)[..], [Phrase::ReachFeel { anchors, .. }] if anchors.len() == 2));
         let route = |anchors: &[&str], relation: &str| TouchRoute {
             anchors: anchors.iter().map(|a| a.to_string()).collect(),
             relation: relation.into(),
@@ -676,15 +727,21 @@ mod tests {
         // Other landmarks: said.
         let other = s.set_route(route(&["the shelf edge", "cup"], ""));
         assert!(matches!(&said(&other)[..], [Phrase::TouchRoute { .. }]), "{other:?}");
-        // Before the context is said, the route waits for it.
+        // Before the context is said, the route waits for it; after the height and before
+        // the first cue, it is said with the feel.
         let mut quiet = entered_bare();
         assert!(quiet.set_route(route(&["the shelf edge", "cup"], "")).is_empty());
+        let (mut s, _) = entered();
+        assert!(s.set_route(route(&["the shelf edge", "cup"], "")).is_empty());
+        let feel = after_a_cue(&mut s, 0.5);
+        assert!(matches!(&feel[..], [Phrase::ReachFeel { anchors, .. }] if anchors[0] == "the shelf edge"), "the LLM's: {feel:?}");
     }
 
     #[test]
     fn back_at_the_same_object_after_a_retry_only_the_height_is_said_again() {
         let (mut s, ev) = entered();
-        assert!(matches!(&said(&ev)[0], Phrase::ReachContext { anchors, tactile: Some(_), .. } if !anchors.is_empty()));
+        assert!(matches!(&said(&ev)[..], [Phrase::ReachContext { .. }]));
+        assert!(matches!(&after_a_cue(&mut s, 0.5)[..], [Phrase::ReachFeel { anchors, tactile: Some(_), .. }] if !anchors.is_empty()));
         assert!(!s.returned());
         // The hand search failed (or the user walked away); the walk brought them back.
         let bare = TouchRoute { anchors: vec!["somewhere else".into()], relation: String::new(), nearby: vec![], description: "Rough.".into(), generic: true };
@@ -699,10 +756,8 @@ mod tests {
         s.enter(30.0, "cup", &target(), Some(-1.2), 1.7, bare.clone());
         assert!(s.returned());
         let again = face(&mut s, 30.1, &target());
-        let [Phrase::ReachContext { zone: Some(_), anchors, tactile: None, .. }] = &again[..] else {
-            panic!("the height alone: {again:?}");
-        };
-        assert!(anchors.is_empty(), "{again:?}");
+        assert!(matches!(&again[..], [Phrase::ReachContext { zone: Some(_), .. }]), "the height alone: {again:?}");
+        assert!(after_a_cue(&mut s, 31.5).is_empty(), "no route or feel after the first cue either");
         assert_eq!(s.route().map(|r| r.anchors.clone()), Some(vec!["the table edge".to_string(), "cup".to_string()]), "the route heard is kept");
         assert!(s.wants_llm_route(), "the LLM's route never came: asked for again");
         let llm = TouchRoute { anchors: vec!["the mug".into()], relation: "left of it".into(), nearby: vec![], description: "Cool metal.".into(), generic: false };
@@ -727,11 +782,30 @@ mod tests {
     }
 
     #[test]
-    fn facing_the_target_gives_height_route_and_description_first() {
-        let (s, ev) = entered();
+    fn facing_the_target_gives_the_height_first_and_the_route_and_feel_after_the_first_cue() {
+        let (mut s, ev) = entered();
         assert_eq!(s.phase, Some(Phase::Guiding));
         let p = said(&ev);
-        assert!(matches!(&p[0], Phrase::ReachContext { zone: Some(_), tactile: Some(_), .. }), "{p:?}");
+        assert!(matches!(&p[..], [Phrase::ReachContext { zone: Some(_), .. }]), "the height alone: {p:?}");
+        let frame_at = |s: &mut ReachStage, t: f64| {
+            let (f, _) = scene(t, None);
+            said(&s.on_frame(t, &f, &target(), 1.7, f64::NEG_INFINITY))
+        };
+        // Heard out at 2 s; a cue said from 3 s to 4 s: the route and the feel follow it once,
+        // not cutting it off.
+        s.on_spoken(&p[0], 2.0);
+        assert!(frame_at(&mut s, 2.5).is_empty());
+        let cue = HandCue { lateral: Some((Side::Left, Amount::Palms(1))), vertical: None, forward: None };
+        s.on_spoken(&Phrase::HandCue(cue), 4.0);
+        assert!(frame_at(&mut s, 3.9).iter().all(|p| !matches!(p, Phrase::ReachFeel { .. })), "not while the cue is said");
+        let feel = frame_at(&mut s, 4.05);
+        assert!(matches!(&feel[..], [Phrase::ReachFeel { anchors, tactile: Some(_), .. }] if anchors.len() == 2), "{feel:?}");
+        assert!(frame_at(&mut s, 9.0).iter().all(|p| !matches!(p, Phrase::ReachFeel { .. })), "once");
+        // No cue (the hand not seen): the route and the feel come `FEEL_WAIT_S` after the height.
+        let (mut s, ev) = entered();
+        s.on_spoken(&said(&ev)[0], 2.0);
+        assert!(frame_at(&mut s, 2.0 + FEEL_WAIT_S - 0.1).iter().all(|p| !matches!(p, Phrase::ReachFeel { .. })));
+        assert!(frame_at(&mut s, 2.0 + FEEL_WAIT_S + 0.05).iter().any(|p| matches!(p, Phrase::ReachFeel { .. })));
         assert_eq!(
             tactile_gist("Stainless steel, with tall cylinder, cool smooth metal, slightly textured screw lid."),
             "Stainless steel, with tall cylinder, cool smooth metal"

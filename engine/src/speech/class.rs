@@ -98,6 +98,7 @@ impl SpeechClass {
             | Phrase::CheckingUnavailable
             | Phrase::ReachTurn { .. }
             | Phrase::ReachContext { .. }
+            | Phrase::ReachFeel { .. }
             | Phrase::TouchRoute { .. }
             | Phrase::HandCue(_)
             | Phrase::ShowHand
