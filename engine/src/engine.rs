@@ -58,9 +58,9 @@ pub const SURROUNDINGS_ITEMS: usize = 4;
 
 /// "Found" tells the way round only where its first leg would be said as 2 steps or more.
 const WAY_FIRST_LEG_STEPS: f32 = 1.5;
-/// A named far lead nearer than this is not walked toward: the leads' own range
-/// (`GroundStage::leads`), within which the depth would place it.
-const NAMED_LEAD_BEYOND_M: f32 = 2.0;
+/// Leads nearer than this are not walked toward (`GroundStage::leads`, `named_far_lead`):
+/// there the depth places what is there, and the scan looks at it.
+const LEADS_BEYOND_M: f32 = 2.0;
 
 /// Timers the engine can ask to be woken for (a closed set, as in quinn-proto).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -505,7 +505,7 @@ impl Engine {
                     // What the LLM named the wanted thing is looked at from closer first; then
                     // on to the next glimpse, unless an answer about one is awaited.
                     let next = self.look_closer_leg(body).or_else(|| self.explorer.continue_tour(self.mapper.grid(), &mut self.tour_planner, body, height_m)).or_else(|| {
-                        let leads = if self.ground.checking() { Vec::new() } else { self.ground.leads(body, 2.0) };
+                        let leads = if self.ground.checking() { Vec::new() } else { self.ground.leads(body, LEADS_BEYOND_M) };
                         let radius_m = crate::map::body_radius_m(height_m);
                         self.explorer.next_lead_leg_unscanned(self.mapper.grid(), &mut self.tour_planner, body, radius_m, height_m, &leads)
                     });
@@ -552,7 +552,7 @@ impl Engine {
                 self.start_leg(t_s, body, fw, leg, false);
                 return;
             }
-            let leads = self.ground.leads(body, 2.0);
+            let leads = self.ground.leads(body, LEADS_BEYOND_M);
             if let Some(leg) = self.explorer.next_tour_leg(self.mapper.grid(), &mut self.tour_planner, body, radius, height_m, &leads) {
                 self.start_leg(t_s, body, fw, leg, false);
                 return;
@@ -589,7 +589,7 @@ impl Engine {
         if self.ground.checking() {
             return None;
         }
-        let (id, at) = self.ground.named_far_lead(body, NAMED_LEAD_BEYOND_M)?;
+        let (id, at) = self.ground.named_far_lead(body, LEADS_BEYOND_M, self.explorer.headed_for())?;
         let height_m = self.config.user_height_m;
         let radius_m = crate::map::body_radius_m(height_m);
         self.explorer.toward_named(self.mapper.grid(), &mut self.tour_planner, body, radius_m, height_m, leg_end, id, at)

@@ -103,7 +103,7 @@ pub enum Phrase {
     /// hand there, said alone so that the user gets into it at once.
     ReachContext { zone: Option<HeightZone>, posture: Option<Posture> },
     /// The touch route and the gist of how it feels, said after the first hand cue
-    /// (`ReachStage`): "At waist height, two palms to your left. Smooth metal cylinder."
+    /// (`ReachStage`): "Find the table edge, then the thermos cup. Smooth metal cylinder."
     ReachFeel { anchors: Vec<String>, relation: String, tactile: Option<(String, bool)> },
     /// Large to small tactile anchors, and where the object is relative to the last large one.
     TouchRoute { anchors: Vec<String>, relation: String },
@@ -243,7 +243,7 @@ impl Phrase {
             Phrase::ObstacleAhead { keep, .. } => Cue::Keep { side: *keep },
             Phrase::Arrived { clock, .. } => Cue::Arrived { clock: hour(*clock) },
             Phrase::ReachTurn { side } => Cue::ReachTurn { side: *side },
-            Phrase::ReachContext { zone, posture, .. } => Cue::Posture { zone: *zone, posture: *posture },
+            Phrase::ReachContext { zone, posture } => Cue::Posture { zone: *zone, posture: *posture },
             Phrase::HandCue(c) => Cue::Hand {
                 right: c.lateral.map(|(side, a)| measure(if side == Side::Right { 1 } else { -1 }, &a)),
                 up: c.vertical.map(|(v, a)| measure(if v == crate::reach::guide::Vertical::Up { 1 } else { -1 }, &a)),
@@ -529,9 +529,16 @@ impl Phrase {
                 s
             }
             Phrase::ReachFeel { anchors, relation, tactile } => {
+                let ended = |s: &str| s.ends_with(['。', '！', '？', '.', '!', '?']);
                 let mut s = Phrase::TouchRoute { anchors: anchors.clone(), relation: relation.clone() }.mandarin();
+                if !s.is_empty() && !ended(&s) {
+                    s.push('。');
+                }
                 if let Some((description, generic)) = tactile {
                     s.push_str(&Phrase::Tactile { description: description.clone(), generic: *generic }.mandarin());
+                    if !ended(&s) {
+                        s.push('。');
+                    }
                 }
                 s
             }
@@ -1092,6 +1099,7 @@ mod tests {
             "Find the table edge, then the thermos cup, about 2 palms in from the edge. Cool smooth metal."
         );
         assert_eq!(en(feel(&[], Some("cool smooth metal"))), "Cool smooth metal.", "the route heard already: the feel alone");
-        assert!(zh(feel(&["table edge", "the thermos cup"], Some("cool smooth metal"))).starts_with("先摸到"));
+        assert_eq!(zh(feel(&["table edge", "the thermos cup"], Some("冰凉光滑的金属"))), format!("{}冰凉光滑的金属。", Phrase::TouchRoute { anchors: vec!["table edge".into(), "the thermos cup".into()], relation: "about 2 palms in from the edge".into() }.mandarin()));
+        assert_eq!(zh(feel(&[], Some("冰凉光滑的金属"))), "冰凉光滑的金属。");
     }
 }

@@ -94,21 +94,27 @@ fn a_far_lead_the_llm_names_the_thermos_takes_over_the_leg_under_way() {
     let time = |l: &str| l.split_whitespace().next().and_then(|t| t.parse::<f64>().ok());
     let legs: Vec<(f64, Vec<(f32, f32)>)> =
         o.trace.iter().filter(|l| l.contains("engine search leg to")).filter_map(|l| Some((time(l)?, points(l)))).collect();
-    let (named_s, lead) = o
+    let scans: Vec<f64> = o.trace.iter().filter(|l| l.contains("turn slowly to scan")).filter_map(|l| time(l)).collect();
+    let distance = |p: (f32, f32), q: (f32, f32)| ((p.0 - q.0).powi(2) + (p.1 - q.1).powi(2)).sqrt();
+    // Where the way under way ends: the route's end ("on to"), else the leg's.
+    let way_end = |points: &[(f32, f32)]| points.last().copied();
+    let (named_s, lead, before) = o
         .trace
         .iter()
         .filter(|l| l.contains("engine far sightings"))
         .find_map(|l| {
             let t = time(l)?;
-            // Named while a leg is under way: one said before it.
-            (legs.iter().any(|(s, _)| *s < t)).then_some(())?;
-            Some((t, named_far_lead(l)?))
+            // Named while a leg is under way: said in the last 10 s, with no scan since.
+            let (said_s, points) = legs.iter().rev().find(|(s, _)| *s < t)?;
+            (t - said_s < 10.0 && !scans.iter().any(|s| (*said_s..t).contains(s))).then_some(())?;
+            Some((t, named_far_lead(l)?, way_end(points)?))
         })
         .unwrap_or_else(|| panic!("no far lead named the thermos with a leg under way in this trial; pick another: {:#?}", o.trace));
-    let (leg_s, ends) = legs.iter().find(|(s, _)| *s >= named_s).unwrap_or_else(|| panic!("no leg after the naming at {named_s} s: {legs:?}"));
+    assert!(distance(before, lead) >= 2.0, "the way under way led elsewhere: to {before:?}, the lead at {lead:?}");
+    let (leg_s, points) = legs.iter().find(|(s, _)| *s >= named_s).unwrap_or_else(|| panic!("no leg after the naming at {named_s} s: {legs:?}"));
     assert!(leg_s - named_s < 0.2, "a leg {:.2} s after the naming at {named_s} s", leg_s - named_s);
-    let near = |p: &(f32, f32)| ((p.0 - lead.0).powi(2) + (p.1 - lead.1).powi(2)).sqrt() < 2.5;
-    assert!(ends.iter().any(near), "toward the lead at {lead:?}: {ends:?}");
+    let end = way_end(points).expect("a leg's end");
+    assert!(distance(end, lead) < 1.5, "toward the lead at {lead:?}: {points:?}");
 }
 
 fn outcome(condition: Condition, seed: u64, ending: Ending, time_s: f64) -> TrialOutcome {

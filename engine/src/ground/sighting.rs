@@ -334,9 +334,14 @@ impl FarSightings {
 
     /// Leads enough boxes agree on, most boxes first.
     pub fn agreed_leads(&self) -> Vec<&Lead> {
-        let mut list: Vec<&Lead> = self.leads.iter().filter(|l| l.hits >= MIN_LEAD_HITS).collect();
+        let mut list: Vec<&Lead> = self.agreed_unordered().collect();
         list.sort_by(|a, b| b.hits.cmp(&a.hits).then(a.first_s.total_cmp(&b.first_s)));
         list
+    }
+
+    /// The same, in no particular order (without the sort, for a check on every frame).
+    pub fn agreed_unordered(&self) -> impl Iterator<Item = &Lead> {
+        self.leads.iter().filter(|l| l.hits >= MIN_LEAD_HITS)
     }
 
     /// Their points.

@@ -1038,13 +1038,14 @@ impl GroundStage {
     }
 
     /// A far sighting the LLM has named the wanted thing more often than anything else
-    /// (`far_glimpses`), farther than `beyond_m` from `position_m`: its id and where (world x,
-    /// z), the nearest first. The search heads there at once (`Explorer::toward_named`).
-    pub fn named_far_lead(&self, position_m: Vec2, beyond_m: f32) -> Option<(u32, Vec2)> {
+    /// (`far_glimpses`), farther than `beyond_m` from `position_m` and not among `skip` (ids):
+    /// its id and where (world x, z), the nearest first. The search heads there at once
+    /// (`Explorer::toward_named`). Checked on every frame of a search leg: no allocation.
+    pub fn named_far_lead(&self, position_m: Vec2, beyond_m: f32, skip: &[u32]) -> Option<(u32, Vec2)> {
         let wanted = self.wanted.as_ref()?;
         self.far
-            .agreed_leads()
-            .into_iter()
+            .agreed_unordered()
+            .filter(|l| !l.glimpses.is_empty() && !skip.contains(&l.id))
             .filter(|l| far_rank(l, wanted) == 0)
             .map(|l| (l.id, l.point_m, l.point_m.distance(position_m)))
             .filter(|(_, _, d)| *d > beyond_m)

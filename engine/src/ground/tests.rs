@@ -408,16 +408,17 @@ fn a_thermos_beyond_the_depths_range_becomes_a_far_lead_not_an_entity() {
     assert!(glimpse.prompt.contains("seen only from afar"), "{}", glimpse.prompt);
     assert!(!glimpse.views.is_empty() && glimpse.views.len() <= 3);
     assert!(!rig.engine.ground().checking(), "a glimpse does not hold the user");
-    assert!(rig.engine.ground().named_far_lead(glam::Vec2::ZERO, 2.0).is_none(), "not named yet");
+    assert!(rig.engine.ground().named_far_lead(glam::Vec2::ZERO, 2.0, &[]).is_none(), "not named yet");
     rig.answer(glimpse.id, "thermos cup", 0.9);
     assert!(rig.locks().is_empty(), "a lead is never locked from afar");
     assert!(rig.engine.ground().entities().is_empty());
     assert!(rig.engine.ground().leads(glam::Vec2::ZERO, 2.0).contains(&lead), "the search walks toward it");
     // Named the thermos: the search heads there at once, from anywhere but beside it.
-    let named = rig.engine.ground().named_far_lead(glam::Vec2::ZERO, 2.0);
+    let named = rig.engine.ground().named_far_lead(glam::Vec2::ZERO, 2.0, &[]);
     assert_eq!(named.map(|(_, at)| at), Some(lead));
     assert_eq!(named.map(|(id, _)| id), Some(glimpse.entity_id), "the id its request named");
-    assert!(rig.engine.ground().named_far_lead(lead, 2.0).is_none(), "not from beside it");
+    assert!(rig.engine.ground().named_far_lead(lead, 2.0, &[]).is_none(), "not from beside it");
+    assert!(rig.engine.ground().named_far_lead(glam::Vec2::ZERO, 2.0, &[glimpse.entity_id]).is_none(), "not one headed for already");
     // A chair there is not what was asked for, and a new request forgets the lead.
     rig.say("find my keys");
     assert!(rig.engine.ground().far_leads().is_empty());
@@ -448,7 +449,7 @@ fn a_far_lead_is_glimpsed_once_its_boxes_are_large_enough_and_the_answers_only_o
     assert_eq!(order(&rig), vec![true, false], "nearest first");
     rig.answer(asked[0].id, "paper cup", 0.9);
     assert_eq!(order(&rig), vec![false, true], "named something else: walked to last");
-    assert!(rig.engine.ground().named_far_lead(glam::Vec2::ZERO, 2.0).is_none());
+    assert!(rig.engine.ground().named_far_lead(glam::Vec2::ZERO, 2.0, &[]).is_none());
     // A second glimpse from new views; then no more.
     for _ in 0..10 {
         rig.frame_in(14.0, &scene, &boxes);
@@ -458,7 +459,7 @@ fn a_far_lead_is_glimpsed_once_its_boxes_are_large_enough_and_the_answers_only_o
     assert!(all[1].views.iter().all(|v| !asked[0].views.contains(v)), "new views");
     rig.answer(all[1].id, "thermos cup", 0.9);
     assert_eq!(order(&rig), vec![true, false], "one answer each way: nearest first again");
-    assert!(rig.engine.ground().named_far_lead(glam::Vec2::ZERO, 2.0).is_none(), "undecided is not named");
+    assert!(rig.engine.ground().named_far_lead(glam::Vec2::ZERO, 2.0, &[]).is_none(), "undecided is not named");
     for _ in 0..20 {
         rig.frame_in(14.0, &scene, &boxes);
     }

@@ -200,6 +200,11 @@ impl Explorer {
         self.goal_m
     }
 
+    /// The far leads `toward_named` has headed for (ids), each once.
+    pub fn headed_for(&self) -> &[u32] {
+        &self.headed_for
+    }
+
     /// A leg toward `at_m` (world x, z), what the LLM named the wanted thing without a decision
     /// yet (`GroundingStage::named_undecided`), ending `LOOK_CLOSER_STANDOFF_M` from it, with a
     /// scan there: straight where the map is open, else the first leg of a route to it. `None`
@@ -653,10 +658,9 @@ pub(crate) mod tests {
         (legs, at)
     }
 
-    #[test]
-    fn a_tour_walks_around_furniture_leg_by_leg_and_scans_only_at_its_spot() {
-        // 8 x 10 m; a table block across the middle with a gap at its east end, seen close from
-        // the south; a shelf on the north wall not yet. The tour goes around the block's end.
+    /// In the block-and-shelf room, scanned south of the block at two spots and then at
+    /// `TOUR_START` in its south-west: the explorer and the first leg of the tour from there.
+    fn touring_from_the_south_west() -> (TraversabilityGrid, RoutePlanner, Explorer, Leg) {
         let grid = block_and_shelf_grid();
         let mut planner = RoutePlanner::default();
         let mut e = Explorer::default();
@@ -664,9 +668,19 @@ pub(crate) mod tests {
             scan(&mut e, at);
             let _ = e.next_leg(&grid, at, 0.3, &[]);
         }
-        let start = Vec2::new(2.0, 8.5);
-        scan(&mut e, start);
-        let first = e.next_tour_leg(&grid, &mut planner, start, 0.3, 1.70, &[]).expect("a leg");
+        scan(&mut e, TOUR_START);
+        let first = e.next_tour_leg(&grid, &mut planner, TOUR_START, 0.3, 1.70, &[]).expect("a leg");
+        (grid, planner, e, first)
+    }
+
+    const TOUR_START: Vec2 = Vec2::new(2.0, 8.5);
+
+    #[test]
+    fn a_tour_walks_around_furniture_leg_by_leg_and_scans_only_at_its_spot() {
+        // 8 x 10 m; a table block across the middle with a gap at its east end, seen close from
+        // the south; a shelf on the north wall not yet. The tour goes around the block's end.
+        let (grid, mut planner, mut e, first) = touring_from_the_south_west();
+        let start = TOUR_START;
         let goal = e.goal_m().expect("a spot to walk to");
         assert!(goal.y < 4.0 && !first.then_scan, "a spot north of the block, reached leg by leg: {first:?} to {goal}");
         // Walk each leg as said; the next comes without a scan until the last, which ends in one.
@@ -684,7 +698,7 @@ pub(crate) mod tests {
         let grid = block_and_shelf_grid();
         let mut planner = RoutePlanner::default();
         let mut e = Explorer::default();
-        let start = Vec2::new(2.0, 8.5);
+        let start = TOUR_START;
         scan(&mut e, start);
         let lead = Vec2::new(3.0, 0.4);
         let first = e.next_tour_leg(&grid, &mut planner, start, 0.3, 1.70, &[lead]).expect("a leg");
@@ -703,16 +717,8 @@ pub(crate) mod tests {
     fn a_far_lead_named_the_wanted_thing_takes_over_a_tour_once_unless_the_tour_heads_there() {
         // The block-and-shelf room: a tour under way from the south-west toward a spot north of
         // the block; the LLM names a far lead east of the start the wanted thing.
-        let grid = block_and_shelf_grid();
-        let mut planner = RoutePlanner::default();
-        let mut e = Explorer::default();
-        for at in [Vec2::new(1.5, 6.5), Vec2::new(4.5, 6.5)] {
-            scan(&mut e, at);
-            let _ = e.next_leg(&grid, at, 0.3, &[]);
-        }
-        let start = Vec2::new(2.0, 8.5);
-        scan(&mut e, start);
-        let first = e.next_tour_leg(&grid, &mut planner, start, 0.3, 1.70, &[]).expect("a leg");
+        let (grid, mut planner, mut e, first) = touring_from_the_south_west();
+        let start = TOUR_START;
         let spot = e.goal_m().expect("a tour's spot");
         let leg_end = start + first.direction * first.distance_m;
         let lead = Vec2::new(6.5, 8.5);
@@ -725,13 +731,7 @@ pub(crate) mod tests {
         // Once for each lead: the same lead named again is not headed for again.
         assert!(e.toward_named(&grid, &mut planner, start, 0.3, 1.70, leg_end, 7, lead).is_none());
         // A tour whose spot is near a named lead goes on as it was.
-        let mut e = Explorer::default();
-        for at in [Vec2::new(1.5, 6.5), Vec2::new(4.5, 6.5)] {
-            scan(&mut e, at);
-            let _ = e.next_leg(&grid, at, 0.3, &[]);
-        }
-        scan(&mut e, start);
-        let first = e.next_tour_leg(&grid, &mut planner, start, 0.3, 1.70, &[]).expect("a leg");
+        let (grid, mut planner, mut e, first) = touring_from_the_south_west();
         let spot = e.goal_m().expect("a tour's spot");
         let near_spot = spot + Vec2::new(1.0, 0.0);
         assert!(e.toward_named(&grid, &mut planner, start, 0.3, 1.70, start + first.direction * first.distance_m, 8, near_spot).is_none());

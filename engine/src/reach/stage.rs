@@ -125,15 +125,20 @@ pub struct ReachStage {
     /// When the facing last changed by `ORIENT_TURNING_DEG`, and the facing then.
     facing_changed: Option<(f64, Vec2)>,
     told_context: bool,
-    /// The touch route ("find the table edge first ...") was said: after the first cue, or
-    /// with a hand out of view.
+    /// The touch route ("find the table edge first ...") was said: with the feel, on its own
+    /// (an LLM's new one), or this is a return to an object whose route was heard.
     told_route: bool,
-    /// The route and the feel are still to be said (`feel`), at `feel_after_s`: once the first
-    /// hand cue (or "show me your hand") has been heard out, or `FEEL_WAIT_S` after the height.
+    /// The route and the feel are still to be said (`feel_phrase`), from `feel_after_s`: once
+    /// the first hand cue (or "show me your hand", "out of my view") has been heard out, or
+    /// `FEEL_WAIT_S` after the height. Offered on every frame from then until it is spoken
+    /// (`on_spoken`): a correction offered later replaces it, and pause drops it.
     feel_due: bool,
     feel_after_s: f64,
-    /// Until when anything said so far is heard (any stage's).
+    /// When the last thing said (by any stage) will have been heard: the scheduler's estimate
+    /// as of the last utterance.
     quiet_from_s: f64,
+    /// A hand cue offered and not yet spoken: a correction offered now (the feel) drops it.
+    cue_pending: bool,
     filter: Option<OneEuro>,
     last_hand_s: Option<f64>,
     jumps: u32,
@@ -142,8 +147,8 @@ pub struct ReachStage {
     last_cue: Option<(f64, HandCue)>,
     said_show_hand_s: Option<f64>,
     /// Until when this stage's last utterance is heard: a hand not shown while the user listens
-    /// is not lost (asked to show it then, the user heard it after the height and the touch
-    /// route, just as they raised it).
+    /// is not lost (asked to show it then, the user heard it after the height, just as they
+    /// raised it).
     listening_until_s: f64,
     /// Until when the last sentence that sends the hand or the body somewhere was heard.
     instructed_until_s: f64,
@@ -157,8 +162,9 @@ pub struct ReachStage {
     said_feel_around_s: Option<f64>,
     offset_body: Option<Vec3>,
     route: Option<TouchRoute>,
-    /// The object (its words and box centre, world) whose whole context the user has heard,
-    /// kept across entries: a retry that said it all again repeated 10 s just heard.
+    /// The object (its words and box centre, world) whose whole context (the height, then the
+    /// route and the feel) the user has heard, kept across entries: a retry that said it all
+    /// again repeated 10 s just heard.
     heard: Option<(String, Vec3)>,
     /// This entry is a return to the object of `heard`.
     returned: bool,
@@ -219,8 +225,9 @@ impl ReachStage {
         !(self.returned && self.route_from_llm)
     }
 
-    /// A touch route from the LLM replaces the built-in one. Once the context has been said,
-    /// it is said on its own, unless the user has heard its landmarks already: the LLM often
+    /// A touch route from the LLM replaces the built-in one. Before the feel is said, it is
+    /// said in the feel; after, it is said on its own, unless the user has heard its
+    /// landmarks already: the LLM often
     /// names the same ones ("the small table edge, then the thermos cup") without the built-in
     /// route's "about 5 palms in", and in the study's hand stages that repeat (4 s, before any
     /// hand cue) followed the context in 13 of 28.
@@ -278,22 +285,34 @@ impl ReachStage {
 
     /// A phrase was spoken until `until_s`: this stage's own sentences are heard out then.
     pub fn on_spoken(&mut self, phrase: &Phrase, until_s: f64) {
-        self.quiet_from_s = self.quiet_from_s.max(until_s);
+        // The scheduler's end of speech after this utterance (shorter than the last one's where
+        // it cut that off).
+        self.quiet_from_s = until_s;
         match phrase {
             Phrase::ReachContext { .. } => {
                 self.spoken_until(until_s, true);
+                // (Said again on "repeat", it does not put the feel off.)
                 if self.feel_due {
-                    self.feel_after_s = until_s + FEEL_WAIT_S;
+                    self.feel_after_s = self.feel_after_s.min(until_s + FEEL_WAIT_S);
                 }
             }
             Phrase::ReachTurn { .. } => self.spoken_until(until_s, true),
             Phrase::HandCue(_) => {
                 self.spoken_until(until_s, true);
+                self.cue_pending = false;
                 self.feel_after_s = self.feel_after_s.min(until_s);
+            }
+            Phrase::ReachFeel { anchors, .. } => {
+                // The route in it sends the hand nowhere the cues do not: the settle wait is
+                // the cue's.
+                self.spoken_until(until_s, false);
+                self.feel_due = false;
+                self.told_route |= !anchors.is_empty();
+                self.heard = Some((self.object.clone(), self.centre_m));
             }
             // "Find the table edge first": said again, it sends the hand nowhere new; nor does
             // "hold your hand still" or "feel around it".
-            Phrase::TouchRoute { .. } | Phrase::ReachFeel { .. } | Phrase::NotFelt | Phrase::FeelAround => self.spoken_until(until_s, false),
+            Phrase::TouchRoute { .. } | Phrase::NotFelt | Phrase::FeelAround => self.spoken_until(until_s, false),
             // Not seen, the hand cannot be cued: the route and the feel are what helps now.
             Phrase::ShowHand | Phrase::HandOutOfView => self.feel_after_s = self.feel_after_s.min(until_s),
             _ => {}
@@ -332,7 +351,19 @@ impl ReachStage {
         }
         // Offered once what came before is heard out: a correction cuts off what is being said.
         if self.feel_due && t_s >= self.feel_after_s.max(self.quiet_from_s) {
-            out.extend(self.feel());
+            match self.feel_phrase() {
+                Some(feel) => {
+                    // It drops a cue still waiting to be said: that cue is made again after it.
+                    if std::mem::take(&mut self.cue_pending) {
+                        self.last_cue = None;
+                    }
+                    out.push(ReachEvent::Say(SpeechClass::Correction, feel));
+                }
+                None => {
+                    self.feel_due = false;
+                    self.heard = Some((self.object.clone(), self.centre_m));
+                }
+            }
         }
         let p = frame.world_from_camera.translation();
         let camera_m = Vec2::new(p.x, p.z);
@@ -410,8 +441,9 @@ impl ReachStage {
             let unseen = sent && !in_view(frame, target);
             let phrase = if unseen { Phrase::HandOutOfView } else { Phrase::ShowHand };
             out.push(ReachEvent::Say(SpeechClass::Progress, phrase));
-            // Where the camera cannot guide the hand, the touch route can: what to find first.
-            if unseen && !self.told_route {
+            // Where the camera cannot guide the hand, the touch route can: what to find first
+            // (in the feel, which follows this, while that is still to be said).
+            if unseen && !self.told_route && !self.feel_due {
                 if let Some(r) = self.route.as_ref().filter(|r| !r.anchors.is_empty()) {
                     self.told_route = true;
                     out.push(ReachEvent::Say(SpeechClass::Description, Phrase::TouchRoute { anchors: r.anchors.clone(), relation: r.relation.clone() }));
@@ -427,7 +459,7 @@ impl ReachStage {
     }
 
     /// Height and posture: said once, on facing the target. The touch route and the gist of
-    /// the feel follow the first hand cue (`feel`): said first, in one sentence with the
+    /// the feel follow the first hand cue (`feel_phrase`): said first, in one sentence with the
     /// height, they kept the hand still for about 10 s (the first cue came a median 18 s after
     /// "within reach" in the study's traces, docs/study.md), and the study's participants act
     /// on a sentence once they have heard it out.
@@ -448,22 +480,16 @@ impl ReachStage {
         vec![ReachEvent::Say(SpeechClass::Correction, Phrase::ReachContext { zone: self.zone, posture })]
     }
 
-    /// The touch route (unless said already, to a hand out of view) and the gist of how the
-    /// object feels, once: the route as it is now, which may be the LLM's by then.
-    fn feel(&mut self) -> Option<ReachEvent> {
-        self.feel_due = false;
-        self.heard = Some((self.object.clone(), self.centre_m));
+    /// The touch route (unless the user has heard it) and the gist of how the object feels:
+    /// the route as it is now, which may be the LLM's by then. `None` when there is neither.
+    /// Said as a correction, as the height: next, before the next hand cue.
+    fn feel_phrase(&self) -> Option<Phrase> {
         let route = self.route.as_ref()?;
         let (anchors, relation) = if self.told_route { (Vec::new(), String::new()) } else { (route.anchors.clone(), route.relation.clone()) };
-        self.told_route |= !anchors.is_empty();
         // The gist: this is said while the user is reaching, so it must be short; "describe
         // it" gives the whole description.
         let tactile = (!route.description.is_empty()).then(|| (tactile_gist(&route.description), route.generic));
-        if anchors.is_empty() && tactile.is_none() {
-            return None;
-        }
-        // Correction class, as the height: said next, before the next hand cue.
-        Some(ReachEvent::Say(SpeechClass::Correction, Phrase::ReachFeel { anchors, relation, tactile }))
+        (!anchors.is_empty() || tactile.is_some()).then_some(Phrase::ReachFeel { anchors, relation, tactile })
     }
 
     /// A hand pose while reaching, with the depth frame it was seen in.
@@ -532,6 +558,7 @@ impl ReachStage {
             };
         if due && !cue.is_empty() {
             self.last_cue = Some((t_s, cue.clone()));
+            self.cue_pending = true;
             out.push(ReachEvent::Say(SpeechClass::Progress, Phrase::HandCue(cue)));
         } else if due && missed_here && self.said_feel_around_s.is_none_or(|s| t_s - s >= FEEL_AROUND_REPEAT_S) {
             // Nothing to steer by: as far as the camera can tell the hand is at the object,
@@ -696,13 +723,25 @@ mod tests {
         (s, ev)
     }
 
+    fn a_cue() -> Phrase {
+        Phrase::HandCue(HandCue { lateral: Some((Side::Left, Amount::Palms(1))), vertical: None, forward: None })
+    }
+
+    /// What the stage says on a frame at `t` (no hand in view, facing the cup).
+    fn frame_at(s: &mut ReachStage, t: f64) -> Vec<Phrase> {
+        let (f, _) = scene(t, None);
+        said(&s.on_frame(t, &f, &target(), 1.7, f64::NEG_INFINITY))
+    }
+
     /// A hand cue heard out at `t` (the context's said before): what the stage says on the
-    /// next frame.
+    /// next frame. A feel it says is then spoken.
     fn after_a_cue(s: &mut ReachStage, t: f64) -> Vec<Phrase> {
-        let cue = HandCue { lateral: Some((Side::Left, Amount::Palms(1))), vertical: None, forward: None };
-        s.on_spoken(&Phrase::HandCue(cue), t);
-        let (f, _) = scene(t + 0.05, None);
-        said(&s.on_frame(t + 0.05, &f, &target(), 1.7, f64::NEG_INFINITY))
+        s.on_spoken(&a_cue(), t);
+        let told = frame_at(s, t + 0.05);
+        for p in told.iter().filter(|p| matches!(p, Phrase::ReachFeel { .. })) {
+            s.on_spoken(p, t + 3.0);
+        }
+        told
     }
 
     #[test]
@@ -787,20 +826,22 @@ mod tests {
         assert_eq!(s.phase, Some(Phase::Guiding));
         let p = said(&ev);
         assert!(matches!(&p[..], [Phrase::ReachContext { zone: Some(_), .. }]), "the height alone: {p:?}");
-        let frame_at = |s: &mut ReachStage, t: f64| {
-            let (f, _) = scene(t, None);
-            said(&s.on_frame(t, &f, &target(), 1.7, f64::NEG_INFINITY))
-        };
-        // Heard out at 2 s; a cue said from 3 s to 4 s: the route and the feel follow it once,
-        // not cutting it off.
+        // Heard out at 2 s; a cue said from 3 s to 4 s: the route and the feel follow it, not
+        // cutting it off, offered until spoken, and once.
         s.on_spoken(&p[0], 2.0);
         assert!(frame_at(&mut s, 2.5).is_empty());
-        let cue = HandCue { lateral: Some((Side::Left, Amount::Palms(1))), vertical: None, forward: None };
-        s.on_spoken(&Phrase::HandCue(cue), 4.0);
+        s.on_spoken(&a_cue(), 4.0);
         assert!(frame_at(&mut s, 3.9).iter().all(|p| !matches!(p, Phrase::ReachFeel { .. })), "not while the cue is said");
         let feel = frame_at(&mut s, 4.05);
         assert!(matches!(&feel[..], [Phrase::ReachFeel { anchors, tactile: Some(_), .. }] if anchors.len() == 2), "{feel:?}");
+        assert_eq!(frame_at(&mut s, 4.1), feel, "offered again until spoken (a later correction may have replaced it)");
+        s.on_spoken(&feel[0], 8.0);
         assert!(frame_at(&mut s, 9.0).iter().all(|p| !matches!(p, Phrase::ReachFeel { .. })), "once");
+        // "Repeat" says the height again: the feel is not put off by it.
+        let (mut s, ev) = entered();
+        s.on_spoken(&said(&ev)[0], 2.0);
+        s.on_spoken(&said(&ev)[0], 5.0);
+        assert!(frame_at(&mut s, 2.0 + FEEL_WAIT_S + 0.05).iter().any(|p| matches!(p, Phrase::ReachFeel { .. })));
         // No cue (the hand not seen): the route and the feel come `FEEL_WAIT_S` after the height.
         let (mut s, ev) = entered();
         s.on_spoken(&said(&ev)[0], 2.0);
@@ -1084,19 +1125,26 @@ mod tests {
         assert!(!told.iter().any(|p| matches!(p, Phrase::ReachContext { .. })), "{told:?}");
     }
 
+    /// A hand seen left of and above the cup from `from` on, 10 Hz, until a cue is said for it
+    /// (within 5 s): when.
+    fn cue_the_hand(s: &mut ReachStage, from: f64) -> f64 {
+        let mut t = from;
+        while t < from + 5.0 {
+            t += 0.1;
+            let (f, pose) = scene(t, Some(Vec3::new(-0.25, -0.12, -0.50)));
+            if said(&s.on_hand(t, pose.as_ref().expect("pose"), &f, &target(), 1.7)).iter().any(|p| matches!(p, Phrase::HandCue(_))) {
+                return t;
+            }
+        }
+        panic!("no cue within 5 s of {from} s");
+    }
+
     #[test]
     fn a_hand_sent_toward_an_object_out_of_view_is_not_asked_back_up() {
         let (mut s, _) = entered();
         let tb = target();
         // A cue sends the hand toward the cup...
-        let mut t = 0.2;
-        let mut cued = false;
-        while t < 5.0 && !cued {
-            t += 0.1;
-            let (f, pose) = scene(t, Some(Vec3::new(-0.25, -0.12, -0.50)));
-            cued = said(&s.on_hand(t, pose.as_ref().expect("pose"), &f, &tb, 1.7)).iter().any(|p| matches!(p, Phrase::HandCue(_)));
-        }
-        assert!(cued);
+        let mut t = cue_the_hand(&mut s, 0.2);
         // ...then the chest tilts up and away (as it does in a squat over a low object): the cup
         // and the hand near it are out of the camera's view.
         let mut told = Vec::new();
@@ -1109,6 +1157,29 @@ mod tests {
         }
         assert!(told.contains(&Phrase::HandOutOfView), "{told:?}");
         assert!(!told.contains(&Phrase::ShowHand), "{told:?}");
+        // The route is said in the feel, which follows "out of my view" once it is heard out;
+        // not on its own before it (the feel, a correction, would drop it unsaid).
+        assert!(!told.iter().any(|p| matches!(p, Phrase::TouchRoute { .. })), "{told:?}");
+        s.on_spoken(&Phrase::HandOutOfView, t + 2.0);
+        let (mut f, _) = scene(t + 2.1, None);
+        f.world_from_camera = Pose::from_rotation_translation(glam::Quat::from_rotation_x(70f32.to_radians()), Vec3::ZERO);
+        let feel = said(&s.on_frame(t + 2.1, &f, &tb, 1.7, f64::NEG_INFINITY));
+        assert!(matches!(&feel[..], [Phrase::ReachFeel { anchors, .. }] if anchors.len() == 2), "{feel:?}");
+    }
+
+    #[test]
+    fn the_feel_drops_a_cue_still_waiting_to_be_said_and_the_cue_is_made_again_after_it() {
+        let (mut s, _) = entered();
+        let tb = target();
+        // A cue offered (the hand raised while something else is said) and not yet spoken...
+        let t = cue_the_hand(&mut s, 0.2);
+        // ...when the feel is due ("show me your hand" heard out): the feel is offered, a
+        // correction that drops the waiting cue, so the cue is made again afterwards.
+        s.on_spoken(&Phrase::ShowHand, t);
+        assert!(frame_at(&mut s, t + 0.05).iter().any(|p| matches!(p, Phrase::ReachFeel { .. })));
+        let (f, pose) = scene(t + 0.1, Some(Vec3::new(-0.25, -0.12, -0.50)));
+        let again = said(&s.on_hand(t + 0.1, pose.as_ref().expect("pose"), &f, &tb, 1.7));
+        assert!(again.iter().any(|p| matches!(p, Phrase::HandCue(_))), "the cue again at once: {again:?}");
     }
 
     #[test]
