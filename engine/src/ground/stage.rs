@@ -1045,8 +1045,7 @@ impl GroundStage {
         let wanted = self.wanted.as_ref()?;
         self.far
             .agreed_unordered()
-            .filter(|l| !l.glimpses.is_empty() && !skip.contains(&l.id))
-            .filter(|l| far_rank(l, wanted) == 0)
+            .filter(|l| !skip.contains(&l.id) && far_rank(l, wanted) == 0)
             .map(|l| (l.id, l.point_m, l.point_m.distance(position_m)))
             .filter(|(_, _, d)| *d > beyond_m)
             .min_by(|a, b| a.2.total_cmp(&b.2))
